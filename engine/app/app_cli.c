@@ -1,0 +1,161 @@
+/* app_cli: parsing option values, PNG output, level loading, validation. */
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <stb_image_write.h>
+
+#include "app.h"
+#include "core.h"
+#include "lvl.h"
+
+const char *app_next_arg(int argc, char **argv, int *i)
+{
+    if (*i + 1 >= argc) {
+        fprintf(stderr, "mirage %s: missing value\n", argv[*i]);
+        return NULL;
+    }
+    return argv[++*i];
+}
+
+static bool parse_double(const char *s, double *out)
+{
+    char *end;
+    errno = 0;
+    double v = strtod(s, &end);
+    if (end == s || *end != '\0' || errno == ERANGE || !isfinite(v)) return false;
+    *out = v;
+    return true;
+}
+
+bool app_parse_float(const char *opt, const char *s, double lo, double hi, double *out)
+{
+    double v;
+    if (!parse_double(s, &v)) {
+        fprintf(stderr, "mirage %s: \"%s\" is not a number\n", opt, s);
+        return false;
+    }
+    if (v < lo || v > hi) {
+        fprintf(stderr, "mirage %s: %s is outside %g..%g\n", opt, s, lo, hi);
+        return false;
+    }
+    *out = v;
+    return true;
+}
+
+bool app_parse_int(const char *opt, const char *s, long lo, long hi, long *out)
+{
+    char *end;
+    errno = 0;
+    long v = strtol(s, &end, 10);
+    if (end == s || *end != '\0' || errno == ERANGE) {
+        fprintf(stderr, "mirage %s: \"%s\" is not an integer\n", opt, s);
+        return false;
+    }
+    if (v < lo || v > hi) {
+        fprintf(stderr, "mirage %s: %ld is outside %ld..%ld\n", opt, v, lo, hi);
+        return false;
+    }
+    *out = v;
+    return true;
+}
+
+bool app_parse_vec3(const char *opt, const char *s, float out[3])
+{
+    char buf[256];
+    snprintf(buf, sizeof buf, "%s", s);
+    char *parts[4];
+    int n = 0;
+    for (char *tok = buf, *save = NULL; n < 4; tok = NULL) {
+        char *p = strtok_r(tok, ",", &save);
+        if (!p) break;
+        parts[n++] = p;
+    }
+    double v[3];
+    if (n != 3 || !parse_double(parts[0], &v[0]) || !parse_double(parts[1], &v[1]) ||
+        !parse_double(parts[2], &v[2])) {
+        fprintf(stderr, "mirage %s: \"%s\" is not X,Y,Z\n", opt, s);
+        return false;
+    }
+    for (int i = 0; i < 3; i++) out[i] = (float)v[i];
+    return true;
+}
+
+bool app_parse_size(const char *opt, const char *s, uint32_t *w, uint32_t *h)
+{
+    unsigned a, b;
+    char tail;
+    if (sscanf(s, "%ux%u%c", &a, &b, &tail) != 2 || a < 1 || b < 1 || a > 16384 || b > 16384) {
+        fprintf(stderr, "mirage %s: \"%s\" is not WIDTHxHEIGHT (1..16384)\n", opt, s);
+        return false;
+    }
+    *w = a;
+    *h = b;
+    return true;
+}
+
+bool app_check_frame_pattern(const char *opt, const char *pattern)
+{
+    int conversions = 0;
+    for (const char *p = pattern; *p; p++) {
+        if (*p != '%') continue;
+        if (p[1] == '%') {
+            p++;
+            continue;
+        }
+        const char *q = p + 1;
+        while (*q >= '0' && *q <= '9') q++;
+        if (*q != 'd') {
+            fprintf(stderr, "mirage %s: \"%s\": only %%d-style conversions are allowed\n", opt, pattern);
+            return false;
+        }
+        conversions++;
+        p = q;
+    }
+    if (conversions != 1) {
+        fprintf(stderr, "mirage %s: \"%s\" needs exactly one frame number (e.g. out_%%04d.png)\n", opt,
+                pattern);
+        return false;
+    }
+    return true;
+}
+
+bool app_validation_wanted(void)
+{
+    const char *v = getenv("MIRAGE_VALIDATION");
+    return v && *v && strcmp(v, "0") != 0;
+}
+
+bool app_validation_clean(rdr_system *sys)
+{
+    uint32_t n = 0;
+    if (!sys || !rdr_system_validation(sys, &n) || n == 0) return true;
+    core_log(CORE_LOG_ERROR, "gpu", "the validation layer reported %u warning(s) or error(s)", n);
+    return false;
+}
+
+bool app_write_png(const char *path, const uint8_t *rgba, uint32_t w, uint32_t h)
+{
+    if (!stbi_write_png(path, (int)w, (int)h, 4, rgba, (int)w * 4)) {
+        core_log(CORE_LOG_ERROR, "app", "%s: cannot write PNG: %s", path, strerror(errno ? errno : EIO));
+        return false;
+    }
+    return true;
+}
+
+scn_scene *app_load_level(const char *arg)
+{
+    char path[SCN_PATH_MAX], err[1024];
+    if (lvl_resolve(arg, path, sizeof path, err, sizeof err) != 0) {
+        fprintf(stderr, "%s\n", err);
+        return NULL;
+    }
+    scn_scene *s = NULL;
+    if (lvl_load(path, &s, err, sizeof err) != 0) {
+        fprintf(stderr, "%s\n", err);
+        return NULL;
+    }
+    return s;
+}

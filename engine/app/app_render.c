@@ -1,0 +1,265 @@
+/* mirage render: one frame (or a camera path) headless, as PNG. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "app.h"
+#include "core.h"
+
+static const char k_render_help[] =
+    "usage: mirage render LEVEL [options] -o OUT.png\n"
+    "\n"
+    "Renders LEVEL headless (offscreen Vulkan; lavapipe when there is no GPU).\n"
+    "\n"
+    "  -o, --output FILE       the PNG to write; with --frames a printf pattern (out_%04d.png)\n"
+    "  --camera NAME           a camera named in the level (default: the spawn view)\n"
+    "  --eye X,Y,Z --at X,Y,Z [--up X,Y,Z]  an explicit camera (up defaults to 0,1,0)\n"
+    "  --fov DEG               full vertical field of view (default: camera's, else 60)\n"
+    "  --size WxH              image size (default 1280x720)\n"
+    "  --method vobj|flat      vobj: mirrors through stencil portals (default);\n"
+    "                          flat: mirrors and glass as ordinary surfaces\n"
+    "                          (raytrace and envmap are not in this build yet)\n"
+    "  --vobj mirage           placement method for curved portals (paper: not in this build yet)\n"
+    "  --shading lit|unlit     lit: Blinn-Phong, sRGB output (default); unlit: Kd x texel, raw\n"
+    "  --shadows off           lit shadows (on: not in this build yet; off is the default here)\n"
+    "  --depth N               maximum specular events along a path (default: level's, else 3; 0..8)\n"
+    "  --aa N                  N x N supersampling (default 1)\n"
+    "  --time SECONDS          pose of moving objects at that time (default 0)\n"
+    "  --frames N --fps F      N frames along the camera's path from --time on, movers animated\n"
+    "  --stats FILE.json       timings and counts of the (last) frame\n"
+    "  --validation            enable the Vulkan validation layer (also MIRAGE_VALIDATION=1)\n"
+    "  -h, --help              this text\n";
+
+typedef struct render_opts {
+    const char *level, *out, *camera, *stats;
+    float eye[3], at[3], up[3];
+    bool has_eye, has_at, has_up;
+    double fov;
+    uint32_t width, height;
+    rdr_settings set;
+    bool depth_given;
+    long aa, frames;
+    double fps, time;
+    bool validation;
+} render_opts;
+
+/* Returns -1 to go on, else an exit status. */
+static int parse(int argc, char **argv, render_opts *o)
+{
+    *o = (render_opts){ .width = 1280, .height = 720, .aa = 1, .frames = 0, .fps = 30,
+                        .set = { .method = RDR_METHOD_VOBJ, .shading = RDR_SHADING_LIT, .depth = 3 } };
+    o->validation = app_validation_wanted();
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i], *v;
+        long l;
+        double d;
+#define NEXT() do { if (!(v = app_next_arg(argc, argv, &i))) return APP_EXIT_USAGE; } while (0)
+        if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
+            fputs(k_render_help, stdout);
+            return APP_EXIT_OK;
+        } else if (!strcmp(a, "-o") || !strcmp(a, "--output")) {
+            NEXT(); o->out = v;
+        } else if (!strcmp(a, "--camera")) {
+            NEXT(); o->camera = v;
+        } else if (!strcmp(a, "--eye")) {
+            NEXT(); if (!app_parse_vec3(a, v, o->eye)) return APP_EXIT_USAGE; o->has_eye = true;
+        } else if (!strcmp(a, "--at")) {
+            NEXT(); if (!app_parse_vec3(a, v, o->at)) return APP_EXIT_USAGE; o->has_at = true;
+        } else if (!strcmp(a, "--up")) {
+            NEXT(); if (!app_parse_vec3(a, v, o->up)) return APP_EXIT_USAGE; o->has_up = true;
+        } else if (!strcmp(a, "--fov")) {
+            NEXT(); if (!app_parse_float(a, v, 1, 179, &o->fov)) return APP_EXIT_USAGE;
+        } else if (!strcmp(a, "--size")) {
+            NEXT(); if (!app_parse_size(a, v, &o->width, &o->height)) return APP_EXIT_USAGE;
+        } else if (!strcmp(a, "--method")) {
+            NEXT();
+            if (!strcmp(v, "vobj")) o->set.method = RDR_METHOD_VOBJ;
+            else if (!strcmp(v, "flat")) o->set.method = RDR_METHOD_FLAT;
+            else if (!strcmp(v, "raytrace") || !strcmp(v, "envmap")) {
+                fprintf(stderr, "mirage --method: \"%s\" is not in this build yet (vobj, flat)\n", v);
+                return APP_EXIT_USAGE;
+            } else {
+                fprintf(stderr, "mirage --method: unknown method \"%s\" (vobj, flat)\n", v);
+                return APP_EXIT_USAGE;
+            }
+        } else if (!strcmp(a, "--vobj")) {
+            NEXT();
+            if (!strcmp(v, "paper")) {
+                fprintf(stderr, "mirage --vobj: \"paper\" is not in this build yet (mirage)\n");
+                return APP_EXIT_USAGE;
+            } else if (strcmp(v, "mirage") != 0) {
+                fprintf(stderr, "mirage --vobj: unknown placement \"%s\" (mirage, paper)\n", v);
+                return APP_EXIT_USAGE;
+            }
+        } else if (!strcmp(a, "--shading")) {
+            NEXT();
+            if (!strcmp(v, "lit")) o->set.shading = RDR_SHADING_LIT;
+            else if (!strcmp(v, "unlit")) o->set.shading = RDR_SHADING_UNLIT;
+            else {
+                fprintf(stderr, "mirage --shading: unknown shading \"%s\" (lit, unlit)\n", v);
+                return APP_EXIT_USAGE;
+            }
+        } else if (!strcmp(a, "--shadows")) {
+            NEXT();
+            if (!strcmp(v, "on")) {
+                fprintf(stderr, "mirage --shadows: \"on\" is not in this build yet (off)\n");
+                return APP_EXIT_USAGE;
+            } else if (strcmp(v, "off") != 0) {
+                fprintf(stderr, "mirage --shadows: \"%s\" is not on or off\n", v);
+                return APP_EXIT_USAGE;
+            }
+        } else if (!strcmp(a, "--depth")) {
+            NEXT(); if (!app_parse_int(a, v, 0, SCN_MAX_DEPTH, &l)) return APP_EXIT_USAGE;
+            o->set.depth = (int)l; o->depth_given = true;
+        } else if (!strcmp(a, "--aa")) {
+            NEXT(); if (!app_parse_int(a, v, 1, 8, &o->aa)) return APP_EXIT_USAGE;
+        } else if (!strcmp(a, "--time")) {
+            NEXT(); if (!app_parse_float(a, v, 0, 1e7, &o->time)) return APP_EXIT_USAGE;
+        } else if (!strcmp(a, "--frames")) {
+            NEXT(); if (!app_parse_int(a, v, 1, 1000000, &o->frames)) return APP_EXIT_USAGE;
+        } else if (!strcmp(a, "--fps")) {
+            NEXT(); if (!app_parse_float(a, v, 0.001, 1000, &d)) return APP_EXIT_USAGE; o->fps = d;
+        } else if (!strcmp(a, "--stats")) {
+            NEXT(); o->stats = v;
+        } else if (!strcmp(a, "--validation")) {
+            o->validation = true;
+        } else if (!strcmp(a, "--workers") || !strcmp(a, "--key-file")) {
+            fprintf(stderr, "mirage %s: worker daemons are not in this build yet\n", a);
+            return APP_EXIT_USAGE;
+        } else if (a[0] == '-' && a[1] != '\0') {
+            fprintf(stderr, "mirage render: unknown option %s (see mirage render --help)\n", a);
+            return APP_EXIT_USAGE;
+        } else if (!o->level) {
+            o->level = a;
+        } else {
+            fprintf(stderr, "mirage render: unexpected argument \"%s\"\n", a);
+            return APP_EXIT_USAGE;
+        }
+#undef NEXT
+    }
+    if (!o->level) {
+        fprintf(stderr, "mirage render: no LEVEL given (see mirage render --help)\n");
+        return APP_EXIT_USAGE;
+    }
+    if (!o->out) {
+        fprintf(stderr, "mirage render: no -o OUT.png given\n");
+        return APP_EXIT_USAGE;
+    }
+    if (o->has_eye != o->has_at) {
+        fprintf(stderr, "mirage %s: --eye and --at go together\n", o->has_eye ? "--eye" : "--at");
+        return APP_EXIT_USAGE;
+    }
+    if (o->camera && o->has_eye) {
+        fprintf(stderr, "mirage --camera: give either --camera or --eye/--at\n");
+        return APP_EXIT_USAGE;
+    }
+    if (o->frames > 0 && !app_check_frame_pattern("-o", o->out)) return APP_EXIT_USAGE;
+    return -1;
+}
+
+static void write_stats(const char *path, const render_opts *o, const rdr_stats *st, double total_ms,
+                        bool validation, uint32_t vmsgs, const char *device)
+{
+    FILE *f = fopen(path, "w");
+    if (!f) {
+        core_log(CORE_LOG_ERROR, "render", "%s: cannot write stats", path);
+        return;
+    }
+    fprintf(f,
+            "{\n  \"method\": \"%s\",\n  \"shading\": \"%s\",\n  \"width\": %u,\n  \"height\": %u,\n"
+            "  \"depth\": %d,\n  \"aa\": %ld,\n  \"portals_visible\": %u,\n  \"portal_nodes\": %u,\n"
+            "  \"portal_pixels\": %u,\n  \"fallback_pixels\": 0,\n  \"rays\": 0,\n  \"virtual_vertices\": 0,\n"
+            "  \"triangles_drawn\": %llu,\n  \"draws\": %u,\n  \"chunks_drawn\": %u,\n  \"chunks_culled\": %u,\n"
+            "  \"depth_reached\": %u,\n  \"truncated\": %s,\n  \"regen_ms\": 0,\n  \"record_ms\": %.3f,\n"
+            "  \"draw_ms\": %.3f,\n  \"total_ms\": %.3f,\n  \"validation_layer\": %s,\n"
+            "  \"validation_messages\": %u,\n  \"device\": \"%s\"\n}\n",
+            o->set.method == RDR_METHOD_FLAT ? "flat" : "vobj",
+            o->set.shading == RDR_SHADING_UNLIT ? "unlit" : "lit", o->width, o->height, o->set.depth,
+            o->aa, st->portals_visible, st->portal_nodes, st->portal_pixels,
+            (unsigned long long)st->triangles_drawn, st->draws, st->chunks_drawn, st->chunks_culled,
+            st->depth_reached, st->truncated ? "true" : "false", st->record_ms, st->gpu_ms, total_ms,
+            validation ? "true" : "false", vmsgs, device);
+    fclose(f);
+}
+
+int app_render_main(int argc, char **argv)
+{
+    uint64_t t_start = core_time_ns();
+    render_opts o;
+    int rc = parse(argc, argv, &o);
+    if (rc >= 0) return rc;
+    scn_scene *s = app_load_level(o.level);
+    if (!s) return APP_EXIT_FAIL;
+    if (!o.depth_given) o.set.depth = s->max_depth;
+
+    const scn_camera *cam = NULL;
+    if (o.camera) {
+        cam = scn_find_camera(s, o.camera);
+        if (!cam) {
+            fprintf(stderr, "mirage --camera: %s has no camera named \"%s\"\n", s->path, o.camera);
+            scn_destroy(s);
+            return APP_EXIT_USAGE;
+        }
+    }
+    rdr_system *sys = NULL;
+    rdr_world *world = NULL;
+    rdr_offscreen *off = NULL;
+    uint8_t *rgba = NULL;
+    scn_pose pose;
+    scn_pose_init(&pose, s);
+    rc = APP_EXIT_FAIL;
+    if (rdr_system_create(&(rdr_init){ .validation = o.validation, .require_validation = o.validation }, &sys))
+        goto done;
+    if (rdr_world_create(sys, s, &world)) goto done;
+    if (rdr_offscreen_create(sys, o.width, o.height, (uint32_t)o.aa, &off)) goto done;
+    rgba = core_malloc((size_t)o.width * o.height * 4);
+
+    long frames = o.frames > 0 ? o.frames : 1;
+    core_progress prog;
+    core_progress_begin(&prog, "render", (uint64_t)frames);
+    rdr_stats st = { 0 };
+    bool ok = true;
+    for (long f = 0; f < frames && ok; f++) {
+        double t = o.time + (o.frames > 0 ? (double)f / o.fps : 0.0);
+        scn_view view;
+        if (cam) {
+            scn_camera_view(cam, t, &view);
+        } else if (o.has_eye) {
+            memcpy(view.eye, o.eye, sizeof view.eye);
+            memcpy(view.at, o.at, sizeof view.at);
+            memcpy(view.up, o.has_up ? o.up : (float[3]){ 0, 1, 0 }, sizeof view.up);
+            view.fov_deg = 60;
+        } else {
+            scn_spawn_view(s, &view);
+        }
+        if (o.fov > 0) view.fov_deg = (float)o.fov;
+        scn_pose_at(&pose, s, t);
+        if (rdr_offscreen_render(off, world, &view, &pose, &o.set, rgba, &st)) {
+            ok = false;
+            break;
+        }
+        char path[1024];
+        if (o.frames > 0) snprintf(path, sizeof path, o.out, (int)f);
+        else snprintf(path, sizeof path, "%s", o.out);
+        if (!app_write_png(path, rgba, o.width, o.height)) ok = false;
+        core_progress_step(&prog, (uint64_t)f + 1);
+    }
+    core_progress_end(&prog);
+    if (!ok) goto done;
+    uint32_t vmsgs = 0;
+    bool vlayer = rdr_system_validation(sys, &vmsgs);
+    if (o.stats)
+        write_stats(o.stats, &o, &st, (double)(core_time_ns() - t_start) * 1e-6, vlayer, vmsgs,
+                    rdr_system_device_name(sys));
+    rc = APP_EXIT_OK;
+done:
+    core_free(rgba);
+    rdr_offscreen_destroy(off);
+    rdr_world_destroy(world);
+    if (!app_validation_clean(sys)) rc = APP_EXIT_FAIL;
+    rdr_system_destroy(sys);
+    scn_pose_deinit(&pose);
+    scn_destroy(s);
+    return rc;
+}

@@ -1,0 +1,9 @@
+# Modules in dependency order; each is a static library plus a dependency
+# object, so every meson.build names exactly what it stands on.
+subdir('core')
+subdir('scene')
+subdir('level')
+subdir('ray')
+subdir('gpu')
+subdir('render')
+subdir('app')

@@ -1,0 +1,46 @@
+/* ray: the one Embree room. A ray world is a scene's triangles in Embree,
+ * the static ones in one geometry, each mover's in an instance whose
+ * transform follows the pose. Its small API serves collision (now), and
+ * virtual objects, the reference tracer and shadows (they cast the same
+ * rays).
+ *
+ * Threads: ray_cast / ray_occluded may be called from any number of threads
+ * at once (call ray_thread_init first in each, for FTZ/DAZ), but never while
+ * ray_world_set_pose runs; set_pose is for the thread that owns the world.
+ */
+#ifndef MIRAGE_RAY_H
+#define MIRAGE_RAY_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "scn.h"
+
+typedef struct ray_world ray_world;
+
+typedef struct ray_hit {
+    float t;            /* distance along the (unit) direction */
+    uint32_t tri;       /* scene triangle, loaded order (scn_scene.indices / 3) */
+    uint32_t object;    /* scn_scene.objects index */
+    float u, v;         /* barycentrics of vertices 1 and 2 */
+    float ng[3];        /* unit geometric normal, world space (Embree's winding) */
+} ray_hit;
+
+/* Builds the ray world (threads = Embree worker threads, 0 = its default).
+ * Returns 0, or CORE_EEMBREE with one message in err. */
+int ray_world_create(const scn_scene *s, unsigned threads, ray_world **out, char *err, size_t err_size);
+void ray_world_destroy(ray_world *w);
+/* Moves the movers' instances; a no-op when the pose version is unchanged. */
+void ray_world_set_pose(ray_world *w, const scn_pose *pose);
+
+/* Sets flush-to-zero / denormals-are-zero for this thread (Embree asks it). */
+void ray_thread_init(void);
+
+/* Nearest hit of org + t*dir, t in [tmin, tmax]; dir need not be unit (t is
+ * then in units of |dir|). Returns false on a miss. */
+bool ray_cast(const ray_world *w, const float org[3], const float dir[3], float tmin, float tmax,
+              ray_hit *hit);
+bool ray_occluded(const ray_world *w, const float org[3], const float dir[3], float tmin, float tmax);
+
+#endif

@@ -1,0 +1,111 @@
+/* rdr: Mirage's renderer, as the application sees it (no Vulkan types).
+ *
+ * A rdr_system is the Vulkan device; a rdr_world is one scene's GPU copy
+ * (geometry, materials, textures, pipelines); a target is an offscreen image
+ * (headless, tests, `mirage render`) or a window's swapchain. Both targets
+ * render through the same passes: the world at portal level 0, then for
+ * every visible planar mirror the paper's stencil window (mark, clear depth,
+ * draw the reflected world clipped at the mirror plane, blend by Ks),
+ * recursing up to the depth limit.
+ *
+ * Threads: render thread only, one thread per system.
+ */
+#ifndef MIRAGE_RDR_H
+#define MIRAGE_RDR_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "scn.h"
+
+#define RDR_MAX_NODES 256    /* portal-tree nodes (views) per frame */
+
+typedef enum rdr_method {
+    RDR_METHOD_VOBJ,         /* virtual objects in stencil portals (default) */
+    RDR_METHOD_FLAT,         /* mirrors and glass drawn as ordinary surfaces */
+} rdr_method;
+
+typedef enum rdr_shading { RDR_SHADING_LIT, RDR_SHADING_UNLIT } rdr_shading;
+
+typedef struct rdr_settings {
+    rdr_method method;
+    rdr_shading shading;
+    int depth;               /* max specular events, 0..SCN_MAX_DEPTH */
+} rdr_settings;
+
+typedef struct rdr_stats {
+    uint32_t portals_visible;  /* planar mirrors seen directly (level 1 windows) */
+    uint32_t portal_nodes;     /* views drawn through portals, all levels */
+    uint32_t portal_pixels;    /* pixels inside level-1 portal windows */
+    uint32_t depth_reached;    /* deepest level drawn */
+    uint32_t draws;            /* draw calls */
+    uint64_t triangles_drawn;
+    uint32_t chunks_drawn, chunks_culled;
+    bool truncated;            /* the portal tree hit RDR_MAX_NODES */
+    double record_ms;          /* CPU: tree, culling, command recording */
+    double gpu_ms;             /* submit to fence (offscreen) */
+} rdr_stats;
+
+typedef struct rdr_init {
+    bool validation;           /* VK_LAYER_KHRONOS_validation */
+    bool require_validation;   /* fail when the layer is missing */
+    const char *const *instance_extensions; /* window: from SDL */
+    uint32_t instance_extension_count;
+    bool window;               /* enable presentation */
+} rdr_init;
+
+typedef struct rdr_system rdr_system;
+typedef struct rdr_world rdr_world;
+typedef struct rdr_offscreen rdr_offscreen;
+typedef struct rdr_window rdr_window;
+
+/* Returns 0, or CORE_ENODEV with one actionable line logged. */
+int rdr_system_create(const rdr_init *init, rdr_system **out);
+void rdr_system_destroy(rdr_system *sys);
+const char *rdr_system_device_name(const rdr_system *sys);
+/* Whether the validation layer is loaded; *messages gets the count of
+ * warnings and errors it reported so far. */
+bool rdr_system_validation(const rdr_system *sys, uint32_t *messages);
+
+/* Uploads a finalised scene. The scene must outlive the world. */
+int rdr_world_create(rdr_system *sys, const scn_scene *scene, rdr_world **out);
+void rdr_world_destroy(rdr_world *w);
+
+/* ---- offscreen -------------------------------------------------------------
+ * Renders width x height, supersampled aa x aa (box filter in linear light)
+ * when aa > 1. */
+int rdr_offscreen_create(rdr_system *sys, uint32_t width, uint32_t height, uint32_t aa,
+                         rdr_offscreen **out);
+void rdr_offscreen_destroy(rdr_offscreen *o);
+/* Renders one frame and waits for it. rgba (width*height*4, top row first)
+ * may be NULL to skip the read-back (benchmarks). */
+int rdr_offscreen_render(rdr_offscreen *o, rdr_world *w, const scn_view *view,
+                         const scn_pose *pose, const rdr_settings *settings, uint8_t *rgba,
+                         rdr_stats *stats);
+
+/* ---- window ------------------------------------------------------------------ */
+/* Creates the window surface: instance is a VkInstance, *surface receives a
+ * VkSurfaceKHR. Returns true on success. */
+typedef bool (*rdr_surface_fn)(void *instance, void *user, uint64_t *surface);
+
+int rdr_window_create(rdr_system *sys, rdr_surface_fn make_surface, void *user, uint32_t width,
+                      uint32_t height, bool vsync, rdr_window **out);
+void rdr_window_destroy(rdr_window *win);
+void rdr_window_resize(rdr_window *win, uint32_t width, uint32_t height);
+void rdr_window_size(const rdr_window *win, uint32_t *width, uint32_t *height);
+
+typedef struct rdr_overlay {
+    const char *lines[16];
+    uint32_t count;
+} rdr_overlay;
+
+/* Renders and presents one frame. Waits only on the fence of the frame
+ * GPU_FRAMES back. When screenshot is non-NULL (width*height*4, see
+ * rdr_window_size), the presented image is also read back into it (that one
+ * frame waits for its own fence). stats receives the counts of this frame
+ * (portal_pixels: of the frame GPU_FRAMES back). */
+int rdr_window_frame(rdr_window *win, rdr_world *w, const scn_view *view, const scn_pose *pose,
+                     const rdr_settings *settings, const rdr_overlay *overlay,
+                     uint8_t *screenshot, rdr_stats *stats);
+
+#endif

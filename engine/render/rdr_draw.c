@@ -1,0 +1,352 @@
+/* rdr_draw: one frame's passes, in order.
+ *
+ *   world at level 0 (stencil 0)
+ *   for each visible planar mirror M of a node N at level L < depth:
+ *     depth of M                      so that its mark is exactly where it shows
+ *     mark:    stencil L -> L+1       where M passes the depth test
+ *     far:     depth -> far           inside the new window
+ *     the world seen in M (node C)    stencil == L+1, clipped at M's plane,
+ *                                     its own mirrors recursing the same way
+ *     resolve: own * (1 - Ks) + reflected * Ks; M's depth back; L+1 -> L
+ *   mirrors at the limit, or cut by the node budget: (1 - Ks) * own, opaque.
+ *
+ * Mirror draws use depth clamp, so that an eye a millimetre from a mirror
+ * (inside the near plane) still sees the mirror and never what is behind.
+ */
+#include <math.h>
+#include <string.h>
+
+// stb_easy_font is a header of static functions; not all of them are used.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wunused-function"
+#pragma GCC diagnostic ignored "-Wmissing-braces"
+#include <stb_easy_font.h>
+#pragma GCC diagnostic pop
+
+#include "core.h"
+#include "core_math.h"
+#include "rdr_local.h"
+
+typedef struct rec {
+    rdr_world *w;
+    rdr_slot *slot;
+    VkCommandBuffer cmd;
+    const rdr_pipes *pipes;
+    const rdr_target *t;
+    const rdr_settings *set;
+    const scn_pose *pose;
+    rdr_stats *stats;
+    VkPipeline bound;
+    uint32_t queries;
+} rec;
+
+static void bind(rec *r, enum rdr_pipe p)
+{
+    VkPipeline pipe = r->pipes->pipe[p];
+    if (r->bound == pipe) return;
+    vkCmdBindPipeline(r->cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipe);
+    r->bound = pipe;
+}
+
+static void scissor(rec *r, rdr_rect rc)
+{
+    vkCmdSetScissor(r->cmd, 0, 1,
+                    &(VkRect2D){ { rc.x0, rc.y0 }, { (uint32_t)(rc.x1 - rc.x0), (uint32_t)(rc.y1 - rc.y0) } });
+}
+
+static void draw_range(rec *r, uint32_t pass, int32_t mover, uint32_t mode, uint32_t first,
+                       uint32_t count)
+{
+    rdr_draw_pc pc = { pass, (uint32_t)(mover + 1), mode, 0 };
+    vkCmdPushConstants(r->cmd, r->w->layout, VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT,
+                       0, sizeof pc, &pc);
+    vkCmdDrawIndexed(r->cmd, count, 1, first, 0, 0);
+    r->stats->draws++;
+    r->stats->triangles_drawn += count / 3;
+}
+
+static void draw_mirror(rec *r, uint32_t pass, const rdr_mirror *m, uint32_t mode)
+{
+    const scn_portal *p = &r->w->scene->portals[m->portal];
+    draw_range(r, pass, p->mover, mode, p->first_index, p->index_count);
+}
+
+/* Bounds of a box moved by a mover (rest-pose bounds when static). */
+static void moved_bounds(const rec *r, int32_t mover, const float *bmin, const float *bmax,
+                         float out_min[3], float out_max[3])
+{
+    if (mover < 0) {
+        memcpy(out_min, bmin, 3 * sizeof(float));
+        memcpy(out_max, bmax, 3 * sizeof(float));
+        return;
+    }
+    mat4 m;
+    scn_pose_mover_matrix(r->pose, mover, (float *)m);
+    vec3 box[2] = { { bmin[0], bmin[1], bmin[2] }, { bmax[0], bmax[1], bmax[2] } }, nb[2];
+    glm_aabb_transform(box, m, nb);
+    memcpy(out_min, nb[0], 3 * sizeof(float));
+    memcpy(out_max, nb[1], 3 * sizeof(float));
+}
+
+static void record_node(rec *r, uint32_t ni)
+{
+    rdr_world *w = r->w;
+    const scn_scene *s = w->scene;
+    const rdr_tree *tree = w->tree;
+    const rdr_node *n = &tree->nodes[ni];
+    bool flat = r->set->method == RDR_METHOD_FLAT;
+    if (n->level > r->stats->depth_reached) r->stats->depth_reached = n->level;
+
+    scissor(r, n->rect);
+    vkCmdSetStencilReference(r->cmd, VK_STENCIL_FACE_FRONT_AND_BACK, n->level);
+    bind(r, PIPE_SCENE);
+    vec4 planes[6];
+    uint32_t np = rdr_node_planes(n, r->t->width, r->t->height, planes);
+    for (uint32_t i = 0; i < s->chunk_count; i++) {
+        const scn_chunk *c = &s->chunks[i];
+        float bmin[3], bmax[3];
+        moved_bounds(r, c->mover, c->bmin, c->bmax, bmin, bmax);
+        if (!rdr_box_visible(planes, np, bmin, bmax)) {
+            r->stats->chunks_culled++;
+            continue;
+        }
+        r->stats->chunks_drawn++;
+        draw_range(r, ni, c->mover, SH_MODE_SHADE, c->first_index, c->index_count);
+    }
+    // Portals without their own method yet are ordinary surfaces.
+    for (uint32_t i = 0; i < s->portal_count; i++) {
+        const scn_portal *p = &s->portals[i];
+        if (!flat && w->mirror_of_portal[i] >= 0) continue;
+        float bmin[3], bmax[3];
+        moved_bounds(r, p->mover, p->bmin, p->bmax, bmin, bmax);
+        if (!rdr_box_visible(planes, np, bmin, bmax)) continue;
+        draw_range(r, ni, p->mover, SH_MODE_SHADE, p->first_index, p->index_count);
+    }
+    if (flat) return;
+
+    // Mirrors seen here but not expanded (depth limit, budget, too small):
+    // their own share only, so nothing behind them ever shows.
+    bind(r, PIPE_MIRROR_LIMIT);
+    for (uint32_t mi = 0; mi < w->mirror_count; mi++) {
+        if ((int32_t)mi == n->mirror) continue;
+        bool child = false;
+        for (uint32_t k = 0; k < n->child_count; k++)
+            if (tree->nodes[n->first_child + k].mirror == (int32_t)mi) child = true;
+        rdr_rect rc;
+        if (child || !rdr_mirror_rect(n, &w->mirrors[mi], r->t->width, r->t->height, &rc)) continue;
+        draw_mirror(r, ni, &w->mirrors[mi], SH_MODE_PORTAL_OWN);
+    }
+    if (n->child_count == 0) return;
+
+    bind(r, PIPE_MIRROR_DEPTH);
+    for (uint32_t k = 0; k < n->child_count; k++)
+        draw_mirror(r, ni, &w->mirrors[tree->nodes[n->first_child + k].mirror], SH_MODE_SHADE);
+
+    for (uint32_t k = 0; k < n->child_count; k++) {
+        uint32_t ci = n->first_child + k;
+        const rdr_node *c = &tree->nodes[ci];
+        const rdr_mirror *m = &w->mirrors[c->mirror];
+        scissor(r, c->rect);
+        vkCmdSetStencilReference(r->cmd, VK_STENCIL_FACE_FRONT_AND_BACK, n->level);
+        bind(r, PIPE_MIRROR_MARK);
+        bool count = ci < RDR_MAX_NODES;
+        if (count)
+            vkCmdBeginQuery(r->cmd, r->slot->queries, ci,
+                            w->sys->dev->precise_occlusion ? VK_QUERY_CONTROL_PRECISE_BIT : 0);
+        draw_mirror(r, ni, m, SH_MODE_SHADE);
+        if (count) vkCmdEndQuery(r->cmd, r->slot->queries, ci);
+        r->slot->query_level1[ci] = c->level == 1;
+        if (ci + 1 > r->queries) r->queries = ci + 1;
+
+        vkCmdSetStencilReference(r->cmd, VK_STENCIL_FACE_FRONT_AND_BACK, c->level);
+        bind(r, PIPE_MIRROR_FAR);
+        draw_mirror(r, ni, m, SH_MODE_SHADE);
+
+        record_node(r, ci);
+
+        scissor(r, c->rect);
+        vkCmdSetStencilReference(r->cmd, VK_STENCIL_FACE_FRONT_AND_BACK, c->level);
+        vkCmdSetBlendConstants(r->cmd, (float[4]){ m->ks[0], m->ks[1], m->ks[2], 1.0f });
+        bind(r, PIPE_MIRROR_RESOLVE);
+        draw_mirror(r, ni, m, SH_MODE_SHADE);
+    }
+}
+
+/* World-space triangles and planes of the planar mirrors at this pose. */
+static void update_mirrors(rdr_world *w, const scn_pose *pose)
+{
+    if (w->mirror_pose_version == pose->version) return;
+    const scn_scene *s = w->scene;
+    for (uint32_t mi = 0; mi < w->mirror_count; mi++) {
+        rdr_mirror *m = &w->mirrors[mi];
+        const scn_portal *p = &s->portals[m->portal];
+        mat4 mm;
+        scn_pose_mover_matrix(pose, p->mover, (float *)mm);
+        float *out = (float *)m->tris;
+        for (uint32_t i = 0; i < p->index_count; i++) {
+            const float *v = s->vertices[s->draw_indices[p->first_index + i]].pos;
+            vec3 q;
+            glm_mat4_mulv3(mm, (float *)v, 1.0f, q);
+            memcpy(&out[i * 3], q, sizeof q);
+        }
+        core_plane_transform(p->plane, mm, m->plane);
+    }
+    w->mirror_pose_version = pose->version;
+}
+
+static void record_overlay(rec *r, const rdr_overlay *ov)
+{
+    if (!ov || ov->count == 0) return;
+    // stb_easy_font writes quads (x, y, z, rgba); we expand them to triangles.
+    static char quads[64 * 1024];
+    float *dst = r->slot->overlay.mapped;
+    size_t cap = r->slot->overlay.size / 12, nv = 0;
+    const float scale = 2.0f, x0 = 10.0f, y0 = 10.0f;
+    // Background panel.
+    float wmax = 0;
+    for (uint32_t i = 0; i < ov->count; i++)
+        wmax = fmaxf(wmax, (float)stb_easy_font_width((char *)ov->lines[i]));
+    float pw = wmax * scale + 12, ph = (float)ov->count * 12 * scale + 8;
+    const float panel[6][2] = { { x0 - 6, y0 - 4 }, { x0 - 6 + pw, y0 - 4 }, { x0 - 6 + pw, y0 - 4 + ph },
+                                { x0 - 6, y0 - 4 }, { x0 - 6 + pw, y0 - 4 + ph }, { x0 - 6, y0 - 4 + ph } };
+    for (int k = 0; k < 6; k++) {
+        dst[nv * 3 + 0] = panel[k][0];
+        dst[nv * 3 + 1] = panel[k][1];
+        uint8_t c[4] = { 0, 0, 0, 150 };
+        memcpy(&dst[nv * 3 + 2], c, 4);
+        nv++;
+    }
+    for (uint32_t i = 0; i < ov->count; i++) {
+        unsigned char color[4] = { 255, 255, 160, 255 };
+        int nq = stb_easy_font_print(0, 0, (char *)ov->lines[i], color, quads, sizeof quads);
+        for (int q = 0; q < nq && nv + 6 <= cap; q++) {
+            static const int tri[6] = { 0, 1, 2, 0, 2, 3 };
+            for (int k = 0; k < 6; k++) {
+                const float *qv = (const float *)(quads + (size_t)(q * 4 + tri[k]) * 16);
+                dst[nv * 3 + 0] = x0 + qv[0] * scale;
+                dst[nv * 3 + 1] = y0 + (qv[1] + (float)i * 12) * scale;
+                memcpy(&dst[nv * 3 + 2], &qv[3], 4);
+                nv++;
+            }
+        }
+    }
+    scissor(r, (rdr_rect){ 0, 0, (int32_t)r->t->width, (int32_t)r->t->height });
+    bind(r, PIPE_OVERLAY);
+    float size[2] = { (float)r->t->width, (float)r->t->height };
+    vkCmdPushConstants(r->cmd, r->w->overlay_layout, VK_SHADER_STAGE_VERTEX_BIT, 0, sizeof size, size);
+    vkCmdBindVertexBuffers(r->cmd, 0, 1, &r->slot->overlay.buffer, (VkDeviceSize[]){ 0 });
+    vkCmdDraw(r->cmd, (uint32_t)nv, 1, 0, 0);
+}
+
+void rdr__record(rdr_world *w, rdr_slot *slot, VkCommandBuffer cmd, const rdr_target *t,
+                 const scn_view *view, const scn_pose *pose, const rdr_settings *settings,
+                 const rdr_overlay *overlay, rdr_stats *stats)
+{
+    uint64_t t0 = core_time_ns();
+    const scn_scene *s = w->scene;
+    memset(stats, 0, sizeof *stats);
+    rec r = { .w = w, .slot = slot, .cmd = cmd, .t = t, .set = settings, .pose = pose, .stats = stats };
+    r.pipes = rdr__pipes(w, t->color_format, settings->shading == RDR_SHADING_UNLIT);
+
+    float *inst = slot->instances.mapped;
+    glm_mat4_identity((vec4 *)inst);
+    for (uint32_t m = 0; m < s->mover_count; m++) memcpy(&inst[16 * (m + 1)], pose->matrix[m], 64);
+
+    sh_frame *fr = slot->frame.mapped;
+    memset(fr, 0, sizeof *fr);
+    memcpy(fr->ambient, s->ambient, 3 * sizeof(float));
+    uint32_t nl = CORE_MIN(s->light_count, (uint32_t)SH_MAX_LIGHTS);
+    fr->counts[0] = nl;
+    for (uint32_t i = 0; i < nl; i++) {
+        memcpy(fr->lights[i].position, s->lights[i].position, 3 * sizeof(float));
+        for (int k = 0; k < 3; k++) fr->lights[i].radiance[k] = s->lights[i].color[k] * s->lights[i].intensity;
+    }
+
+    update_mirrors(w, pose);
+    bool flat = settings->method == RDR_METHOD_FLAT;
+    rdr_tree_build(w->tree,
+                   &(rdr_tree_desc){
+                       .eye = { view->eye[0], view->eye[1], view->eye[2] },
+                       .at = { view->at[0], view->at[1], view->at[2] },
+                       .up = { view->up[0], view->up[1], view->up[2] },
+                       .fov_deg = view->fov_deg,
+                       .width = t->width,
+                       .height = t->height,
+                       .max_depth = flat ? 0 : (uint32_t)settings->depth,
+                   },
+                   w->mirrors, flat ? 0 : w->mirror_count);
+    sh_pass *passes = slot->passes.mapped;
+    for (uint32_t i = 0; i < w->tree->count; i++) {
+        const rdr_node *n = &w->tree->nodes[i];
+        memcpy(passes[i].viewproj, n->viewproj, 64);
+        memcpy(passes[i].clip_plane, n->clip_plane, 16);
+        memcpy(passes[i].eye, n->eye, 12);
+        passes[i].eye[3] = 1.0f;
+        if (n->level == 1) stats->portals_visible++;
+    }
+    stats->portal_nodes = w->tree->count - 1;
+    stats->truncated = w->tree->truncated;
+
+    vkCmdResetQueryPool(cmd, slot->queries, 0, RDR_MAX_NODES);
+    VkClearValue clear_color = { .color = { { s->background[0], s->background[1], s->background[2], 1.0f } } };
+    vkCmdBeginRendering(cmd, &(VkRenderingInfo){
+                                 .sType = VK_STRUCTURE_TYPE_RENDERING_INFO,
+                                 .renderArea = { { 0, 0 }, { t->width, t->height } },
+                                 .layerCount = 1,
+                                 .colorAttachmentCount = 1,
+                                 .pColorAttachments = &(VkRenderingAttachmentInfo){
+                                     .sType = VK_STRUCTURE_TYPE_RENDERING_ATTACHMENT_INFO,
+                                     .imageView = t->color_view,
+                                     .imageLayout = VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL,
+                                     .loadOp = VK_ATTACHMENT_LOAD_OP_CLEAR,
+                                     .storeOp = VK_ATTACHMENT_STORE_OP_STORE,
+                                     .clearValue = clear_color,
+                                 },
+                                 .pDepthAttachment = &(VkRenderingAttachmentInfo){
+                                     .sType = VK_STRUCTURE_TYPE_RENDERING_ATTACHMENT_INFO,
+                                     .imageView = t->depth_view,
+                                     .imageLayout = VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
+                                     .loadOp = VK_ATTACHMENT_LOAD_OP_CLEAR,
+                                     .storeOp = VK_ATTACHMENT_STORE_OP_DONT_CARE,
+                                     .clearValue = { .depthStencil = { 0.0f, 0 } },
+                                 },
+                                 .pStencilAttachment = &(VkRenderingAttachmentInfo){
+                                     .sType = VK_STRUCTURE_TYPE_RENDERING_ATTACHMENT_INFO,
+                                     .imageView = t->depth_view,
+                                     .imageLayout = VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
+                                     .loadOp = VK_ATTACHMENT_LOAD_OP_CLEAR,
+                                     .storeOp = VK_ATTACHMENT_STORE_OP_DONT_CARE,
+                                     .clearValue = { .depthStencil = { 0.0f, 0 } },
+                                 },
+                             });
+    vkCmdSetViewport(cmd, 0, 1, &(VkViewport){ 0, 0, (float)t->width, (float)t->height, 0.0f, 1.0f });
+    vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, w->layout, 0, 1,
+                            &slot->set[settings->shading == RDR_SHADING_UNLIT ? 1 : 0], 0, NULL);
+    vkCmdBindVertexBuffers(cmd, 0, 1, &w->vertices.buffer, (VkDeviceSize[]){ 0 });
+    vkCmdBindIndexBuffer(cmd, w->indices.buffer, 0, VK_INDEX_TYPE_UINT32);
+    memset(slot->query_level1, 0, sizeof slot->query_level1);
+    record_node(&r, 0);
+    record_overlay(&r, overlay);
+    vkCmdEndRendering(cmd);
+    slot->query_count = r.queries;
+    slot->queries_pending = true;
+    stats->record_ms = (double)(core_time_ns() - t0) * 1e-6;
+}
+
+void rdr__slot_collect(rdr_world *w, rdr_slot *slot, rdr_stats *stats)
+{
+    if (!slot->queries_pending) return;
+    slot->queries_pending = false;
+    if (slot->query_count == 0) return;
+    uint64_t results[RDR_MAX_NODES];
+    // Query i belongs to node i; the root (0) has none.
+    if (slot->query_count < 2) return;
+    VkResult res = vkGetQueryPoolResults(w->sys->dev->device, slot->queries, 1, slot->query_count - 1,
+                                         sizeof results, results + 1, sizeof(uint64_t),
+                                         VK_QUERY_RESULT_64_BIT);
+    if (res != VK_SUCCESS) return; // not available: leave the count at 0
+    uint64_t px = 0;
+    for (uint32_t i = 1; i < slot->query_count; i++)
+        if (slot->query_level1[i]) px += results[i];
+    stats->portal_pixels = (uint32_t)(px / (slot->aa2 ? slot->aa2 : 1));
+}

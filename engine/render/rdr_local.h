@@ -1,0 +1,112 @@
+/* rdr_local: the renderer's private types, shared by its files. */
+#ifndef MIRAGE_RDR_LOCAL_H
+#define MIRAGE_RDR_LOCAL_H
+
+#include <stdint.h>
+
+#include "gpu.h"
+#include "rdr.h"
+#include "rdr_portal.h"
+#include "scn.h"
+
+#include "shared/mirage_shared.h"
+
+_Static_assert(sizeof(sh_pass) == 96, "sh_pass layout");
+_Static_assert(sizeof(sh_material) == 64, "sh_material layout");
+_Static_assert(sizeof(sh_light) == 32, "sh_light layout");
+_Static_assert(sizeof(sh_frame) == 32 + 32 * SH_MAX_LIGHTS, "sh_frame layout");
+_Static_assert(RDR_TREE_MAX == RDR_MAX_NODES, "tree size");
+
+/* The GPU vertex: a scene vertex plus its triangle's material. */
+typedef struct rdr_vertex {
+    float pos[3];
+    float normal[3];
+    float uv[2];
+    uint32_t material;
+} rdr_vertex;
+_Static_assert(sizeof(rdr_vertex) == 36, "rdr_vertex layout");
+
+typedef struct rdr_draw_pc {
+    uint32_t pass, instance, mode, pad;
+} rdr_draw_pc;
+
+struct rdr_system {
+    gpu_device *dev;
+};
+
+enum rdr_pipe {
+    PIPE_SCENE,          /* ordinary shading, stencil == level */
+    PIPE_MIRROR_DEPTH,   /* a mirror's depth only, so that its mark is exact */
+    PIPE_MIRROR_LIMIT,   /* (1 - Ks) * own, opaque: depth limit or cut node */
+    PIPE_MIRROR_MARK,    /* stencil level -> level + 1 where the mirror is visible */
+    PIPE_MIRROR_FAR,     /* depth -> far inside the new window */
+    PIPE_MIRROR_RESOLVE, /* blend own by (1 - Ks) over the reflection; depth back; stencil - 1 */
+    PIPE_OVERLAY,
+    PIPE_COUNT
+};
+
+/* Pipelines for one colour format and shading mode. */
+typedef struct rdr_pipes {
+    VkFormat format;
+    bool unlit;
+    VkPipeline pipe[PIPE_COUNT];
+} rdr_pipes;
+
+/* Per frame-in-flight buffers of a target. */
+typedef struct rdr_slot {
+    gpu_buffer passes;     /* sh_pass[RDR_MAX_NODES] */
+    gpu_buffer instances;  /* mat4[1 + movers] */
+    gpu_buffer frame;      /* sh_frame */
+    gpu_buffer overlay;    /* overlay vertices */
+    VkDescriptorSet set[2];/* lit, unlit (texture view differs) */
+    VkQueryPool queries;   /* occlusion, one per node */
+    uint32_t query_count;  /* used last time this slot was recorded */
+    uint32_t query_level1[RDR_MAX_NODES]; /* which queries count as level-1 windows */
+    bool queries_pending;
+    uint32_t aa2;          /* samples per pixel of that frame */
+    const rdr_world *world;
+} rdr_slot;
+
+struct rdr_world {
+    rdr_system *sys;
+    const scn_scene *scene;
+    gpu_buffer vertices, indices, materials;
+    gpu_image textures;    /* view = sRGB (lit), view_alt = UNORM (unlit) */
+    VkSampler sampler;
+    VkDescriptorSetLayout set_layout;
+    VkPipelineLayout layout, overlay_layout;
+    VkDescriptorPool pool;
+    VkShaderModule vs, fs, fs_far, vs_overlay, fs_overlay;
+    rdr_pipes pipes[4];
+    uint32_t pipes_count;
+    /* planar mirrors, world space, rebuilt when the pose changes */
+    rdr_mirror *mirrors;
+    float *mirror_tris;
+    uint32_t mirror_count;
+    uint64_t mirror_pose_version;
+    int32_t *mirror_of_portal;  /* portal -> mirror index or -1 */
+    rdr_tree *tree;
+};
+
+typedef struct rdr_target {
+    VkImage color;
+    VkImageView color_view;
+    VkFormat color_format;
+    VkImage depth;
+    VkImageView depth_view;
+    uint32_t width, height;
+} rdr_target;
+
+/* rdr_world.c */
+const rdr_pipes *rdr__pipes(rdr_world *w, VkFormat format, bool unlit);
+int rdr__slot_init(rdr_world *w, rdr_slot *s);
+void rdr__slot_deinit(rdr_world *w, rdr_slot *s);
+
+/* rdr_draw.c: records the whole frame's rendering (begin..end rendering). */
+void rdr__record(rdr_world *w, rdr_slot *slot, VkCommandBuffer cmd, const rdr_target *t,
+                 const scn_view *view, const scn_pose *pose, const rdr_settings *settings,
+                 const rdr_overlay *overlay, rdr_stats *stats);
+/* Reads the slot's occlusion queries (after its fence) into stats. */
+void rdr__slot_collect(rdr_world *w, rdr_slot *slot, rdr_stats *stats);
+
+#endif

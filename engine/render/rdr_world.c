@@ -1,0 +1,527 @@
+/* rdr_world: the system (device), a scene's GPU copy, and its pipelines. */
+#include <math.h>
+#include <string.h>
+
+#include "core.h"
+#include "core_math.h"
+#include "rdr_local.h"
+
+#include "depth_far_frag.h"
+#include "overlay_frag.h"
+#include "overlay_vert.h"
+#include "scene_frag.h"
+#include "scene_vert.h"
+
+/* ---- system ------------------------------------------------------------------- */
+int rdr_system_create(const rdr_init *init, rdr_system **out)
+{
+    *out = NULL;
+    gpu_device *dev;
+    int err = gpu_device_create(&(gpu_desc){
+                                    .validation = init->validation,
+                                    .require_validation = init->require_validation,
+                                    .instance_extensions = init->instance_extensions,
+                                    .instance_extension_count = init->instance_extension_count,
+                                    .want_swapchain = init->window,
+                                },
+                                &dev);
+    if (err) return err;
+    rdr_system *sys = core_calloc(1, sizeof *sys);
+    sys->dev = dev;
+    *out = sys;
+    return CORE_OK;
+}
+
+void rdr_system_destroy(rdr_system *sys)
+{
+    if (!sys) return;
+    gpu_device_destroy(sys->dev);
+    core_free(sys);
+}
+
+const char *rdr_system_device_name(const rdr_system *sys) { return sys->dev->name; }
+
+bool rdr_system_validation(const rdr_system *sys, uint32_t *messages)
+{
+    if (messages) *messages = gpu_validation_count();
+    return sys->dev->validation;
+}
+
+/* ---- geometry upload ------------------------------------------------------------- */
+typedef struct vkey_map {
+    uint64_t *keys;
+    uint32_t *vals;
+    uint32_t mask;
+} vkey_map;
+
+/* GPU vertices are scene vertices split by material, so that the material
+ * travels as a flat vertex attribute. */
+static void build_geometry(const scn_scene *s, rdr_vertex **out_v, uint32_t *out_vn, uint32_t **out_i)
+{
+    uint32_t nidx = s->tri_count * 3;
+    uint32_t size = 16;
+    while (size < nidx * 2u) size <<= 1;
+    vkey_map map = { core_malloc(size * sizeof(uint64_t)), core_malloc(size * sizeof(uint32_t)), size - 1 };
+    memset(map.keys, 0xff, size * sizeof(uint64_t));
+    rdr_vertex *verts = core_malloc(nidx * sizeof *verts);
+    uint32_t *idx = core_malloc(nidx * sizeof *idx);
+    uint32_t nv = 0;
+    for (uint32_t i = 0; i < nidx; i++) {
+        uint32_t v = s->draw_indices[i];
+        uint32_t mat = s->tri_material[s->draw_tri[i / 3]];
+        uint64_t key = ((uint64_t)mat << 32) | v;
+        uint32_t h = (uint32_t)((key * 0x9E3779B97F4A7C15ull) >> 32) & map.mask;
+        while (map.keys[h] != key && map.keys[h] != UINT64_MAX) h = (h + 1) & map.mask;
+        if (map.keys[h] == UINT64_MAX) {
+            map.keys[h] = key;
+            map.vals[h] = nv;
+            const scn_vertex *sv = &s->vertices[v];
+            rdr_vertex *g = &verts[nv++];
+            memcpy(g->pos, sv->pos, sizeof g->pos);
+            memcpy(g->normal, sv->normal, sizeof g->normal);
+            memcpy(g->uv, sv->uv, sizeof g->uv);
+            g->material = mat;
+        }
+        idx[i] = map.vals[h];
+    }
+    core_free(map.keys);
+    core_free(map.vals);
+    *out_v = verts;
+    *out_vn = nv;
+    *out_i = idx;
+}
+
+static void build_mirror_index(rdr_world *w)
+{
+    const scn_scene *s = w->scene;
+    w->mirror_of_portal = core_malloc((s->portal_count ? s->portal_count : 1) * sizeof(int32_t));
+    uint32_t n = 0, tris = 0;
+    for (uint32_t i = 0; i < s->portal_count; i++) {
+        w->mirror_of_portal[i] = -1;
+        if (scn_portal_is_planar_mirror(&s->portals[i])) {
+            w->mirror_of_portal[i] = (int32_t)n++;
+            tris += s->portals[i].index_count / 3;
+        }
+    }
+    w->mirror_count = n;
+    w->mirrors = core_calloc(n ? n : 1, sizeof *w->mirrors);
+    w->mirror_tris = core_malloc((tris ? tris : 1) * 9 * sizeof(float));
+    w->mirror_pose_version = UINT64_MAX;
+    float *at = w->mirror_tris;
+    for (uint32_t i = 0; i < s->portal_count; i++) {
+        int32_t m = w->mirror_of_portal[i];
+        if (m < 0) continue;
+        const scn_portal *p = &s->portals[i];
+        rdr_mirror *mr = &w->mirrors[m];
+        mr->portal = i;
+        mr->tris = at;
+        mr->tri_count = p->index_count / 3;
+        memcpy(mr->ks, s->materials[p->material].ks, sizeof mr->ks);
+        at += mr->tri_count * 9;
+    }
+}
+
+int rdr_world_create(rdr_system *sys, const scn_scene *scene, rdr_world **out)
+{
+    CORE_ASSERT(scene->finalized);
+    *out = NULL;
+    gpu_device *dev = sys->dev;
+    rdr_world *w = core_calloc(1, sizeof *w);
+    w->sys = sys;
+    w->scene = scene;
+    w->tree = core_malloc(sizeof *w->tree);
+
+    rdr_vertex *verts;
+    uint32_t nv, *idx;
+    build_geometry(scene, &verts, &nv, &idx);
+    int err = gpu_buffer_create(dev, (VkDeviceSize)nv * sizeof *verts, VK_BUFFER_USAGE_VERTEX_BUFFER_BIT,
+                                GPU_MEM_DEVICE, &w->vertices);
+    if (!err) err = gpu_buffer_upload(dev, &w->vertices, verts, (VkDeviceSize)nv * sizeof *verts);
+    if (!err)
+        err = gpu_buffer_create(dev, (VkDeviceSize)scene->tri_count * 3 * sizeof(uint32_t),
+                                VK_BUFFER_USAGE_INDEX_BUFFER_BIT, GPU_MEM_DEVICE, &w->indices);
+    if (!err) err = gpu_buffer_upload(dev, &w->indices, idx, (VkDeviceSize)scene->tri_count * 3 * sizeof(uint32_t));
+    core_free(verts);
+    core_free(idx);
+
+    sh_material *mats = core_calloc(scene->material_count, sizeof *mats);
+    for (uint32_t i = 0; i < scene->material_count; i++) {
+        const scn_material *m = &scene->materials[i];
+        sh_material *g = &mats[i];
+        memcpy(g->kd, m->kd, 3 * sizeof(float));
+        g->kd[3] = m->texture >= 0 ? (float)m->texture : -1.0f;
+        memcpy(g->ks, m->ks, 3 * sizeof(float));
+        g->ks[3] = m->ns;
+        memcpy(g->ke, m->ke, 3 * sizeof(float));
+        g->ke[3] = (float)(m->kind == SCN_MAT_MIRROR ? SH_KIND_MIRROR
+                           : m->kind == SCN_MAT_GLASS ? SH_KIND_GLASS : SH_KIND_DIFFUSE);
+        memcpy(g->tf, m->tf, 3 * sizeof(float));
+        g->tf[3] = m->ni;
+    }
+    if (!err)
+        err = gpu_buffer_create(dev, scene->material_count * sizeof *mats, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT,
+                                GPU_MEM_DEVICE, &w->materials);
+    if (!err) err = gpu_buffer_upload(dev, &w->materials, mats, scene->material_count * sizeof *mats);
+    core_free(mats);
+
+    const scn_texture_array *ta = &scene->texarray;
+    if (!err)
+        err = gpu_image_create(dev,
+                               &(gpu_image_desc){
+                                   .width = ta->size,
+                                   .height = ta->size,
+                                   .layers = ta->layers,
+                                   .format = VK_FORMAT_R8G8B8A8_SRGB,
+                                   .alt_format = VK_FORMAT_R8G8B8A8_UNORM,
+                                   .usage = VK_IMAGE_USAGE_SAMPLED_BIT | VK_IMAGE_USAGE_TRANSFER_DST_BIT,
+                                   .aspect = VK_IMAGE_ASPECT_COLOR_BIT,
+                                   .array_view = true,
+                               },
+                               &w->textures);
+    if (!err)
+        err = gpu_image_upload(dev, &w->textures, ta->texels,
+                               (VkDeviceSize)ta->size * ta->size * 4 * ta->layers);
+    if (err) {
+        rdr_world_destroy(w);
+        return err;
+    }
+    // Bilinear, repeat, no mipmaps: the tracer samples exactly this way.
+    GPU_CHECK(vkCreateSampler(dev->device,
+                              &(VkSamplerCreateInfo){
+                                  .sType = VK_STRUCTURE_TYPE_SAMPLER_CREATE_INFO,
+                                  .magFilter = VK_FILTER_LINEAR,
+                                  .minFilter = VK_FILTER_LINEAR,
+                                  .mipmapMode = VK_SAMPLER_MIPMAP_MODE_NEAREST,
+                                  .addressModeU = VK_SAMPLER_ADDRESS_MODE_REPEAT,
+                                  .addressModeV = VK_SAMPLER_ADDRESS_MODE_REPEAT,
+                                  .addressModeW = VK_SAMPLER_ADDRESS_MODE_CLAMP_TO_EDGE,
+                                  .maxLod = 0.0f,
+                              },
+                              NULL, &w->sampler));
+
+    VkDescriptorSetLayoutBinding b[5] = {
+        { 0, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, NULL },
+        { 1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_VERTEX_BIT, NULL },
+        { 2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_FRAGMENT_BIT, NULL },
+        { 3, VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, 1, VK_SHADER_STAGE_FRAGMENT_BIT, NULL },
+        { 4, VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 1, VK_SHADER_STAGE_FRAGMENT_BIT, NULL },
+    };
+    GPU_CHECK(vkCreateDescriptorSetLayout(dev->device,
+                                          &(VkDescriptorSetLayoutCreateInfo){
+                                              .sType = VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO,
+                                              .bindingCount = 5,
+                                              .pBindings = b,
+                                          },
+                                          NULL, &w->set_layout));
+    GPU_CHECK(vkCreatePipelineLayout(dev->device,
+                                     &(VkPipelineLayoutCreateInfo){
+                                         .sType = VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO,
+                                         .setLayoutCount = 1,
+                                         .pSetLayouts = &w->set_layout,
+                                         .pushConstantRangeCount = 1,
+                                         .pPushConstantRanges = &(VkPushConstantRange){
+                                             VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0,
+                                             sizeof(rdr_draw_pc) },
+                                     },
+                                     NULL, &w->layout));
+    GPU_CHECK(vkCreatePipelineLayout(dev->device,
+                                     &(VkPipelineLayoutCreateInfo){
+                                         .sType = VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO,
+                                         .pushConstantRangeCount = 1,
+                                         .pPushConstantRanges = &(VkPushConstantRange){
+                                             VK_SHADER_STAGE_VERTEX_BIT, 0, 2 * sizeof(float) },
+                                     },
+                                     NULL, &w->overlay_layout));
+    const uint32_t max_sets = 16;
+    VkDescriptorPoolSize sizes[] = {
+        { VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 3 * max_sets },
+        { VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, max_sets },
+        { VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, max_sets },
+    };
+    GPU_CHECK(vkCreateDescriptorPool(dev->device,
+                                     &(VkDescriptorPoolCreateInfo){
+                                         .sType = VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO,
+                                         .flags = VK_DESCRIPTOR_POOL_CREATE_FREE_DESCRIPTOR_SET_BIT,
+                                         .maxSets = max_sets,
+                                         .poolSizeCount = CORE_COUNTOF(sizes),
+                                         .pPoolSizes = sizes,
+                                     },
+                                     NULL, &w->pool));
+    w->vs = gpu_shader_create(dev, scene_vert, sizeof scene_vert);
+    w->fs = gpu_shader_create(dev, scene_frag, sizeof scene_frag);
+    w->fs_far = gpu_shader_create(dev, depth_far_frag, sizeof depth_far_frag);
+    w->vs_overlay = gpu_shader_create(dev, overlay_vert, sizeof overlay_vert);
+    w->fs_overlay = gpu_shader_create(dev, overlay_frag, sizeof overlay_frag);
+    build_mirror_index(w);
+    *out = w;
+    return CORE_OK;
+}
+
+void rdr_world_destroy(rdr_world *w)
+{
+    if (!w) return;
+    gpu_device *dev = w->sys->dev;
+    vkDeviceWaitIdle(dev->device); // teardown only
+    for (uint32_t i = 0; i < w->pipes_count; i++)
+        for (int k = 0; k < PIPE_COUNT; k++) vkDestroyPipeline(dev->device, w->pipes[i].pipe[k], NULL);
+    VkShaderModule mods[] = { w->vs, w->fs, w->fs_far, w->vs_overlay, w->fs_overlay };
+    for (size_t i = 0; i < CORE_COUNTOF(mods); i++)
+        if (mods[i]) vkDestroyShaderModule(dev->device, mods[i], NULL);
+    if (w->pool) vkDestroyDescriptorPool(dev->device, w->pool, NULL);
+    if (w->layout) vkDestroyPipelineLayout(dev->device, w->layout, NULL);
+    if (w->overlay_layout) vkDestroyPipelineLayout(dev->device, w->overlay_layout, NULL);
+    if (w->set_layout) vkDestroyDescriptorSetLayout(dev->device, w->set_layout, NULL);
+    if (w->sampler) vkDestroySampler(dev->device, w->sampler, NULL);
+    gpu_image_destroy(dev, &w->textures);
+    gpu_buffer_destroy(dev, &w->materials);
+    gpu_buffer_destroy(dev, &w->indices);
+    gpu_buffer_destroy(dev, &w->vertices);
+    core_free(w->mirrors);
+    core_free(w->mirror_tris);
+    core_free(w->mirror_of_portal);
+    core_free(w->tree);
+    core_free(w);
+}
+
+/* ---- pipelines ---------------------------------------------------------------------- */
+typedef struct pipe_state {
+    bool color_write, blend_const, depth_write, depth_clamp, far_shader, overlay;
+    VkCompareOp depth_op;
+    VkStencilOp stencil_pass;
+} pipe_state;
+
+static const pipe_state k_pipe_states[PIPE_COUNT] = {
+    [PIPE_SCENE] = { .color_write = true, .depth_write = true, .depth_op = VK_COMPARE_OP_GREATER,
+                     .stencil_pass = VK_STENCIL_OP_KEEP },
+    [PIPE_MIRROR_DEPTH] = { .depth_write = true, .depth_clamp = true, .depth_op = VK_COMPARE_OP_GREATER,
+                            .stencil_pass = VK_STENCIL_OP_KEEP },
+    [PIPE_MIRROR_LIMIT] = { .color_write = true, .depth_write = true, .depth_clamp = true,
+                            .depth_op = VK_COMPARE_OP_GREATER, .stencil_pass = VK_STENCIL_OP_KEEP },
+    [PIPE_MIRROR_MARK] = { .depth_clamp = true, .depth_op = VK_COMPARE_OP_GREATER_OR_EQUAL,
+                           .stencil_pass = VK_STENCIL_OP_INCREMENT_AND_CLAMP },
+    [PIPE_MIRROR_FAR] = { .depth_write = true, .depth_clamp = true, .far_shader = true,
+                          .depth_op = VK_COMPARE_OP_ALWAYS, .stencil_pass = VK_STENCIL_OP_KEEP },
+    [PIPE_MIRROR_RESOLVE] = { .color_write = true, .blend_const = true, .depth_write = true,
+                              .depth_clamp = true, .depth_op = VK_COMPARE_OP_ALWAYS,
+                              .stencil_pass = VK_STENCIL_OP_DECREMENT_AND_CLAMP },
+    [PIPE_OVERLAY] = { .color_write = true, .overlay = true, .depth_op = VK_COMPARE_OP_ALWAYS,
+                       .stencil_pass = VK_STENCIL_OP_KEEP },
+};
+
+static VkPipeline make_pipeline(rdr_world *w, VkFormat format, bool unlit, const pipe_state *ps)
+{
+    gpu_device *dev = w->sys->dev;
+    uint32_t unlit_value = unlit ? 1u : 0u;
+    VkSpecializationInfo spec = {
+        .mapEntryCount = 1,
+        .pMapEntries = &(VkSpecializationMapEntry){ 0, 0, sizeof(uint32_t) },
+        .dataSize = sizeof(uint32_t),
+        .pData = &unlit_value,
+    };
+    VkPipelineShaderStageCreateInfo stages[2] = {
+        { .sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO, .stage = VK_SHADER_STAGE_VERTEX_BIT,
+          .module = ps->overlay ? w->vs_overlay : w->vs, .pName = "main" },
+        { .sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO, .stage = VK_SHADER_STAGE_FRAGMENT_BIT,
+          .module = ps->overlay ? w->fs_overlay : ps->far_shader ? w->fs_far : w->fs, .pName = "main",
+          .pSpecializationInfo = (ps->overlay || ps->far_shader) ? NULL : &spec },
+    };
+    VkVertexInputAttributeDescription scene_attrs[4] = {
+        { 0, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(rdr_vertex, pos) },
+        { 1, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(rdr_vertex, normal) },
+        { 2, 0, VK_FORMAT_R32G32_SFLOAT, offsetof(rdr_vertex, uv) },
+        { 3, 0, VK_FORMAT_R32_UINT, offsetof(rdr_vertex, material) },
+    };
+    VkVertexInputAttributeDescription overlay_attrs[2] = {
+        { 0, 0, VK_FORMAT_R32G32_SFLOAT, 0 },
+        { 1, 0, VK_FORMAT_R8G8B8A8_UNORM, 8 },
+    };
+    VkPipelineVertexInputStateCreateInfo vi = {
+        .sType = VK_STRUCTURE_TYPE_PIPELINE_VERTEX_INPUT_STATE_CREATE_INFO,
+        .vertexBindingDescriptionCount = 1,
+        .pVertexBindingDescriptions = &(VkVertexInputBindingDescription){
+            0, ps->overlay ? 12u : (uint32_t)sizeof(rdr_vertex), VK_VERTEX_INPUT_RATE_VERTEX },
+        .vertexAttributeDescriptionCount = ps->overlay ? 2 : 4,
+        .pVertexAttributeDescriptions = ps->overlay ? overlay_attrs : scene_attrs,
+    };
+    VkStencilOpState st = {
+        .failOp = VK_STENCIL_OP_KEEP,
+        .passOp = ps->stencil_pass,
+        .depthFailOp = VK_STENCIL_OP_KEEP,
+        .compareOp = ps->overlay ? VK_COMPARE_OP_ALWAYS : VK_COMPARE_OP_EQUAL,
+        .compareMask = 0xff,
+        .writeMask = 0xff,
+    };
+    VkPipelineColorBlendAttachmentState blend = {
+        .colorWriteMask = ps->color_write ? 0xf : 0,
+    };
+    if (ps->blend_const) {
+        // out = (1 - Ks) * own + Ks * reflected, Ks in the blend constants.
+        blend.blendEnable = VK_TRUE;
+        blend.srcColorBlendFactor = VK_BLEND_FACTOR_ONE_MINUS_CONSTANT_COLOR;
+        blend.dstColorBlendFactor = VK_BLEND_FACTOR_CONSTANT_COLOR;
+        blend.colorBlendOp = VK_BLEND_OP_ADD;
+        blend.srcAlphaBlendFactor = VK_BLEND_FACTOR_ONE;
+        blend.dstAlphaBlendFactor = VK_BLEND_FACTOR_ZERO;
+        blend.alphaBlendOp = VK_BLEND_OP_ADD;
+    } else if (ps->overlay) {
+        blend.blendEnable = VK_TRUE;
+        blend.srcColorBlendFactor = VK_BLEND_FACTOR_SRC_ALPHA;
+        blend.dstColorBlendFactor = VK_BLEND_FACTOR_ONE_MINUS_SRC_ALPHA;
+        blend.colorBlendOp = VK_BLEND_OP_ADD;
+        blend.srcAlphaBlendFactor = VK_BLEND_FACTOR_ONE;
+        blend.dstAlphaBlendFactor = VK_BLEND_FACTOR_ZERO;
+        blend.alphaBlendOp = VK_BLEND_OP_ADD;
+    }
+    VkDynamicState dyn[] = { VK_DYNAMIC_STATE_VIEWPORT, VK_DYNAMIC_STATE_SCISSOR,
+                             VK_DYNAMIC_STATE_STENCIL_REFERENCE, VK_DYNAMIC_STATE_BLEND_CONSTANTS };
+    VkGraphicsPipelineCreateInfo ci = {
+        .sType = VK_STRUCTURE_TYPE_GRAPHICS_PIPELINE_CREATE_INFO,
+        .pNext = &(VkPipelineRenderingCreateInfo){
+            .sType = VK_STRUCTURE_TYPE_PIPELINE_RENDERING_CREATE_INFO,
+            .colorAttachmentCount = 1,
+            .pColorAttachmentFormats = &format,
+            .depthAttachmentFormat = dev->depth_format,
+            .stencilAttachmentFormat = dev->depth_format,
+        },
+        .stageCount = 2,
+        .pStages = stages,
+        .pVertexInputState = &vi,
+        .pInputAssemblyState = &(VkPipelineInputAssemblyStateCreateInfo){
+            .sType = VK_STRUCTURE_TYPE_PIPELINE_INPUT_ASSEMBLY_STATE_CREATE_INFO,
+            .topology = VK_PRIMITIVE_TOPOLOGY_TRIANGLE_LIST,
+        },
+        .pViewportState = &(VkPipelineViewportStateCreateInfo){
+            .sType = VK_STRUCTURE_TYPE_PIPELINE_VIEWPORT_STATE_CREATE_INFO,
+            .viewportCount = 1,
+            .scissorCount = 1,
+        },
+        .pRasterizationState = &(VkPipelineRasterizationStateCreateInfo){
+            .sType = VK_STRUCTURE_TYPE_PIPELINE_RASTERIZATION_STATE_CREATE_INFO,
+            .depthClampEnable = ps->depth_clamp,
+            .polygonMode = VK_POLYGON_MODE_FILL,
+            // Both faces: mirrors reflect on both sides, and OBJ winding is
+            // whatever the modeller left; lighting is two-sided.
+            .cullMode = VK_CULL_MODE_NONE,
+            .frontFace = VK_FRONT_FACE_COUNTER_CLOCKWISE,
+            .lineWidth = 1.0f,
+        },
+        .pMultisampleState = &(VkPipelineMultisampleStateCreateInfo){
+            .sType = VK_STRUCTURE_TYPE_PIPELINE_MULTISAMPLE_STATE_CREATE_INFO,
+            .rasterizationSamples = VK_SAMPLE_COUNT_1_BIT,
+        },
+        .pDepthStencilState = &(VkPipelineDepthStencilStateCreateInfo){
+            .sType = VK_STRUCTURE_TYPE_PIPELINE_DEPTH_STENCIL_STATE_CREATE_INFO,
+            .depthTestEnable = !ps->overlay,
+            .depthWriteEnable = ps->depth_write,
+            .depthCompareOp = ps->depth_op,
+            .stencilTestEnable = !ps->overlay,
+            .front = st,
+            .back = st,
+        },
+        .pColorBlendState = &(VkPipelineColorBlendStateCreateInfo){
+            .sType = VK_STRUCTURE_TYPE_PIPELINE_COLOR_BLEND_STATE_CREATE_INFO,
+            .attachmentCount = 1,
+            .pAttachments = &blend,
+        },
+        .pDynamicState = &(VkPipelineDynamicStateCreateInfo){
+            .sType = VK_STRUCTURE_TYPE_PIPELINE_DYNAMIC_STATE_CREATE_INFO,
+            .dynamicStateCount = CORE_COUNTOF(dyn),
+            .pDynamicStates = dyn,
+        },
+        .layout = ps->overlay ? w->overlay_layout : w->layout,
+    };
+    VkPipeline p;
+    GPU_CHECK(vkCreateGraphicsPipelines(dev->device, VK_NULL_HANDLE, 1, &ci, NULL, &p));
+    return p;
+}
+
+const rdr_pipes *rdr__pipes(rdr_world *w, VkFormat format, bool unlit)
+{
+    for (uint32_t i = 0; i < w->pipes_count; i++)
+        if (w->pipes[i].format == format && w->pipes[i].unlit == unlit) return &w->pipes[i];
+    CORE_ASSERT(w->pipes_count < CORE_COUNTOF(w->pipes));
+    rdr_pipes *p = &w->pipes[w->pipes_count++];
+    p->format = format;
+    p->unlit = unlit;
+    for (int k = 0; k < PIPE_COUNT; k++) p->pipe[k] = make_pipeline(w, format, unlit, &k_pipe_states[k]);
+    return p;
+}
+
+/* ---- per-frame slots ------------------------------------------------------------------- */
+#define OVERLAY_BYTES (256 * 1024)
+
+int rdr__slot_init(rdr_world *w, rdr_slot *s)
+{
+    gpu_device *dev = w->sys->dev;
+    memset(s, 0, sizeof *s);
+    s->world = w;
+    int err = gpu_buffer_create(dev, sizeof(sh_pass) * RDR_MAX_NODES, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT,
+                                GPU_MEM_HOST, &s->passes);
+    if (!err)
+        err = gpu_buffer_create(dev, sizeof(float) * 16 * (1 + w->scene->mover_count),
+                                VK_BUFFER_USAGE_STORAGE_BUFFER_BIT, GPU_MEM_HOST, &s->instances);
+    if (!err)
+        err = gpu_buffer_create(dev, sizeof(sh_frame), VK_BUFFER_USAGE_UNIFORM_BUFFER_BIT, GPU_MEM_HOST,
+                                &s->frame);
+    if (!err)
+        err = gpu_buffer_create(dev, OVERLAY_BYTES, VK_BUFFER_USAGE_VERTEX_BUFFER_BIT, GPU_MEM_HOST,
+                                &s->overlay);
+    if (err) {
+        rdr__slot_deinit(w, s);
+        return err;
+    }
+    VkDescriptorSetLayout layouts[2] = { w->set_layout, w->set_layout };
+    GPU_CHECK(vkAllocateDescriptorSets(dev->device,
+                                       &(VkDescriptorSetAllocateInfo){
+                                           .sType = VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO,
+                                           .descriptorPool = w->pool,
+                                           .descriptorSetCount = 2,
+                                           .pSetLayouts = layouts,
+                                       },
+                                       s->set));
+    for (int i = 0; i < 2; i++) {
+        VkDescriptorBufferInfo bi[4] = {
+            { s->passes.buffer, 0, VK_WHOLE_SIZE },
+            { s->instances.buffer, 0, VK_WHOLE_SIZE },
+            { w->materials.buffer, 0, VK_WHOLE_SIZE },
+            { s->frame.buffer, 0, VK_WHOLE_SIZE },
+        };
+        VkDescriptorImageInfo ii = { w->sampler, i ? w->textures.view_alt : w->textures.view,
+                                     VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL };
+        VkWriteDescriptorSet wr[5];
+        for (uint32_t k = 0; k < 5; k++) {
+            wr[k] = (VkWriteDescriptorSet){
+                .sType = VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET,
+                .dstSet = s->set[i],
+                .dstBinding = k,
+                .descriptorCount = 1,
+                .descriptorType = k == 3 ? VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER
+                                  : k == 4 ? VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER
+                                           : VK_DESCRIPTOR_TYPE_STORAGE_BUFFER,
+                .pBufferInfo = k < 4 ? &bi[k] : NULL,
+                .pImageInfo = k == 4 ? &ii : NULL,
+            };
+        }
+        vkUpdateDescriptorSets(dev->device, 5, wr, 0, NULL);
+    }
+    GPU_CHECK(vkCreateQueryPool(dev->device,
+                                &(VkQueryPoolCreateInfo){
+                                    .sType = VK_STRUCTURE_TYPE_QUERY_POOL_CREATE_INFO,
+                                    .queryType = VK_QUERY_TYPE_OCCLUSION,
+                                    .queryCount = RDR_MAX_NODES,
+                                },
+                                NULL, &s->queries));
+    return CORE_OK;
+}
+
+void rdr__slot_deinit(rdr_world *w, rdr_slot *s)
+{
+    gpu_device *dev = w->sys->dev;
+    if (s->set[0]) vkFreeDescriptorSets(dev->device, w->pool, 2, s->set);
+    if (s->queries) vkDestroyQueryPool(dev->device, s->queries, NULL);
+    gpu_buffer_destroy(dev, &s->passes);
+    gpu_buffer_destroy(dev, &s->instances);
+    gpu_buffer_destroy(dev, &s->frame);
+    gpu_buffer_destroy(dev, &s->overlay);
+    memset(s, 0, sizeof *s);
+}

@@ -21,7 +21,7 @@ layout(location = 2) out vec2 v_uv;
 layout(location = 3) flat out uint v_material;
 
 out gl_PerVertex {
-    invariant vec4 gl_Position;
+    vec4 gl_Position;
     float gl_ClipDistance[1];
 };
 

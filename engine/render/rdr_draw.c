@@ -2,13 +2,17 @@
  *
  *   world at level 0 (stencil 0)
  *   for each visible planar mirror M of a node N at level L < depth:
- *     depth of M                      so that its mark is exactly where it shows
  *     mark:    stencil L -> L+1       where M passes the depth test
  *     far:     depth -> far           inside the new window
  *     the world seen in M (node C)    stencil == L+1, clipped at M's plane,
  *                                     its own mirrors recursing the same way
  *     resolve: own * (1 - Ks) + reflected * Ks; M's depth back; L+1 -> L
  *   mirrors at the limit, or cut by the node budget: (1 - Ks) * own, opaque.
+ *
+ * The mark tests M against the depth of level L as it stands: a mirror in
+ * front of another either comes first (and the later one fails behind its
+ * restored depth) or comes later (and overwrites the window it occludes), so
+ * no pass relies on two pipelines producing bit-identical depth.
  *
  * Mirror draws use depth clamp, so that an eye a millimetre from a mirror
  * (inside the near plane) still sees the mirror and never what is behind.
@@ -137,10 +141,6 @@ static void record_node(rec *r, uint32_t ni)
         draw_mirror(r, ni, &w->mirrors[mi], SH_MODE_PORTAL_OWN);
     }
     if (n->child_count == 0) return;
-
-    bind(r, PIPE_MIRROR_DEPTH);
-    for (uint32_t k = 0; k < n->child_count; k++)
-        draw_mirror(r, ni, &w->mirrors[tree->nodes[n->first_child + k].mirror], SH_MODE_SHADE);
 
     for (uint32_t k = 0; k < n->child_count; k++) {
         uint32_t ci = n->first_child + k;

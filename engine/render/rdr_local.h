@@ -36,7 +36,6 @@ struct rdr_system {
 
 enum rdr_pipe {
     PIPE_SCENE,          /* ordinary shading, stencil == level */
-    PIPE_MIRROR_DEPTH,   /* a mirror's depth only, so that its mark is exact */
     PIPE_MIRROR_LIMIT,   /* (1 - Ks) * own, opaque: depth limit or cut node */
     PIPE_MIRROR_MARK,    /* stencil level -> level + 1 where the mirror is visible */
     PIPE_MIRROR_FAR,     /* depth -> far inside the new window */

@@ -293,11 +293,9 @@ typedef struct pipe_state {
 static const pipe_state k_pipe_states[PIPE_COUNT] = {
     [PIPE_SCENE] = { .color_write = true, .depth_write = true, .depth_op = VK_COMPARE_OP_GREATER,
                      .stencil_pass = VK_STENCIL_OP_KEEP },
-    [PIPE_MIRROR_DEPTH] = { .depth_write = true, .depth_clamp = true, .depth_op = VK_COMPARE_OP_GREATER,
-                            .stencil_pass = VK_STENCIL_OP_KEEP },
     [PIPE_MIRROR_LIMIT] = { .color_write = true, .depth_write = true, .depth_clamp = true,
                             .depth_op = VK_COMPARE_OP_GREATER, .stencil_pass = VK_STENCIL_OP_KEEP },
-    [PIPE_MIRROR_MARK] = { .depth_clamp = true, .depth_op = VK_COMPARE_OP_GREATER_OR_EQUAL,
+    [PIPE_MIRROR_MARK] = { .depth_clamp = true, .depth_op = VK_COMPARE_OP_GREATER,
                            .stencil_pass = VK_STENCIL_OP_INCREMENT_AND_CLAMP },
     [PIPE_MIRROR_FAR] = { .depth_write = true, .depth_clamp = true, .far_shader = true,
                           .depth_op = VK_COMPARE_OP_ALWAYS, .stencil_pass = VK_STENCIL_OP_KEEP },

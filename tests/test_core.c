@@ -1,0 +1,93 @@
+/* core: errors, logging sink, queue, paths. */
+#include <string.h>
+
+#include "core.h"
+#include "t.h"
+
+T_TEST(strerror_names_every_code)
+{
+    T_ASSERT_STR_CONTAINS(core_strerror(CORE_OK), "success");
+    T_ASSERT_STR_CONTAINS(core_strerror(CORE_EPARSE), "parse");
+    T_ASSERT_STR_CONTAINS(core_strerror(CORE_EAGAIN), "temporarily");
+    T_ASSERT_STR_CONTAINS(core_strerror(12345), "unknown");
+}
+
+static char g_line[256];
+static core_log_level g_lvl;
+static void sink(core_log_level level, const char *module, const char *message, void *user)
+{
+    (void)user;
+    g_lvl = level;
+    snprintf(g_line, sizeof g_line, "%s|%s", module, message);
+}
+
+T_TEST(log_goes_to_sink_with_level_and_module)
+{
+    core_log_set_sink(sink, NULL);
+    core_log(CORE_LOG_WARN, "level", "file.json:%d: odd", 7);
+    core_log_set_sink(NULL, NULL);
+    T_ASSERT_EQ(g_lvl, CORE_LOG_WARN);
+    T_ASSERT(strcmp(g_line, "level|file.json:7: odd") == 0);
+    T_ASSERT(strcmp(core_log_level_name(CORE_LOG_WARN), "warn") == 0);
+}
+
+T_TEST(log_drops_lines_above_the_level)
+{
+    g_line[0] = '\0';
+    core_log_set_sink(sink, NULL);
+    core_log(CORE_LOG_DEBUG, "x", "hidden");
+    core_log_set_sink(NULL, NULL);
+    T_ASSERT_EQ(g_line[0], '\0');
+}
+
+T_TEST(queue_push_when_full_returns_eagain)
+{
+    core_queue *q = core_queue_create(2);
+    int a = 1, b = 2, c = 3;
+    T_ASSERT_EQ(core_queue_push(q, &a), CORE_OK);
+    T_ASSERT_EQ(core_queue_push(q, &b), CORE_OK);
+    T_ASSERT_EQ(core_queue_push(q, &c), CORE_EAGAIN);
+    void *out;
+    T_ASSERT(core_queue_try_pop(q, &out) && out == &a);
+    T_ASSERT_EQ(core_queue_push(q, &c), CORE_OK);
+    T_ASSERT(core_queue_try_pop(q, &out) && out == &b);
+    T_ASSERT(core_queue_try_pop(q, &out) && out == &c);
+    T_ASSERT(!core_queue_try_pop(q, &out));
+    core_queue_destroy(q);
+}
+
+T_TEST(queue_close_wakes_waiters_and_refuses_pushes)
+{
+    core_queue *q = core_queue_create(4);
+    core_queue_close(q);
+    void *out;
+    uint64_t t0 = core_time_ns();
+    T_ASSERT(!core_queue_pop_wait(q, &out, 2000));
+    T_ASSERT((core_time_ns() - t0) < 1000000000ull); // did not wait the full timeout
+    int a;
+    T_ASSERT_EQ(core_queue_push(q, &a), CORE_ECLOSED);
+    core_queue_destroy(q);
+}
+
+T_TEST(paths_join_relative_to_the_folder)
+{
+    char d[64], j[128];
+    core_path_dir("levels/atrium/atrium.json", d, sizeof d);
+    T_ASSERT(strcmp(d, "levels/atrium") == 0);
+    core_path_dir("atrium.json", d, sizeof d);
+    T_ASSERT(strcmp(d, ".") == 0);
+    core_path_join("levels/atrium", "../shared/x.obj", j, sizeof j);
+    T_ASSERT(strcmp(j, "levels/atrium/../shared/x.obj") == 0);
+    core_path_join("levels/atrium", "/abs/x.obj", j, sizeof j);
+    T_ASSERT(strcmp(j, "/abs/x.obj") == 0);
+}
+
+T_TEST(try_alloc_refuses_overflowing_sizes)
+{
+    T_ASSERT(core_try_alloc(SIZE_MAX / 2, 4) == NULL);
+    void *p = core_try_alloc(10, 10);
+    T_ASSERT(p != NULL);
+    core_free(p);
+}
+
+int main(int argc, char **argv) { return t_main(argc, argv); }

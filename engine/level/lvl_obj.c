@@ -28,6 +28,7 @@
 #include "obj_shim.h"
 
 #define MAX_UNKNOWN_KEYWORDS 8 /* distinct unknown OBJ keywords warned about */
+#define MAX_DOT_WARNINGS 5     /* lone-trailing-dot lines warned about, per file */
 
 /* ---- text: lines, tokens, numbers ------------------------------------------------ */
 typedef struct line_iter {
@@ -175,6 +176,7 @@ typedef struct obj_scan {
     size_t use_count, use_cap;
     uint64_t v, vt, vn;      /* counts so far */
     uint64_t faces, tris;
+    int dots;                /* lone trailing dots seen */
     char unknown[MAX_UNKNOWN_KEYWORDS][16];
     int unknown_count;
     char *err;
@@ -198,7 +200,7 @@ static int scan_fail(obj_scan *sc, int line, int code, const char *fmt, ...)
  * to blanks in the copy at out[base + offset]. */
 static int scan_numbers(const char *file, int line, const char *what, const char *text,
                         size_t len, size_t pos, int min, int max, double *vals, char *patch,
-                        char *err, size_t err_size)
+                        int *dots, char *err, size_t err_size)
 {
     tok t;
     int n = 0;
@@ -217,9 +219,11 @@ static int scan_numbers(const char *file, int line, const char *what, const char
                              "%s:%d: %s: \"%.*s\" is out of range (not a finite float)", file,
                              line, what, (int)CORE_MIN(t.n, 40), t.p);
         case NUM_TRAILING_DOT:
-            core_log(CORE_LOG_WARN, "level",
-                     "%s:%d: lone trailing '.' after the number \"%.*s\" (read as %.*s)", file,
-                     line, (int)CORE_MIN(t.n, 40), t.p, (int)CORE_MIN(t.n - 1, 40), t.p);
+            // One line each for the first few; lvl__obj_load sums up the rest.
+            if ((*dots)++ < MAX_DOT_WARNINGS)
+                core_log(CORE_LOG_WARN, "level",
+                         "%s:%d: lone trailing '.' after the number \"%.*s\" (read as %.*s)",
+                         file, line, (int)CORE_MIN(t.n, 40), t.p, (int)CORE_MIN(t.n - 1, 40), t.p);
             if (patch) patch[t.off + t.n - 1] = ' ';
             break;
         case NUM_OK:
@@ -371,16 +375,16 @@ static int scan_obj(obj_scan *sc, const char *text, size_t len, const char *dir)
             sb_put(&sc->out, line, end);
             char *patch = sc->out.p + at;
             if (kw.n == 1) {
-                rc = scan_numbers(sc->file, it.no, "v", line, end, pos, 3, 7, NULL, patch, sc->err,
-                                  sc->err_size);
+                rc = scan_numbers(sc->file, it.no, "v", line, end, pos, 3, 7, NULL, patch,
+                                  &sc->dots, sc->err, sc->err_size);
                 sc->v++;
             } else if (kw.p[1] == 'n') {
-                rc = scan_numbers(sc->file, it.no, "vn", line, end, pos, 3, 3, NULL, patch, sc->err,
-                                  sc->err_size);
+                rc = scan_numbers(sc->file, it.no, "vn", line, end, pos, 3, 3, NULL, patch,
+                                  &sc->dots, sc->err, sc->err_size);
                 sc->vn++;
             } else {
-                rc = scan_numbers(sc->file, it.no, "vt", line, end, pos, 1, 3, NULL, patch, sc->err,
-                                  sc->err_size);
+                rc = scan_numbers(sc->file, it.no, "vt", line, end, pos, 1, 3, NULL, patch,
+                                  &sc->dots, sc->err, sc->err_size);
                 sc->vt++;
             }
             if (rc) return rc;
@@ -477,7 +481,7 @@ typedef struct mtl_scan {
 } mtl_scan;
 
 static int scan_mtl(mtl_scan *ms, uint32_t file_index, const char *file, const char *text,
-                    size_t len, char *err, size_t err_size)
+                    size_t len, int *dots, char *err, size_t err_size)
 {
     const char *nul = memchr(text, '\0', len);
     if (nul)
@@ -541,7 +545,7 @@ static int scan_mtl(mtl_scan *ms, uint32_t file_index, const char *file, const c
             size_t p2 = pos;
             while (next_tok(line, end, &p2, &t)) got++;
             int want = got == 1 ? 1 : 3;
-            rc = scan_numbers(file, it.no, what, line, end, pos, want, want, v, NULL, err, err_size);
+            rc = scan_numbers(file, it.no, what, line, end, pos, want, want, v, NULL, dots, err, err_size);
             if (rc) return rc;
             if (got == 1) v[1] = v[2] = v[0];
             if (v[0] < 0 || v[1] < 0 || v[2] < 0)
@@ -555,7 +559,7 @@ static int scan_mtl(mtl_scan *ms, uint32_t file_index, const char *file, const c
             double v = 0;
             char what[4];
             snprintf(what, sizeof what, "%.*s", (int)kw.n, kw.p);
-            rc = scan_numbers(file, it.no, what, line, end, pos, 1, 1, &v, NULL, err, err_size);
+            rc = scan_numbers(file, it.no, what, line, end, pos, 1, 1, &v, NULL, dots, err, err_size);
             if (rc) return rc;
             if (what[1] == 's' && v < 0)
                 return lvl__fail(err, err_size, CORE_ERANGE, "%s:%d: Ns: must be >= 0", file, it.no);
@@ -759,10 +763,13 @@ typedef struct objmap {
     uint32_t *canon;     /* per shape: the first shape with the same name */
 } objmap;
 
+/* mat_of maps the shim's material ids to scene materials; default_mat (one
+ * past the MTL's) is added here when a kept triangle needs it. */
 static int build_geometry(scn_scene *s, const obj_shim_mesh *m, const uint32_t *mat_of,
                           uint32_t default_mat, const char *file, char *err, size_t err_size)
 {
-    uint32_t nmat = s->material_count;
+    CORE_ASSERT(default_mat == s->material_count);
+    uint32_t nmat = s->material_count + 1;
     bool *used = core_calloc(nmat, sizeof *used);
     bool *rough = core_calloc(nmat, sizeof *rough); // some face lacks usable vn
     uint8_t *drop = core_calloc(m->tri_count ? m->tri_count : 1, 1);
@@ -835,7 +842,12 @@ static int build_geometry(scn_scene *s, const obj_shim_mesh *m, const uint32_t *
                        "%s: no faces left (all %u triangles are degenerate)", file, degenerate);
         goto done;
     }
-    for (uint32_t i = 0; i < nmat; i++) s->materials[i].smooth = used[i] && !rough[i];
+    if (used[default_mat]) {
+        scn_material def;
+        material_default(&def, s);
+        scn_add_material(s, &def);
+    }
+    for (uint32_t i = 0; i < s->material_count; i++) s->materials[i].smooth = used[i] && !rough[i];
 
     // Pass 2: vertices (shared by equal keys) and triangles.
     size_t corners = (size_t)kept * 3, size = 16;
@@ -900,6 +912,13 @@ done:
 }
 
 /* ---- entry --------------------------------------------------------------------------------- */
+static void summarise_dots(const char *file, int dots)
+{
+    if (dots > MAX_DOT_WARNINGS)
+        core_log(CORE_LOG_WARN, "level", "%s: %d more lines with a lone trailing '.' (%d in all)",
+                 file, dots - MAX_DOT_WARNINGS, dots);
+}
+
 /* A UTF-8 byte order mark (some Windows exporters write one) reads as blanks. */
 static void blank_bom(char *text, size_t len)
 {
@@ -929,6 +948,7 @@ int lvl__obj_load(scn_scene *s, const char *obj_path, const char *ref, char *err
     core_free(text);
     text = NULL;
     if (rc) goto done;
+    summarise_dots(obj_path, sc.dots);
 
     for (size_t i = 0; i < sc.mtl_count; i++) {
         char *mtl = NULL;
@@ -940,8 +960,10 @@ int lvl__obj_load(scn_scene *s, const char *obj_path, const char *ref, char *err
             goto done;
         }
         blank_bom(mtl, mlen);
-        rc = scan_mtl(&ms, (uint32_t)i, sc.mtls[i].path, mtl, mlen, err, err_size);
+        int dots = 0;
+        rc = scan_mtl(&ms, (uint32_t)i, sc.mtls[i].path, mtl, mlen, &dots, err, err_size);
         core_free(mtl);
+        if (!rc) summarise_dots(sc.mtls[i].path, dots);
         if (rc) goto done;
         sb_put(&ms.out, "\n", 1);
     }
@@ -981,9 +1003,6 @@ int lvl__obj_load(scn_scene *s, const char *obj_path, const char *ref, char *err
 
     // Materials: every MTL material in order, then the default grey if used.
     mat_of = core_malloc((mesh.material_count ? mesh.material_count : 1) * sizeof *mat_of);
-    bool need_default = false;
-    for (uint32_t t = 0; t < mesh.tri_count; t++)
-        if (mesh.tri_material[t] < 0 || (uint32_t)mesh.tri_material[t] >= ms.count) need_default = true;
     for (size_t i = 0; i < ms.count; i++) {
         const obj_shim_material *sm = &mesh.materials[i];
         const mtl_rec *rec = &ms.recs[i];
@@ -1011,14 +1030,9 @@ int lvl__obj_load(scn_scene *s, const char *obj_path, const char *ref, char *err
         mat_of[i] = scn_add_material(s, &mat);
     }
     // Anything tinyobjloader adds beyond the MTL's own (an unnamed material
-    // when the MTL text has no newmtl) is never named by a usemtl we let through.
-    for (uint32_t i = (uint32_t)ms.count; i < mesh.material_count; i++) mat_of[i] = UINT32_MAX;
-    uint32_t default_mat = UINT32_MAX;
-    if (need_default) {
-        scn_material def;
-        material_default(&def, s);
-        default_mat = scn_add_material(s, &def);
-    }
+    // when the MTL text has no newmtl) is never named by a usemtl we let
+    // through; map it to the default grey all the same.
+    uint32_t default_mat = s->material_count; // added by build_geometry if used
     for (uint32_t i = (uint32_t)ms.count; i < mesh.material_count; i++) mat_of[i] = default_mat;
 
     rc = build_geometry(s, &mesh, mat_of, default_mat, obj_path, err, err_size);

@@ -156,6 +156,34 @@ const scn_camera *scn_find_camera(const scn_scene *s, const char *name)
     return NULL;
 }
 
+scn_scene *scn_copy_raw(const scn_scene *s)
+{
+    scn_scene *d = scn_create();
+    memcpy(d->path, s->path, sizeof d->path);
+    memcpy(d->name, s->name, sizeof d->name);
+    for (uint32_t i = 0; i < s->material_count; i++) scn_add_material(d, &s->materials[i]);
+    for (uint32_t i = 0; i < s->texture_count; i++) {
+        scn_texture t = s->textures[i];
+        size_t bytes = (size_t)t.width * t.height * 4;
+        t.rgba = memcpy(core_malloc(bytes), s->textures[i].rgba, bytes);
+        scn_add_texture(d, &t);
+    }
+    for (uint32_t i = 0; i < s->object_count; i++) scn_add_object(d, s->objects[i].name);
+    for (uint32_t i = 0; i < s->vertex_count; i++) scn_add_vertex(d, &s->vertices[i]);
+    for (uint32_t t = 0; t < s->tri_count; t++)
+        scn_add_triangle(d, s->indices[t * 3], s->indices[t * 3 + 1], s->indices[t * 3 + 2], s->tri_material[t],
+                         s->tri_object[t]);
+    for (uint32_t i = 0; i < s->light_count; i++) scn_add_light(d, &s->lights[i]);
+    for (uint32_t i = 0; i < s->camera_count; i++) scn_add_camera(d, &s->cameras[i]);
+    for (uint32_t i = 0; i < s->mover_count; i++) scn_add_mover(d, &s->movers[i]);
+    d->spawn = s->spawn;
+    d->has_spawn = s->has_spawn;
+    memcpy(d->ambient, s->ambient, sizeof d->ambient);
+    memcpy(d->background, s->background, sizeof d->background);
+    d->max_depth = s->max_depth;
+    return d;
+}
+
 void scn_count(const scn_scene *s, scn_counts *out)
 {
     memset(out, 0, sizeof *out);

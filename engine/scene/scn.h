@@ -204,6 +204,11 @@ int32_t scn_find_material(const scn_scene *s, const char *name);
 /* The camera "name", or NULL. */
 const scn_camera *scn_find_camera(const scn_scene *s, const char *name);
 
+/* A new, unfinalised scene holding the same loaded data as s (geometry,
+ * materials, textures, lights, cameras, movers, settings), to which more can
+ * be added before scn_finalize: tests add sentinels to shipped levels. */
+scn_scene *scn_copy_raw(const scn_scene *s);
+
 /* Binds movers to objects, finds portals, builds chunks and the texture
  * array, computes bounds and the content hash. Returns 0, or CORE_EINVAL with
  * one message in err (a mover naming no object, no triangles). */

@@ -1,0 +1,44 @@
+# Mirage's tests. Suites: unit (pure CPU), embree, gpu (lavapipe, validation
+# on), window (Xvfb), cli. `meson test --setup sanitize` in an
+# -Db_sanitize=address,undefined build runs them all under ASan/UBSan.
+lvp_icd = '/usr/share/vulkan/icd.d/lvp_icd.x86_64.json'
+test_env = environment({
+  'MIRAGE_VALIDATION': '1',
+  'VK_ICD_FILENAMES': lvp_icd,
+  'MIRAGE_BIN': mirage_exe.full_path(),
+  'MIRAGE_SOURCE': meson.project_source_root(),
+})
+
+unit_tests = {
+  'core': [files('test_core.c'), [core_dep]],
+  'math': [files('test_math.c'), [core_dep]],
+  'portal': [files('test_portal.c'), [portal_dep]],
+  'scene': [files('test_scene.c'), [scene_dep]],
+  'level': [files('test_level.c'), [level_dep]],
+}
+foreach name, t : unit_tests
+  exe = executable('test_' + name, t[0], dependencies: t[1])
+  test(name, exe, protocol: 'tap', suite: 'unit', env: test_env, timeout: 120)
+endforeach
+
+test_ray = executable('test_ray', 'test_ray.c', '../engine/app/app_move.c',
+  include_directories: include_directories('../engine/app'),
+  dependencies: [ray_dep])
+test('ray', test_ray, protocol: 'tap', suite: 'embree', env: test_env, timeout: 120)
+
+# SPIR-V of every shader passes spirv-val.
+spirv_val = find_program('spirv-val', required: false)
+if spirv_val.found()
+  foreach spv : shader_spv
+    test('spirv-val ' + spv.full_path().split('/')[-1], spirv_val,
+      args: ['--target-env', 'vulkan1.3', spv], suite: 'unit')
+  endforeach
+endif
+
+gpu_tests = {
+  'frames': files('test_frames.c'),
+}
+foreach name, src : gpu_tests
+  exe = executable('test_' + name, src, dependencies: [render_dep, level_dep, stb_dep, cglm_dep])
+  test(name, exe, protocol: 'tap', suite: 'gpu', env: test_env, timeout: 600)
+endforeach

@@ -1,0 +1,416 @@
+/* GPU frame tests on lavapipe, validation layer on: planar mirrors against an
+ * independent construction, blending and the depth limit, exact unlit
+ * values, image orientation, and leaks behind mirrors.
+ *
+ * The independent construction: the world seen in a planar mirror must equal
+ * the world explicitly reflected on the CPU (by this file's own z -> -z in
+ * the mirror's frame, then a rigid transform), seen through an opening of the
+ * mirror's shape cut in the wall. It shares no reflection, clip or stencil
+ * code with the renderer. For two parallel facing mirrors the explicit
+ * construction is the unfolded corridor: copies of the room tiling space,
+ * each seen through the previous one's opening, the last opening closed in
+ * black (the depth limit shows a Ks = 1 mirror's own share: nothing).
+ */
+#include <stdio.h>
+
+#include "gpu_util.h"
+
+#define FW 320
+#define FH 240
+
+static const rdr_settings k_unlit = { RDR_METHOD_VOBJ, RDR_SHADING_UNLIT, 1 };
+
+/* ---- the mirror room ------------------------------------------------------------
+ * Local frame: the mirror wall is the plane z = 0, the room is z in [0, 5]. */
+typedef struct room_mats {
+    uint32_t floor_a, floor_b, ceiling, left, right, back[3], red, green, yellow, ring, mirror, black;
+} room_mats;
+
+static room_mats room_materials(bld *b)
+{
+    room_mats m;
+    m.floor_a = bld_mat(b, "floor_a", SCN_MAT_DIFFUSE, 0.8f, 0.8f, 0.7f, 0);
+    m.floor_b = bld_mat(b, "floor_b", SCN_MAT_DIFFUSE, 0.2f, 0.25f, 0.3f, 0);
+    m.ceiling = bld_mat(b, "ceiling", SCN_MAT_DIFFUSE, 0.9f, 0.9f, 0.95f, 0);
+    m.left = bld_mat(b, "left", SCN_MAT_DIFFUSE, 0.6f, 0.3f, 0.1f, 0);
+    m.right = bld_mat(b, "right", SCN_MAT_DIFFUSE, 0.1f, 0.4f, 0.6f, 0);
+    m.back[0] = bld_mat(b, "back0", SCN_MAT_DIFFUSE, 0.7f, 0.7f, 0.2f, 0);
+    m.back[1] = bld_mat(b, "back1", SCN_MAT_DIFFUSE, 0.3f, 0.7f, 0.3f, 0);
+    m.back[2] = bld_mat(b, "back2", SCN_MAT_DIFFUSE, 0.5f, 0.2f, 0.6f, 0);
+    m.red = bld_mat(b, "red", SCN_MAT_DIFFUSE, 0.9f, 0.1f, 0.1f, 0);
+    m.green = bld_mat(b, "green", SCN_MAT_DIFFUSE, 0.1f, 0.8f, 0.2f, 0);
+    m.yellow = bld_mat(b, "yellow", SCN_MAT_DIFFUSE, 0.95f, 0.85f, 0.1f, 0);
+    m.ring = bld_mat(b, "ring", SCN_MAT_DIFFUSE, 0.45f, 0.45f, 0.45f, 0);
+    m.mirror = bld_mat(b, "mirror", SCN_MAT_MIRROR, 0.3f, 0.6f, 0.9f, 1.0f);
+    m.black = bld_mat(b, "black", SCN_MAT_DIFFUSE, 0, 0, 0, 0);
+    return m;
+}
+
+/* Everything of a room of length len except its end walls, mapped by b's z map. */
+static void room_contents(bld *b, const room_mats *m, uint32_t obj, float hw, float len)
+{
+    // A checkered floor, so that a wrong reflection shows.
+    int nx = 6, nz = (int)len;
+    for (int i = 0; i < nx; i++)
+        for (int k = 0; k < nz; k++) {
+            float x0 = -hw + 2 * hw * (float)i / (float)nx, x1 = -hw + 2 * hw * (float)(i + 1) / (float)nx;
+            float z0 = len * (float)k / (float)nz, z1 = len * (float)(k + 1) / (float)nz;
+            bld_quad(b, (i + k) % 2 ? m->floor_a : m->floor_b, obj, (float[3]){ x0, 0, z0 }, (float[3]){ x1, 0, z0 },
+                     (float[3]){ x1, 0, z1 }, (float[3]){ x0, 0, z1 });
+        }
+    bld_quad(b, m->ceiling, obj, (float[3]){ -hw, 3, 0 }, (float[3]){ hw, 3, 0 }, (float[3]){ hw, 3, len },
+             (float[3]){ -hw, 3, len });
+    bld_quad(b, m->left, obj, (float[3]){ -hw, 0, 0 }, (float[3]){ -hw, 3, 0 }, (float[3]){ -hw, 3, len },
+             (float[3]){ -hw, 0, len });
+    // The right wall in three bands, so that depth in the mirror is visible.
+    for (int k = 0; k < 3; k++) {
+        float y0 = (float)k, y1 = (float)k + 1;
+        bld_quad(b, m->back[k], obj, (float[3]){ hw, y0, 0 }, (float[3]){ hw, y1, 0 }, (float[3]){ hw, y1, len },
+                 (float[3]){ hw, y0, len });
+    }
+    bld_box(b, m->red, obj, -hw + 1.2f, 0, 1.5f, -hw + 2.0f, 0.8f, 2.3f);
+    bld_box(b, m->green, obj, hw - 0.5f, 0, len - 2.0f, hw - 0.2f, 2.6f, len - 1.7f);
+    bld_box(b, m->yellow, obj, -hw + 0.3f, 1.9f, 1.0f, -hw + 1.1f, 2.5f, 1.8f);
+}
+
+/* The far end wall (z = len) of a single-mirror room: vertical stripes. */
+static void room_back(bld *b, const room_mats *m, uint32_t obj, float hw, float len)
+{
+    for (int i = 0; i < 6; i++) {
+        float x0 = -hw + 2 * hw * (float)i / 6, x1 = -hw + 2 * hw * (float)(i + 1) / 6;
+        bld_quad(b, m->back[i % 3], obj, (float[3]){ x0, 0, len }, (float[3]){ x1, 0, len }, (float[3]){ x1, 3, len },
+                 (float[3]){ x0, 3, len });
+    }
+}
+
+static void tilt(mat4 xf)
+{
+    glm_mat4_identity(xf);
+    glm_translate(xf, (vec3){ 1.0f, 0.2f, -2.0f });
+    glm_rotate(xf, glm_rad(25), (vec3){ 0, 1, 0 });
+    glm_rotate(xf, glm_rad(4), (vec3){ 1, 0, 0 });
+}
+
+#define HEX_N 6
+#define HEX_R 1.1f
+#define HEX_CY 1.5f
+
+/* A: the room with a hexagonal mirror in the wall z = 0. B: the same room
+ * with a hexagonal opening there, and the room reflected behind it. */
+static scn_scene *single_mirror_scene(bool explicit_copy)
+{
+    scn_scene *s = scn_create();
+    snprintf(s->path, sizeof s->path, "single-mirror-%s", explicit_copy ? "explicit" : "mirror");
+    bld b;
+    bld_init(&b, s);
+    tilt(b.xf);
+    room_mats m = room_materials(&b);
+    uint32_t obj = scn_add_object(s, "room");
+    room_contents(&b, &m, obj, 3, 5);
+    room_back(&b, &m, obj, 3, 5);
+    bld_ring(&b, m.ring, obj, -3, 0, 3, 3, HEX_N, 0, HEX_CY, HEX_R, 0);
+    if (explicit_copy) {
+        b.zs = -1; // the reflection, by construction
+        uint32_t copy = scn_add_object(s, "reflected");
+        room_contents(&b, &m, copy, 3, 5);
+        room_back(&b, &m, copy, 3, 5);
+    } else {
+        uint32_t mo = scn_add_object(s, "mirror");
+        bld_polygon(&b, m.mirror, mo, HEX_N, 0, HEX_CY, HEX_R, 0);
+    }
+    char err[256];
+    CORE_ASSERT(scn_finalize(s, err, sizeof err) == CORE_OK);
+    return s;
+}
+
+/* Local (room frame) point to world. */
+static void to_world(const float l[3], float w[3])
+{
+    mat4 xf;
+    tilt(xf);
+    glm_mat4_mulv3(xf, (float *)l, 1.0f, w);
+}
+
+static scn_view local_view(const float eye[3], const float at[3], float fov)
+{
+    scn_view v;
+    to_world(eye, v.eye);
+    to_world(at, v.at);
+    mat4 xf;
+    tilt(xf);
+    glm_mat4_mulv3(xf, (vec3){ 0, 1, 0 }, 0.0f, v.up);
+    v.fov_deg = fov;
+    return v;
+}
+
+/* Poses in the room frame looking towards the mirror wall z = 0. */
+static const float k_poses[][6] = {
+    { 0, 1.6f, 4.0f, 0, 1.5f, 0 },        { 0.8f, 1.7f, 3.0f, -0.3f, 1.4f, 0 },
+    { -2.0f, 1.2f, 2.0f, 0.5f, 1.6f, 0 }, { 2.5f, 2.5f, 4.5f, -1.0f, 1.0f, 0 },
+    { 0.2f, 1.5f, 1.0f, 0.1f, 1.5f, 0 },  { -1.0f, 0.5f, 3.5f, 0.5f, 2.0f, 0 },
+    { 1.5f, 1.6f, 0.6f, -2.5f, 1.4f, 0 }, // oblique, close to the wall
+    { 0, 1.5f, 0.001f, 0, 1.5f, -1 },     // a millimetre from the mirror
+    { 2.8f, 1.5f, 0.3f, -2.8f, 1.5f, 0.05f }, // grazing along the wall
+};
+
+T_TEST(planar_mirror_equals_the_explicitly_reflected_room)
+{
+    scn_scene *a = single_mirror_scene(false), *b = single_mirror_scene(true);
+    gpu_ctx ca, cb;
+    gpu_ctx_begin(&ca, a, FW, FH, 1);
+    gpu_ctx_begin(&cb, b, FW, FH, 1);
+    rdr_settings flat_b = { RDR_METHOD_FLAT, RDR_SHADING_UNLIT, 0 };
+    double worst_mean = 0, worst_frac = 0;
+    for (size_t i = 0; i < CORE_COUNTOF(k_poses); i++) {
+        scn_view v = local_view(k_poses[i], k_poses[i] + 3, 60);
+        rdr_stats st;
+        img ia = gpu_ctx_render(&ca, &v, k_unlit, &st), ib = gpu_ctx_render(&cb, &v, flat_b, NULL);
+        if (i < 7) T_ASSERT(st.portals_visible == 1);
+        T_ASSERT(img_distinct_colours(&ia, 8) >= (i == 7 ? 2u : 6u)); // not a blank frame
+        char name[64];
+        snprintf(name, sizeof name, "mirror_%zu_a", i);
+        img_dump(&ia, name);
+        snprintf(name, sizeof name, "mirror_%zu_b", i);
+        img_dump(&ib, name);
+        img_diff d = img_compare(&ia, &ib, 16);
+        if (d.mean_abs > worst_mean) worst_mean = d.mean_abs;
+        if (d.frac_over > worst_frac) worst_frac = d.frac_over;
+        // Stated tolerance: at most 0.2 % of pixels off by more than 16 levels
+        // (edge pixels whose coverage flips under float rounding of the two
+        // constructions), and a mean difference under half a level.
+        T_ASSERT_LE(d.frac_over, 0.002);
+        T_ASSERT_LE(d.mean_abs, 0.5);
+        img_free(&ia);
+        img_free(&ib);
+    }
+    printf("# single mirror: worst mean |diff| %.4f levels, worst %.4f %% pixels over 16\n", worst_mean,
+           worst_frac * 100);
+    gpu_ctx_end(&ca);
+    gpu_ctx_end(&cb);
+    scn_destroy(a);
+    scn_destroy(b);
+    gpu_assert_no_validation_messages();
+}
+
+/* ---- facing mirrors: the unfolded corridor ------------------------------------ */
+#define CL 6.0f  /* corridor length */
+#define CW 2.0f  /* half width */
+
+static scn_scene *facing_scene(int explicit_depth)
+{
+    scn_scene *s = scn_create();
+    snprintf(s->path, sizeof s->path, "facing-%d", explicit_depth);
+    bld b;
+    bld_init(&b, s);
+    room_mats m = room_materials(&b);
+    uint32_t obj = scn_add_object(s, "room");
+    room_contents(&b, &m, obj, CW, CL);
+    bld_ring(&b, m.ring, obj, -CW, 0, CW, 3, HEX_N, 0, HEX_CY, 1.0f, 0);
+    bld_ring(&b, m.ring, obj, -CW, 0, CW, 3, HEX_N, 0, HEX_CY, 1.0f, CL);
+    if (explicit_depth == 0) {
+        uint32_t ma = scn_add_object(s, "mirror_a"), mb = scn_add_object(s, "mirror_b");
+        bld_polygon(&b, m.mirror, ma, HEX_N, 0, HEX_CY, 1.0f, 0);
+        bld_polygon(&b, m.mirror, mb, HEX_N, 0, HEX_CY, 1.0f, CL);
+    } else {
+        uint32_t copy = scn_add_object(s, "copies");
+        for (int j = -explicit_depth; j <= explicit_depth; j++) {
+            if (j == 0) continue;
+            // Slab j holds the room mirrored (odd j) or shifted (even j).
+            b.zs = (j % 2) ? -1.0f : 1.0f;
+            b.zo = (j % 2) ? (float)(j + 1) * CL : (float)j * CL;
+            room_contents(&b, &m, copy, CW, CL);
+            // Its far end: the boundary away from the real room.
+            float far_local = j < 0 ? ((j % 2) ? CL : 0) : ((j % 2) ? 0 : CL);
+            bld_ring(&b, m.ring, copy, -CW, 0, CW, 3, HEX_N, 0, HEX_CY, 1.0f, far_local);
+            if (abs(j) == explicit_depth) bld_polygon(&b, m.black, copy, HEX_N, 0, HEX_CY, 1.0f, far_local);
+        }
+    }
+    char err[256];
+    CORE_ASSERT(scn_finalize(s, err, sizeof err) == CORE_OK);
+    return s;
+}
+
+T_TEST(facing_mirrors_equal_the_unfolded_corridor_at_each_depth)
+{
+    scn_scene *a = facing_scene(0);
+    gpu_ctx ca;
+    gpu_ctx_begin(&ca, a, FW, FH, 1);
+    const float poses[][6] = {
+        { 0.3f, 1.5f, 5.5f, -0.1f, 1.45f, 0 },
+        { -0.8f, 1.7f, 3.0f, 0.4f, 1.3f, 0 },
+        { 0.5f, 1.2f, 1.5f, -0.5f, 1.8f, CL }, // towards the other mirror
+        { 0.8f, 2.2f, 5.0f, -0.4f, 1.3f, 0 },
+    };
+    for (int depth = 1; depth <= 3; depth++) {
+        scn_scene *b = facing_scene(depth);
+        gpu_ctx cb;
+        gpu_ctx_begin(&cb, b, FW, FH, 1);
+        for (size_t i = 0; i < CORE_COUNTOF(poses); i++) {
+            scn_view v = view_of(poses[i][0], poses[i][1], poses[i][2], poses[i][3], poses[i][4], poses[i][5], 60);
+            rdr_settings set = { RDR_METHOD_VOBJ, RDR_SHADING_UNLIT, depth };
+            rdr_stats st;
+            img ia = gpu_ctx_render(&ca, &v, set, &st);
+            img ib = gpu_ctx_render(&cb, &v, (rdr_settings){ RDR_METHOD_FLAT, RDR_SHADING_UNLIT, 0 }, NULL);
+            T_ASSERT_EQ(st.depth_reached, (uint32_t)depth);
+            char name[64];
+            snprintf(name, sizeof name, "facing_d%d_%zu_a", depth, i);
+            img_dump(&ia, name);
+            snprintf(name, sizeof name, "facing_d%d_%zu_b", depth, i);
+            img_dump(&ib, name);
+            img_diff d = img_compare(&ia, &ib, 16);
+            printf("# facing depth %d pose %zu: mean |diff| %.4f, %.4f %% over 16\n", depth, i, d.mean_abs,
+                   d.frac_over * 100);
+            // Deeper copies are smaller on screen, so more of their pixels are
+            // edges: the stated tolerance is 0.3 % of pixels and 0.75 levels.
+            T_ASSERT_LE(d.frac_over, 0.003);
+            T_ASSERT_LE(d.mean_abs, 0.75);
+            img_free(&ia);
+            img_free(&ib);
+        }
+        gpu_ctx_end(&cb);
+        scn_destroy(b);
+    }
+    gpu_ctx_end(&ca);
+    scn_destroy(a);
+    gpu_assert_no_validation_messages();
+}
+
+/* ---- blending, the depth limit, exact values ------------------------------------- */
+/* A blue box room (inside faces), a mirror of Kd (1, 0, 0) and Ks (0.5, 0.25, 1). */
+static scn_scene *blend_scene(void)
+{
+    scn_scene *s = scn_create();
+    snprintf(s->path, sizeof s->path, "blend");
+    bld b;
+    bld_init(&b, s);
+    uint32_t blue = bld_mat(&b, "blue", SCN_MAT_DIFFUSE, 0, 0, 1, 0);
+    scn_material mm = { .name = "mirror", .kind = SCN_MAT_MIRROR, .kd = { 1, 0, 0 }, .ks = { 0.5f, 0.25f, 1.0f },
+                        .texture = -1 };
+    uint32_t mir = scn_add_material(s, &mm);
+    uint32_t o = scn_add_object(s, "room");
+    bld_box(&b, blue, o, -5, -5, -5, 5, 5, 5);
+    uint32_t mo = scn_add_object(s, "mirror");
+    bld_quad(&b, mir, mo, (float[3]){ -2, -2, -3 }, (float[3]){ 2, -2, -3 }, (float[3]){ 2, 2, -3 },
+             (float[3]){ -2, 2, -3 });
+    char err[256];
+    CORE_ASSERT(scn_finalize(s, err, sizeof err) == CORE_OK);
+    return s;
+}
+
+static const uint8_t *centre(const img *i) { return &i->px[((size_t)(i->h / 2) * i->w + i->w / 2) * 4]; }
+
+T_TEST(mirror_blends_its_own_colour_by_one_minus_ks)
+{
+    scn_scene *s = blend_scene();
+    gpu_ctx c;
+    gpu_ctx_begin(&c, s, 64, 48, 1);
+    scn_view v = view_of(0.1f, 0.2f, 2, 0, 0, -3, 60);
+    img i = gpu_ctx_render(&c, &v, (rdr_settings){ RDR_METHOD_VOBJ, RDR_SHADING_UNLIT, 1 }, NULL);
+    const uint8_t *p = centre(&i);
+    // (1 - Ks) * Kd + Ks * reflected, reflected = the blue wall behind the eye.
+    T_ASSERT_NEAR(p[0], 127.5, 1.0);
+    T_ASSERT_EQ(p[1], 0);
+    T_ASSERT_EQ(p[2], 255);
+    img_free(&i);
+    gpu_ctx_end(&c);
+    scn_destroy(s);
+    gpu_assert_no_validation_messages();
+}
+
+T_TEST(mirror_at_the_depth_limit_shows_only_its_own_share)
+{
+    scn_scene *s = blend_scene();
+    gpu_ctx c;
+    gpu_ctx_begin(&c, s, 64, 48, 1);
+    scn_view v = view_of(0.1f, 0.2f, 2, 0, 0, -3, 60);
+    rdr_stats st;
+    img i = gpu_ctx_render(&c, &v, (rdr_settings){ RDR_METHOD_VOBJ, RDR_SHADING_UNLIT, 0 }, &st);
+    const uint8_t *p = centre(&i);
+    T_ASSERT_NEAR(p[0], 127.5, 1.0); // (1 - 0.5) * 1
+    T_ASSERT_EQ(p[1], 0);
+    T_ASSERT_EQ(p[2], 0);            // Ks = 1 in blue: nothing of its own
+    T_ASSERT_EQ(st.portal_nodes, 0);
+    img_free(&i);
+    // --method flat: the mirror is an ordinary surface: its Kd.
+    i = gpu_ctx_render(&c, &v, (rdr_settings){ RDR_METHOD_FLAT, RDR_SHADING_UNLIT, 3 }, NULL);
+    p = centre(&i);
+    T_ASSERT_EQ(p[0], 255);
+    T_ASSERT_EQ(p[2], 0);
+    img_free(&i);
+    gpu_ctx_end(&c);
+    scn_destroy(s);
+    gpu_assert_no_validation_messages();
+}
+
+T_TEST(unlit_kd_of_one_half_reads_128_and_up_is_the_top_row)
+{
+    scn_scene *s = scn_create();
+    snprintf(s->path, sizeof s->path, "unlit");
+    bld b;
+    bld_init(&b, s);
+    uint32_t grey = bld_mat(&b, "grey", SCN_MAT_DIFFUSE, 0.5f, 0.5f, 0.5f, 0);
+    uint32_t red = bld_mat(&b, "red", SCN_MAT_DIFFUSE, 1, 0, 0, 0);
+    uint32_t o = scn_add_object(s, "wall");
+    bld_quad(&b, grey, o, (float[3]){ -10, 0, -5 }, (float[3]){ 10, 0, -5 }, (float[3]){ 10, 10, -5 },
+             (float[3]){ -10, 10, -5 });
+    bld_quad(&b, red, o, (float[3]){ -10, -10, -5 }, (float[3]){ 10, -10, -5 }, (float[3]){ 10, 0, -5 },
+             (float[3]){ -10, 0, -5 });
+    char err[256];
+    T_ASSERT_EQ(scn_finalize(s, err, sizeof err), CORE_OK);
+    gpu_ctx c;
+    gpu_ctx_begin(&c, s, 64, 48, 1);
+    scn_view v = view_of(0, 0, 0, 0, 0, -1, 60);
+    img i = gpu_ctx_render(&c, &v, k_unlit, NULL);
+    const uint8_t *top = &i.px[(5 * 64 + 32) * 4], *bottom = &i.px[(42 * 64 + 32) * 4];
+    T_ASSERT_EQ(top[0], 128);
+    T_ASSERT_EQ(top[1], 128);
+    T_ASSERT_EQ(top[2], 128);
+    T_ASSERT_EQ(bottom[0], 255);
+    T_ASSERT_EQ(bottom[1], 0);
+    img_free(&i);
+    gpu_ctx_end(&c);
+    scn_destroy(s);
+    gpu_assert_no_validation_messages();
+}
+
+T_TEST(lit_output_is_blinn_phong_with_inverse_square_falloff_in_srgb)
+{
+    scn_scene *s = scn_create();
+    snprintf(s->path, sizeof s->path, "lit");
+    bld b;
+    bld_init(&b, s);
+    uint32_t grey = bld_mat(&b, "grey", SCN_MAT_DIFFUSE, 0.5f, 0.5f, 0.5f, 0);
+    uint32_t o = scn_add_object(s, "wall");
+    bld_quad(&b, grey, o, (float[3]){ -10, -10, -5 }, (float[3]){ 10, -10, -5 }, (float[3]){ 10, 10, -5 },
+             (float[3]){ -10, 10, -5 });
+    scn_add_light(s, &(scn_light){ .position = { 0, 0, -3 }, .color = { 1, 1, 1 }, .intensity = 0.8f });
+    s->ambient[0] = s->ambient[1] = s->ambient[2] = 0.1f;
+    char err[256];
+    T_ASSERT_EQ(scn_finalize(s, err, sizeof err), CORE_OK);
+    gpu_ctx c;
+    gpu_ctx_begin(&c, s, 65, 49, 1);
+    scn_view v = view_of(0, 0, 0, 0, 0, -1, 60);
+    img i = gpu_ctx_render(&c, &v, (rdr_settings){ RDR_METHOD_VOBJ, RDR_SHADING_LIT, 1 }, NULL);
+    // Centre: distance 2, n.l = 1: 0.5 * 0.8 / 4 + 0.1 * 0.5 = 0.15 linear.
+    double lin = 0.15, srgb = 1.055 * pow(lin, 1 / 2.4) - 0.055;
+    const uint8_t *p = centre(&i);
+    T_ASSERT_NEAR(p[0], srgb * 255, 1.5);
+    T_ASSERT_NEAR(p[1], srgb * 255, 1.5);
+    img_free(&i);
+    gpu_ctx_end(&c);
+    scn_destroy(s);
+    gpu_assert_no_validation_messages();
+}
+
+int main(int argc, char **argv)
+{
+    int rc = t_main(argc, argv);
+    if (g_sys) {
+        uint32_t n = 0;
+        bool loaded = rdr_system_validation(g_sys, &n);
+        printf("# validation layer %s, %u message(s)\n", loaded ? "loaded" : "NOT loaded", n);
+        if (!loaded || n) rc = 1;
+        rdr_system_destroy(g_sys);
+    }
+    return rc;
+}

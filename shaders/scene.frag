@@ -2,10 +2,16 @@
 // Blinn-Phong from point lights (intensity / d^2), ambient, textures and
 // emission (lit), or Kd x texel exactly (unlit). Two-sided: the normal faces
 // the viewer of this portal level.
+//
+// The light loop is unrolled (LIGHTS is the level's light count) and
+// branch-free: llvmpipe runs every lane through both sides of a divergent
+// branch, so skipping lights per fragment costs more than it saves. The
+// highlight loop runs only for materials that have one.
 #extension GL_GOOGLE_include_directive : require
 #include "shared/mirage_shared.h"
 
 layout(constant_id = 0) const uint UNLIT = 0;
+layout(constant_id = 1) const uint LIGHTS = 0; // the level's light count: the loop unrolls
 
 layout(set = 0, binding = 0, std430) readonly buffer Passes { sh_pass passes[]; };
 layout(set = 0, binding = 2, std430) readonly buffer Materials { sh_material materials[]; };
@@ -35,23 +41,27 @@ void main()
         vec3 V = normalize(eye - v_world);
         vec3 N = normalize(v_normal);
         if (dot(N, V) < 0.0) N = -N;
-        color = frame.ambient.rgb * kd + m.ke.rgb;
-        uint n = frame.counts.x;
-        for (uint i = 0; i < n; i++) {
+        // Mirrors and glass reflect through their portal, not as highlights.
+        bool highlight = kind == SH_KIND_DIFFUSE && max(m.ks.r, max(m.ks.g, m.ks.b)) > 0.0;
+        vec3 diffuse = vec3(0.0), specular = vec3(0.0);
+        for (uint i = 0; i < LIGHTS; i++) {
             vec3 Lv = frame.lights[i].position.xyz - v_world;
-            float d2 = max(dot(Lv, Lv), 1e-8);
-            vec3 L = Lv * inversesqrt(d2);
-            float ndl = dot(N, L);
-            if (ndl <= 0.0) continue;
-            vec3 radiance = frame.lights[i].radiance.rgb / d2;
-            vec3 c = kd * ndl;
-            // Mirrors and glass reflect through their portal, not as highlights.
-            if (kind == SH_KIND_DIFFUSE) {
-                vec3 H = normalize(L + V);
-                c += m.ks.rgb * pow(max(dot(N, H), 0.0), m.ks.w);
-            }
-            color += c * radiance;
+            float inv = inversesqrt(max(dot(Lv, Lv), 1e-8));
+            float ndl = max(dot(N, Lv) * inv, 0.0);
+            diffuse += frame.lights[i].radiance.rgb * (ndl * inv * inv);
         }
+        if (highlight) {
+            for (uint i = 0; i < LIGHTS; i++) {
+                vec3 Lv = frame.lights[i].position.xyz - v_world;
+                float inv = inversesqrt(max(dot(Lv, Lv), 1e-8));
+                vec3 L = Lv * inv;
+                float ndl = dot(N, L);
+                vec3 H = normalize(L + V);
+                float sp = ndl > 0.0 ? pow(max(dot(N, H), 0.0), m.ks.w) : 0.0;
+                specular += frame.lights[i].radiance.rgb * (sp * inv * inv);
+            }
+        }
+        color = frame.ambient.rgb * kd + m.ke.rgb + kd * diffuse + m.ks.rgb * specular * float(highlight);
     }
     if (draw.mode == SH_MODE_PORTAL_OWN) {
         // Mirrors keep (1 - Ks) of their own colour; glass keeps none.

@@ -31,6 +31,18 @@
 #include "core_math.h"
 #include "rdr_local.h"
 
+typedef struct draw_item {
+    float d2;
+    uint32_t index;
+} draw_item;
+
+static int cmp_item(const void *a, const void *b)
+{
+    const draw_item *x = a, *y = b;
+    if (x->d2 != y->d2) return x->d2 < y->d2 ? -1 : 1;
+    return x->index < y->index ? -1 : x->index > y->index;
+}
+
 typedef struct rec {
     rdr_world *w;
     rdr_slot *slot;
@@ -42,6 +54,7 @@ typedef struct rec {
     rdr_stats *stats;
     VkPipeline bound;
     uint32_t queries;
+    draw_item *order; /* scratch, one per chunk */
 } rec;
 
 static void bind(rec *r, enum rdr_pipe p)
@@ -106,6 +119,9 @@ static void record_node(rec *r, uint32_t ni)
     bind(r, PIPE_SCENE);
     vec4 planes[6];
     uint32_t np = rdr_node_planes(n, r->t->width, r->t->height, planes);
+    // Visible chunks front to back from this level's eye, so that early depth
+    // testing spares the fragment shader most of the overdraw.
+    uint32_t nvis = 0;
     for (uint32_t i = 0; i < s->chunk_count; i++) {
         const scn_chunk *c = &s->chunks[i];
         float bmin[3], bmax[3];
@@ -114,6 +130,17 @@ static void record_node(rec *r, uint32_t ni)
             r->stats->chunks_culled++;
             continue;
         }
+        // Distance from the eye to the box (0 inside it).
+        float d2 = 0;
+        for (int k = 0; k < 3; k++) {
+            float e = n->eye[k], q = e < bmin[k] ? bmin[k] - e : e > bmax[k] ? e - bmax[k] : 0;
+            d2 += q * q;
+        }
+        r->order[nvis++] = (draw_item){ d2, i };
+    }
+    qsort(r->order, nvis, sizeof *r->order, cmp_item);
+    for (uint32_t k = 0; k < nvis; k++) {
+        const scn_chunk *c = &s->chunks[r->order[k].index];
         r->stats->chunks_drawn++;
         draw_range(r, ni, c->mover, SH_MODE_SHADE, c->first_index, c->index_count);
     }
@@ -325,7 +352,10 @@ void rdr__record(rdr_world *w, rdr_slot *slot, VkCommandBuffer cmd, const rdr_ta
     vkCmdBindVertexBuffers(cmd, 0, 1, &w->vertices.buffer, (VkDeviceSize[]){ 0 });
     vkCmdBindIndexBuffer(cmd, w->indices.buffer, 0, VK_INDEX_TYPE_UINT32);
     memset(slot->query_level1, 0, sizeof slot->query_level1);
+    // A node draws all its chunks before it recurses: one scratch array will do.
+    r.order = core_malloc(sizeof *r.order * (s->chunk_count ? s->chunk_count : 1));
     record_node(&r, 0);
+    core_free(r.order);
     record_overlay(&r, overlay);
     vkCmdEndRendering(cmd);
     slot->query_count = r.queries;

@@ -309,12 +309,13 @@ static const pipe_state k_pipe_states[PIPE_COUNT] = {
 static VkPipeline make_pipeline(rdr_world *w, VkFormat format, bool unlit, const pipe_state *ps)
 {
     gpu_device *dev = w->sys->dev;
-    uint32_t unlit_value = unlit ? 1u : 0u;
+    uint32_t spec_values[2] = { unlit ? 1u : 0u, CORE_MIN(w->scene->light_count, (uint32_t)SH_MAX_LIGHTS) };
+    VkSpecializationMapEntry spec_entries[2] = { { 0, 0, sizeof(uint32_t) }, { 1, 4, sizeof(uint32_t) } };
     VkSpecializationInfo spec = {
-        .mapEntryCount = 1,
-        .pMapEntries = &(VkSpecializationMapEntry){ 0, 0, sizeof(uint32_t) },
-        .dataSize = sizeof(uint32_t),
-        .pData = &unlit_value,
+        .mapEntryCount = 2,
+        .pMapEntries = spec_entries,
+        .dataSize = sizeof spec_values,
+        .pData = spec_values,
     };
     VkPipelineShaderStageCreateInfo stages[2] = {
         { .sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO, .stage = VK_SHADER_STAGE_VERTEX_BIT,

@@ -37,8 +37,9 @@ endif
 
 gpu_tests = {
   'frames': files('test_frames.c'),
+  'leaks': files('test_leaks.c'),
 }
 foreach name, src : gpu_tests
-  exe = executable('test_' + name, src, dependencies: [render_dep, level_dep, stb_dep, cglm_dep])
+  exe = executable('test_' + name, src, dependencies: [render_dep, level_dep, ray_dep, stb_dep, cglm_dep])
   test(name, exe, protocol: 'tap', suite: 'gpu', env: test_env, timeout: 600)
 endforeach

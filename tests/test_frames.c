@@ -410,7 +410,9 @@ int main(int argc, char **argv)
         bool loaded = rdr_system_validation(g_sys, &n);
         printf("# validation layer %s, %u message(s)\n", loaded ? "loaded" : "NOT loaded", n);
         if (!loaded || n) rc = 1;
-        rdr_system_destroy(g_sys);
+        // A failed test leaves its GPU objects behind: destroying the device
+        // then would bury the failure under the layer's leak reports.
+        if (rc == 0) rdr_system_destroy(g_sys);
     }
     return rc;
 }

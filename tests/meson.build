@@ -43,3 +43,20 @@ foreach name, src : gpu_tests
   exe = executable('test_' + name, src, dependencies: [render_dep, level_dep, ray_dep, stb_dep, cglm_dep])
   test(name, exe, protocol: 'tap', suite: 'gpu', env: test_env, timeout: 600)
 endforeach
+
+python3 = find_program('python3')
+test('window', python3, args: [files('test_window.py')], protocol: 'tap', suite: 'window',
+  env: test_env, timeout: 900, is_parallel: false)
+
+# The command line's contract (DESIGN.md section 1): exit statuses, messages,
+# PNG/--stats output, frames, movers, walk without a display.
+test('cli', python3, args: [files('test_cli.py')], protocol: 'tap', suite: 'cli', env: test_env, timeout: 300)
+
+# meson test --setup sanitize (in a -Db_sanitize=address,undefined build).
+add_test_setup('sanitize',
+  env: {
+    'LSAN_OPTIONS': 'suppressions=' + meson.current_source_dir() / 'lsan.supp' + ':print_suppressions=0',
+    'UBSAN_OPTIONS': 'print_stacktrace=1:halt_on_error=1',
+    'ASAN_OPTIONS': 'detect_leaks=1:abort_on_error=1',
+  },
+  timeout_multiplier: 4)

@@ -52,14 +52,14 @@ int app_check_main(int argc, char **argv)
                p->index_count / 3, (double)p->area);
     }
     printf("  lights     %u\n", c.lights);
-    printf("  cameras    %u:", c.cameras);
+    printf("  cameras    %u%s", c.cameras, c.cameras ? ":" : "");
     for (uint32_t i = 0; i < s->camera_count; i++) {
         const scn_camera *cam = &s->cameras[i];
         if (cam->path_count) printf(" %s (path of %u, %.1f s)", cam->name, cam->path_count, scn_camera_duration(cam));
         else printf(" %s", cam->name);
         printf(i + 1 < s->camera_count ? "," : "");
     }
-    printf("\n  movers     %u:", c.movers);
+    printf("\n  movers     %u%s", c.movers, c.movers ? ":" : "");
     for (uint32_t i = 0; i < s->mover_count; i++)
         printf(" %s (%s, %s)%s", s->movers[i].object,
                s->movers[i].kind == SCN_MOVER_ROTATE ? "rotate" : "translate",

@@ -139,7 +139,7 @@ bool app_validation_clean(rdr_system *sys)
 bool app_write_png(const char *path, const uint8_t *rgba, uint32_t w, uint32_t h)
 {
     if (!stbi_write_png(path, (int)w, (int)h, 4, rgba, (int)w * 4)) {
-        core_log(CORE_LOG_ERROR, "app", "%s: cannot write PNG: %s", path, strerror(errno ? errno : EIO));
+        fprintf(stderr, "%s: cannot write PNG: %s\n", path, strerror(errno ? errno : EIO));
         return false;
     }
     return true;

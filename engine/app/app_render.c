@@ -1,4 +1,5 @@
 /* mirage render: one frame (or a camera path) headless, as PNG. */
+#include <errno.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -150,6 +151,10 @@ static int parse(int argc, char **argv, render_opts *o)
         fprintf(stderr, "mirage %s: --eye and --at go together\n", o->has_eye ? "--eye" : "--at");
         return APP_EXIT_USAGE;
     }
+    if (o->has_up && !o->has_eye) {
+        fprintf(stderr, "mirage --up: goes with --eye and --at\n");
+        return APP_EXIT_USAGE;
+    }
     if (o->camera && o->has_eye) {
         fprintf(stderr, "mirage --camera: give either --camera or --eye/--at\n");
         return APP_EXIT_USAGE;
@@ -158,13 +163,14 @@ static int parse(int argc, char **argv, render_opts *o)
     return -1;
 }
 
-static void write_stats(const char *path, const render_opts *o, const rdr_stats *st, double total_ms,
+/* Returns false (with one logged line) when the file cannot be written. */
+static bool write_stats(const char *path, const render_opts *o, const rdr_stats *st, double total_ms,
                         bool validation, uint32_t vmsgs, const char *device)
 {
     FILE *f = fopen(path, "w");
     if (!f) {
-        core_log(CORE_LOG_ERROR, "render", "%s: cannot write stats", path);
-        return;
+        fprintf(stderr, "%s: cannot write stats: %s\n", path, strerror(errno ? errno : EIO));
+        return false;
     }
     fprintf(f,
             "{\n  \"method\": \"%s\",\n  \"shading\": \"%s\",\n  \"width\": %u,\n  \"height\": %u,\n"
@@ -180,7 +186,11 @@ static void write_stats(const char *path, const render_opts *o, const rdr_stats 
             (unsigned long long)st->triangles_drawn, st->draws, st->chunks_drawn, st->chunks_culled,
             st->depth_reached, st->truncated ? "true" : "false", st->record_ms, st->gpu_ms, total_ms,
             validation ? "true" : "false", vmsgs, device);
-    fclose(f);
+    if (fclose(f) != 0) {
+        fprintf(stderr, "%s: cannot write stats: %s\n", path, strerror(errno ? errno : EIO));
+        return false;
+    }
+    return true;
 }
 
 int app_render_main(int argc, char **argv)
@@ -249,9 +259,9 @@ int app_render_main(int argc, char **argv)
     if (!ok) goto done;
     uint32_t vmsgs = 0;
     bool vlayer = rdr_system_validation(sys, &vmsgs);
-    if (o.stats)
-        write_stats(o.stats, &o, &st, (double)(core_time_ns() - t_start) * 1e-6, vlayer, vmsgs,
-                    rdr_system_device_name(sys));
+    if (o.stats && !write_stats(o.stats, &o, &st, (double)(core_time_ns() - t_start) * 1e-6, vlayer, vmsgs,
+                                rdr_system_device_name(sys)))
+        goto done;
     rc = APP_EXIT_OK;
 done:
     core_free(rgba);

@@ -6,6 +6,7 @@
  * the same event path with SDL events from a file and a fixed 1/60 s step,
  * so tests walk the real window under Xvfb.
  */
+#include <errno.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -427,6 +428,7 @@ int app_walk_main(int argc, char **argv)
     bool captured = SDL_SetRelativeMouseMode(SDL_TRUE) == 0;
     if (!captured) core_log(CORE_LOG_WARN, "walk", "cannot capture the mouse: %s", SDL_GetError());
     bool overlay_on = false, running = true, want_shot = false;
+    static bool held[SDL_NUM_SCANCODES];
     int shots = 0;
     long frame = 0;
     size_t frame_cap = 0;
@@ -442,6 +444,7 @@ int app_walk_main(int argc, char **argv)
             switch (e.type) {
             case SDL_QUIT: running = false; break;
             case SDL_WINDOWEVENT:
+                if (e.window.event == SDL_WINDOWEVENT_FOCUS_LOST) memset(held, 0, sizeof held);
                 if (e.window.event == SDL_WINDOWEVENT_SIZE_CHANGED) {
                     SDL_Vulkan_GetDrawableSize(win, &dw, &dh);
                     rdr_window_resize(rw, (uint32_t)dw, (uint32_t)dh);
@@ -454,7 +457,11 @@ int app_walk_main(int argc, char **argv)
                 if (captured || o.frames) app_player_look(&player, -(float)e.motion.xrel * mouse_deg,
                                                           -(float)e.motion.yrel * mouse_deg);
                 break;
+            case SDL_KEYUP:
+                held[e.key.keysym.scancode] = false;
+                break;
             case SDL_KEYDOWN:
+                held[e.key.keysym.scancode] = true;
                 if (e.key.repeat) break;
                 switch (e.key.keysym.scancode) {
                 case SDL_SCANCODE_ESCAPE:
@@ -494,11 +501,11 @@ int app_walk_main(int argc, char **argv)
         }
         t_game += dt;
 
-        // In the scripted run, keyboard state comes from the injected events.
-        const Uint8 *keys = SDL_GetKeyboardState(NULL);
-        float fwd = (float)(keys[SDL_SCANCODE_W] - keys[SDL_SCANCODE_S]);
-        float right = (float)(keys[SDL_SCANCODE_D] - keys[SDL_SCANCODE_A]);
-        bool run = keys[SDL_SCANCODE_LSHIFT] || keys[SDL_SCANCODE_RSHIFT];
+        // Held keys come from the events themselves, so that scripted input
+        // (pushed events) and a real keyboard take the same path.
+        float fwd = (float)((int)held[SDL_SCANCODE_W] - (int)held[SDL_SCANCODE_S]);
+        float right = (float)((int)held[SDL_SCANCODE_D] - (int)held[SDL_SCANCODE_A]);
+        bool run = held[SDL_SCANCODE_LSHIFT] || held[SDL_SCANCODE_RSHIFT];
         scn_pose_at(&pose, s, t_game);
         ray_world_set_pose(rays, &pose);
         app_player_move(&player, rays, fwd, right, run, (float)dt);
@@ -552,7 +559,7 @@ int app_walk_main(int argc, char **argv)
                     rdr_system_device_name(sys));
             fclose(f);
         } else {
-            core_log(CORE_LOG_ERROR, "walk", "%s: cannot write stats", o.stats);
+            fprintf(stderr, "%s: cannot write stats: %s\n", o.stats, strerror(errno ? errno : EIO));
             rc = APP_EXIT_FAIL;
         }
     }

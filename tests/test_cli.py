@@ -1,0 +1,516 @@
+#!/usr/bin/env python3
+"""Command-line contract of the `mirage` program (DESIGN.md section 1).
+
+Runs the real binary ($MIRAGE_BIN) in a temporary directory and checks exit
+statuses (0 success, 1 failure, 2 usage error), the one-line error messages,
+`mirage check`'s counts, `mirage render`'s PNGs and --stats, frame sequences,
+movers, and `mirage walk`'s fallback without a display. Prints TAP.
+
+Python 3 standard library only. Environment (set by tests/meson.build):
+  MIRAGE_BIN      the mirage executable
+  MIRAGE_SOURCE   the source root (levels/ lives there)
+"""
+import json
+import os
+import re
+import struct
+import subprocess
+import sys
+import tempfile
+import traceback
+import zlib
+
+TIMEOUT_S = 120
+LVP_ICD = "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json"
+
+
+class Fail(Exception):
+    pass
+
+
+def check(cond, msg):
+    if not cond:
+        raise Fail(msg)
+
+
+# ---- running the program ------------------------------------------------------------
+
+class Result:
+    def __init__(self, args, rc, out, err):
+        self.args, self.rc, self.out, self.err = args, rc, out, err
+
+    def lines(self):
+        return [l for l in self.err.splitlines() if l.strip()]
+
+    def describe(self):
+        return "mirage %s -> exit %s\nstdout: %r\nstderr: %r" % (
+            " ".join(self.args), self.rc, self.out[-800:], self.err[-800:])
+
+
+class Runner:
+    def __init__(self, binary, workdir, env):
+        self.binary, self.workdir, self.env = binary, workdir, env
+
+    def run(self, *args, env=None, cwd=None):
+        try:
+            p = subprocess.run([self.binary] + list(args), cwd=cwd or self.workdir,
+                               env=env if env is not None else self.env,
+                               stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, timeout=TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            raise Fail("mirage %s: no exit within %d s" % (" ".join(args), TIMEOUT_S))
+        r = Result(args, p.returncode,
+                   p.stdout.decode("utf-8", "replace"), p.stderr.decode("utf-8", "replace"))
+        check(r.rc >= 0, "killed by signal %d\n%s" % (-r.rc, r.describe()))
+        return r
+
+    def ok(self, *args, **kw):
+        """Runs a command that must succeed: exit 0, no `error` line on stderr."""
+        r = self.run(*args, **kw)
+        check(r.rc == 0, "expected exit 0\n" + r.describe())
+        bad = [l for l in r.err.splitlines() if l.startswith("error")]
+        check(not bad, "error line(s) on stderr of a successful run\n" + r.describe())
+        return r
+
+    def fails(self, status, *args, must_name=None, **kw):
+        """Runs a command that must exit with `status`, one line on stderr naming
+        `must_name` (a string, or a list of strings that must all appear)."""
+        r = self.run(*args, **kw)
+        check(r.rc == status, "expected exit %d\n%s" % (status, r.describe()))
+        lines = r.lines()
+        check(len(lines) == 1, "expected exactly one line on stderr, got %d\n%s" % (len(lines), r.describe()))
+        check(r.out == "", "expected nothing on stdout\n" + r.describe())
+        names = [must_name] if isinstance(must_name, str) else (must_name or [])
+        for n in names:
+            check(n in lines[0], "the message does not name %r\n%s" % (n, r.describe()))
+        return r
+
+
+# ---- PNG ------------------------------------------------------------------------------
+
+PNG_SIG = b"\x89PNG\r\n\x1a\n"
+
+
+def png_chunks(data):
+    check(data[:8] == PNG_SIG, "not a PNG (bad signature)")
+    pos, chunks = 8, []
+    while pos < len(data):
+        check(pos + 8 <= len(data), "truncated PNG chunk header")
+        length, ctype = struct.unpack(">I4s", data[pos:pos + 8])
+        body = data[pos + 8:pos + 8 + length]
+        check(len(body) == length and pos + 12 + length <= len(data), "truncated PNG chunk %r" % ctype)
+        (crc,) = struct.unpack(">I", data[pos + 8 + length:pos + 12 + length])
+        check(zlib.crc32(ctype + body) & 0xFFFFFFFF == crc, "bad CRC in PNG chunk %r" % ctype)
+        chunks.append((ctype, body))
+        pos += 12 + length
+        if ctype == b"IEND":
+            break
+    check(chunks and chunks[0][0] == b"IHDR", "PNG does not start with IHDR")
+    check(chunks[-1][0] == b"IEND", "PNG does not end with IEND")
+    return chunks
+
+
+def png_header(path):
+    with open(path, "rb") as f:
+        data = f.read()
+    chunks = png_chunks(data)
+    w, h, depth, ctype, comp, filt, interlace = struct.unpack(">IIBBBBB", chunks[0][1])
+    return dict(width=w, height=h, depth=depth, color_type=ctype, compression=comp,
+                filter=filt, interlace=interlace, chunks=chunks)
+
+
+def png_decode(path):
+    """Decodes an 8-bit RGB or RGBA, non-interlaced PNG to (w, h, channels, bytes)."""
+    hd = png_header(path)
+    w, h = hd["width"], hd["height"]
+    check(hd["depth"] == 8, "%s: bit depth %d, expected 8" % (path, hd["depth"]))
+    check(hd["color_type"] in (2, 6), "%s: colour type %d, expected RGB or RGBA" % (path, hd["color_type"]))
+    check(hd["compression"] == 0 and hd["filter"] == 0 and hd["interlace"] == 0,
+          "%s: unexpected compression/filter/interlace" % path)
+    bpp = 3 if hd["color_type"] == 2 else 4
+    raw = zlib.decompress(b"".join(body for t, body in hd["chunks"] if t == b"IDAT"))
+    stride = w * bpp
+    check(len(raw) == h * (stride + 1), "%s: %d bytes of image data, expected %d" % (path, len(raw), h * (stride + 1)))
+    out = bytearray(h * stride)
+    prev = bytearray(stride)
+    for y in range(h):
+        ftype = raw[y * (stride + 1)]
+        line = bytearray(raw[y * (stride + 1) + 1:(y + 1) * (stride + 1)])
+        if ftype == 0:
+            pass
+        elif ftype == 1:  # Sub
+            for i in range(bpp, stride):
+                line[i] = (line[i] + line[i - bpp]) & 0xFF
+        elif ftype == 2:  # Up
+            for i in range(stride):
+                line[i] = (line[i] + prev[i]) & 0xFF
+        elif ftype == 3:  # Average
+            for i in range(stride):
+                left = line[i - bpp] if i >= bpp else 0
+                line[i] = (line[i] + ((left + prev[i]) >> 1)) & 0xFF
+        elif ftype == 4:  # Paeth
+            for i in range(stride):
+                a = line[i - bpp] if i >= bpp else 0
+                b = prev[i]
+                c = prev[i - bpp] if i >= bpp else 0
+                p = a + b - c
+                pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
+                pred = a if (pa <= pb and pa <= pc) else (b if pb <= pc else c)
+                line[i] = (line[i] + pred) & 0xFF
+        else:
+            raise Fail("%s: row %d has unknown filter type %d" % (path, y, ftype))
+        out[y * stride:(y + 1) * stride] = line
+        prev = line
+    return w, h, bpp, bytes(out)
+
+
+def rgb_pixels(img):
+    w, h, bpp, data = img
+    return [tuple(data[i:i + 3]) for i in range(0, w * h * bpp, bpp)]
+
+
+def check_png(path, w, h):
+    check(os.path.isfile(path), "%s was not written" % path)
+    hd = png_header(path)
+    check((hd["width"], hd["height"]) == (w, h),
+          "%s is %dx%d, expected %dx%d" % (path, hd["width"], hd["height"], w, h))
+    return png_decode(path)
+
+
+def differing_pixels(a, b):
+    check(a[:3] == b[:3], "images of different shape")
+    bpp = a[2]
+    return sum(1 for i in range(0, len(a[3]), bpp) if a[3][i:i + 3] != b[3][i:i + 3])
+
+
+# ---- the cases ------------------------------------------------------------------------
+
+class Cases:
+    def __init__(self, runner, source, tmp):
+        self.r, self.source, self.tmp = runner, source, tmp
+        self.cases = []
+
+    def case(self, name):
+        def deco(fn):
+            self.cases.append((name, fn))
+            return fn
+        return deco
+
+    def path(self, name):
+        return os.path.join(self.tmp, name)
+
+    def write(self, name, text):
+        with open(self.path(name), "w") as f:
+            f.write(text)
+        return self.path(name)
+
+
+STATS_KEYS = ["method", "width", "height", "portals_visible", "portal_pixels", "fallback_pixels", "rays",
+              "virtual_vertices", "triangles_drawn", "regen_ms", "draw_ms", "total_ms"]
+
+
+def define(c):
+    r = c.r
+
+    # -- help and version --
+    for args in (["--help"], ["render", "--help"], ["check", "--help"], ["walk", "--help"]):
+        @c.case("mirage %s: exit 0, usage on stdout, nothing on stderr" % " ".join(args))
+        def _(args=args):
+            res = r.ok(*args)
+            check(res.out.startswith("usage: mirage"), "stdout does not start with usage\n" + res.describe())
+            check(res.err == "", "stderr is not empty\n" + res.describe())
+            if args[0] == "render":
+                for opt in ("--camera", "--size", "--method", "--stats", "--frames", "-o"):
+                    check(opt in res.out, "render usage does not mention %s" % opt)
+
+    @c.case("mirage --version prints mirage X.Y.Z")
+    def _():
+        res = r.ok("--version")
+        check(re.fullmatch(r"mirage \d+\.\d+\.\d+\n", res.out), "unexpected version output %r" % res.out)
+        check(res.err == "", "stderr is not empty\n" + res.describe())
+
+    # -- usage errors: exit 2, one line naming the option, nothing written --
+    usage = [
+        ("unknown option", ["render", "gallery", "--bogus", "-o", "x.png"], "--bogus"),
+        ("missing value at the end", ["render", "gallery", "-o", "x.png", "--size"], ["--size", "missing"]),
+        ("--size 12", ["render", "gallery", "-o", "x.png", "--size", "12"], ["--size", "12"]),
+        ("--depth 9", ["render", "gallery", "-o", "x.png", "--depth", "9"], ["--depth", "9"]),
+        ("--depth -1", ["render", "gallery", "-o", "x.png", "--depth", "-1"], ["--depth", "-1"]),
+        ("--aa 0", ["render", "gallery", "-o", "x.png", "--aa", "0"], "--aa"),
+        ("--fov abc", ["render", "gallery", "-o", "x.png", "--fov", "abc"], ["--fov", "abc"]),
+        ("--eye 1,2", ["render", "gallery", "-o", "x.png", "--eye", "1,2", "--at", "0,0,0"], ["--eye", "1,2"]),
+        ("--method raytrace", ["render", "gallery", "-o", "x.png", "--method", "raytrace"],
+         ["--method", "raytrace", "not in this build yet"]),
+        ("--method envmap", ["render", "gallery", "-o", "x.png", "--method", "envmap"],
+         ["--method", "envmap", "not in this build yet"]),
+        ("--vobj paper", ["render", "gallery", "-o", "x.png", "--vobj", "paper"],
+         ["--vobj", "paper", "not in this build yet"]),
+        ("--shadows on", ["render", "gallery", "-o", "x.png", "--shadows", "on"],
+         ["--shadows", "not in this build yet"]),
+        ("--workers h:1", ["render", "gallery", "-o", "x.png", "--workers", "h:1"],
+         ["--workers", "not in this build yet"]),
+        ("--method foo", ["render", "gallery", "-o", "x.png", "--method", "foo"], ["--method", "foo"]),
+        ("--eye without --at", ["render", "gallery", "-o", "x.png", "--eye", "1,2,3"], ["--eye", "--at"]),
+        ("--frames 3 without a %d pattern", ["render", "gallery", "--frames", "3", "-o", "x.png"],
+         ["-o", "x.png"]),
+        ("render without LEVEL", ["render", "-o", "x.png"], "LEVEL"),
+        ("render without -o", ["render", "gallery"], "-o"),
+        ("check without LEVEL", ["check"], "LEVEL"),
+        ("check unknown option", ["check", "gallery", "--bogus"], "--bogus"),
+        ("walk unknown option", ["walk", "gallery", "--bogus"], "--bogus"),
+        ("unknown camera", ["render", "gallery", "--size", "16x16", "--camera", "nope", "-o", "x.png"],
+         ["--camera", "nope"]),
+    ]
+    for name, args, must in usage:
+        @c.case("usage error exits 2 with one line: " + name)
+        def _(args=args, must=must):
+            out = c.path("x.png")
+            if os.path.exists(out):
+                os.remove(out)
+            r.fails(2, *args, must_name=must)
+            check(not os.path.exists(out), "x.png was written despite the usage error")
+
+    # -- failures: exit 1, one line naming the file --
+    @c.case("missing level file: exit 1, the line starts with its path")
+    def _():
+        res = r.fails(1, "check", "/nonexistent/x.json", must_name="/nonexistent/x.json")
+        check(res.err.startswith("/nonexistent/x.json"), "the line does not start with the path\n" + res.describe())
+
+    @c.case("a bare NAME that does not exist: exit 1 naming it")
+    def _():
+        for cmd in (["check"], ["render", "-o", "x.png"]):
+            res = r.fails(1, *(cmd[:1] + ["no-such-level"] + cmd[1:]), must_name="no-such-level")
+            check(res.err.startswith("no-such-level"), "the line does not start with the name\n" + res.describe())
+
+    tri_obj = "o tri\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"
+
+    @c.case("unknown key in a level: exit 1, path:LINE: unknown key")
+    def _():
+        c.write("tri.obj", tri_obj)
+        js = c.write("colour.json", '{\n  "mesh": "tri.obj",\n  "lights": [\n'
+                     '    { "position": [0, 2, 0], "colour": [1, 1, 1], "intensity": 1 }\n  ]\n}\n')
+        res = r.fails(1, "check", js, must_name=["unknown key", "colour"])
+        check(res.err.startswith(js + ":4:"), "the line does not start with %s:4:\n%s" % (js, res.describe()))
+        # the same level through render fails the same way, before any rendering
+        res2 = r.fails(1, "render", js, "--size", "16x16", "-o", "x.png")
+        check(res2.err == res.err, "render reports the level differently from check\n" + res2.describe())
+        check(not os.path.exists(c.path("x.png")), "x.png was written for a broken level")
+
+    @c.case("wrong vector length in a level: exit 1 naming file, line and key")
+    def _():
+        c.write("tri.obj", tri_obj)
+        js = c.write("vec.json", '{\n  "mesh": "tri.obj",\n  "ambient": [0.1, 0.1]\n}\n')
+        res = r.fails(1, "check", js, must_name=["ambient"])
+        check(res.err.startswith(js + ":3:"), "the line does not start with %s:3:\n%s" % (js, res.describe()))
+
+    @c.case("OBJ with an out-of-range face index: exit 1 naming the .obj and line")
+    def _():
+        obj = c.write("bad.obj", tri_obj + "f 1 2 7\n")
+        js = c.write("bad.json", '{ "mesh": "bad.obj" }\n')
+        res = r.fails(1, "check", js, must_name=["bad.obj", "7"])
+        check(res.err.startswith(obj + ":6:"), "the line does not start with %s:6:\n%s" % (obj, res.describe()))
+
+    @c.case("a small good level written to disk checks clean")
+    def _():
+        c.write("tri.obj", tri_obj)
+        js = c.write("tri.json", '{ "name": "Tri", "mesh": "tri.obj" }\n')
+        res = r.ok("check", js)
+        check(res.err == "", "stderr is not empty\n" + res.describe())
+        check(re.search(r"^  triangles\s+1 ", res.out, re.M), "triangles line missing\n" + res.describe())
+
+    # -- mirage check on the shipped levels --
+    def counts(out):
+        def num(pat):
+            m = re.search(pat, out, re.M)
+            check(m, "no line matching %r in\n%s" % (pat, out))
+            return [int(g) for g in m.groups()]
+        (tris,) = num(r"^  triangles\s+(\d+) ")
+        mats, diff, mirr, glass = num(r"^  materials\s+(\d+): (\d+) diffuse, (\d+) mirror, (\d+) glass")
+        ports, planar, curved = num(r"^  portals\s+(\d+): (\d+) planar, (\d+) curved")
+        (lights,) = num(r"^  lights\s+(\d+)")
+        (ncam,) = num(r"^  cameras\s+(\d+):")
+        (nmov,) = num(r"^  movers\s+(\d+):")
+        cam_line = re.search(r"^  cameras.*$", out, re.M).group(0)
+        mov_line = re.search(r"^  movers.*$", out, re.M).group(0)
+        check(diff + mirr + glass == mats, "material kinds do not add up: " + out)
+        check(planar + curved == ports, "portal kinds do not add up: " + out)
+        return dict(triangles=tris, materials=mats, mirror=mirr, glass=glass, portals=ports, planar=planar,
+                    curved=curved, lights=lights, cameras=ncam, movers=nmov, cam_line=cam_line, mov_line=mov_line)
+
+    def level_json(name):
+        with open(os.path.join(c.source, "levels", name, name + ".json")) as f:
+            return json.load(f)
+
+    @c.case("mirage check gallery: counts lines")
+    def _():
+        res = r.ok("check", "gallery")
+        check(res.err == "", "stderr is not empty\n" + res.describe())
+        check(res.out.splitlines()[0].endswith("gallery.json: Gallery"), "first line\n" + res.describe())
+        k = counts(res.out)
+        lv = level_json("gallery")
+        check(k["triangles"] > 1000, "gallery has only %d triangles" % k["triangles"])
+        check(k["mirror"] >= 1, "gallery has no mirror material")
+        check(k["portals"] >= 1 and k["planar"] >= 1, "gallery has no planar portal")
+        listed = re.findall(r"^    \S+\s+(mirror|glass)\s+(planar|curved)\s+\d+ triangles", res.out, re.M)
+        check(len(listed) == k["portals"], "%d portal lines for %d portals" % (len(listed), k["portals"]))
+        check(k["lights"] == len(lv["lights"]), "lights %d, the level has %d" % (k["lights"], len(lv["lights"])))
+        check(k["cameras"] == len(lv["cameras"]), "cameras %d, the level has %d" % (k["cameras"], len(lv["cameras"])))
+        for cam in lv["cameras"]:
+            check(re.search(r"[ :]%s\b" % re.escape(cam), k["cam_line"]), "camera %s not listed" % cam)
+        check(re.search(r"\bcorridor\b", k["cam_line"]), "no corridor camera: " + k["cam_line"])
+        check(re.search(r"\btour \(path of %d," % len(lv["cameras"]["tour"]["path"]), k["cam_line"]),
+              "tour path not listed: " + k["cam_line"])
+        check(k["movers"] == len(lv["movers"]), "movers %d, the level has %d" % (k["movers"], len(lv["movers"])))
+        check("door (rotate, pingpong)" in k["mov_line"], "no door mover: " + k["mov_line"])
+
+    @c.case("mirage check cornell-sphere: counts, trailing-dot warning with line 5753, exit 0")
+    def _():
+        res = r.ok("check", "cornell-sphere")
+        k = counts(res.out)
+        lv = level_json("cornell-sphere")
+        check(k["triangles"] == 2188, "triangles %d, expected 2188 (CornellBox-Sphere.obj)" % k["triangles"])
+        check(k["mirror"] == 1 and k["glass"] == 1, "expected 1 mirror and 1 glass material: " + res.out)
+        check(k["portals"] == 2 and k["curved"] == 2 and k["planar"] == 0, "expected 2 curved portals: " + res.out)
+        check(re.search(r"^    leftSphere\s+mirror\s+curved", res.out, re.M), "leftSphere mirror not listed")
+        check(re.search(r"^    rightSphere\s+glass\s+curved", res.out, re.M), "rightSphere glass not listed")
+        check(k["lights"] == len(lv.get("lights", [])), "lights count differs from the level file")
+        check(k["cameras"] == len(lv.get("cameras", {})), "cameras count differs from the level file")
+        warn = [l for l in res.err.splitlines() if l.startswith("warn  level:")]
+        check(len(warn) == 1, "expected one 'warn  level:' line\n" + res.describe())
+        check("CornellBox-Sphere.obj:5753:" in warn[0] and "trailing" in warn[0],
+              "the warning does not name CornellBox-Sphere.obj:5753 and the trailing dot: " + warn[0])
+
+    # -- mirage render --
+    def stats(path):
+        check(os.path.isfile(path), "%s was not written" % path)
+        with open(path) as f:
+            try:
+                st = json.load(f)
+            except ValueError as e:
+                raise Fail("%s is not JSON: %s" % (path, e))
+        missing = [k for k in STATS_KEYS if k not in st]
+        check(not missing, "stats lack %s" % missing)
+        return st
+
+    images = {}
+
+    @c.case("render gallery corridor 160x90: valid PNG and --stats")
+    def _():
+        res = r.ok("render", "gallery", "--camera", "corridor", "--size", "160x90", "-o", "a.png",
+                   "--stats", "s.json")
+        images["lit"] = check_png(c.path("a.png"), 160, 90)
+        st = stats(c.path("s.json"))
+        check(st["method"] == "vobj", "method %r" % st["method"])
+        check(st["width"] == 160 and st["height"] == 90, "size %sx%s" % (st["width"], st["height"]))
+        check(st["portals_visible"] >= 1, "portals_visible %r" % st["portals_visible"])
+        check(st["portal_pixels"] > 0, "portal_pixels %r" % st["portal_pixels"])
+        check(st["triangles_drawn"] > 0, "triangles_drawn %r" % st["triangles_drawn"])
+        check(st.get("validation_messages") == 0, "validation_messages %r" % st.get("validation_messages"))
+        for k in ("regen_ms", "draw_ms", "total_ms"):
+            check(isinstance(st[k], (int, float)) and st[k] >= 0, "%s %r" % (k, st[k]))
+        check(st["total_ms"] > 0, "total_ms %r" % st["total_ms"])
+        check(len(set(rgb_pixels(images["lit"]))) >= 20, "the lit frame has under 20 colours")
+
+    @c.case("render --method flat: portals_visible 0")
+    def _():
+        r.ok("render", "gallery", "--camera", "corridor", "--size", "160x90", "--method", "flat",
+             "-o", "flat.png", "--stats", "flat.json")
+        check_png(c.path("flat.png"), 160, 90)
+        st = stats(c.path("flat.json"))
+        check(st["method"] == "flat", "method %r" % st["method"])
+        check(st["portals_visible"] == 0, "portals_visible %r with --method flat" % st["portals_visible"])
+        check(st["portal_pixels"] == 0, "portal_pixels %r with --method flat" % st["portal_pixels"])
+
+    @c.case("render --shading unlit: many colours, differs from lit")
+    def _():
+        r.ok("render", "gallery", "--camera", "corridor", "--size", "160x90", "--shading", "unlit",
+             "-o", "unlit.png", "--stats", "unlit.json")
+        unlit = check_png(c.path("unlit.png"), 160, 90)
+        st = stats(c.path("unlit.json"))
+        check(st.get("shading") == "unlit", "shading %r" % st.get("shading"))
+        colours = set(rgb_pixels(unlit))
+        check(len(colours) >= 20, "the unlit frame has only %d distinct colours" % len(colours))
+        check("lit" in images, "the lit frame is missing (an earlier case failed)")
+        n = differing_pixels(images["lit"], unlit)
+        check(n > 160 * 90 // 10, "lit and unlit differ in only %d pixels" % n)
+
+    @c.case("render --frames 4 --fps 2 along the tour: f_00..f_03, consecutive frames differ")
+    def _():
+        res = r.ok("render", "gallery", "--camera", "tour", "--frames", "4", "--fps", "2", "--size", "96x54",
+                   "-o", "f_%02d.png")
+        frames = [check_png(c.path("f_%02d.png" % i), 96, 54) for i in range(4)]
+        check(not os.path.exists(c.path("f_04.png")), "a fifth frame was written")
+        for i in range(3):
+            n = differing_pixels(frames[i], frames[i + 1])
+            check(n > 0, "frames %d and %d are identical" % (i, i + 1))
+
+    @c.case("render --camera door at --time 0 and --time 2: the door swings")
+    def _():
+        for t in ("0", "2"):
+            r.ok("render", "gallery", "--camera", "door", "--size", "96x54", "--shading", "unlit",
+                 "--time", t, "-o", "door_%s.png" % t)
+        a = check_png(c.path("door_0.png"), 96, 54)
+        b = check_png(c.path("door_2.png"), 96, 54)
+        check(differing_pixels(a, b) > 0, "--time 0 and --time 2 give the same image")
+        # and the same time twice gives the same image (deterministic)
+        r.ok("render", "gallery", "--camera", "door", "--size", "96x54", "--shading", "unlit",
+             "--time", "0", "-o", "door_0b.png")
+        check(differing_pixels(a, check_png(c.path("door_0b.png"), 96, 54)) == 0,
+              "the same frame rendered twice differs")
+
+    @c.case("render --eye/--at explicit camera works")
+    def _():
+        r.ok("render", "gallery", "--eye", "0,1.7,4", "--at", "0,1.5,0", "--fov", "70", "--size", "64x36",
+             "-o", "eye.png")
+        check_png(c.path("eye.png"), 64, 36)
+
+    @c.case("render to an unwritable PNG path: exit 1 naming the file")
+    def _():
+        r.fails(1, "render", "gallery", "--size", "16x16", "-o", "/nonexistent/dir/x.png",
+                must_name="/nonexistent/dir/x.png")
+
+    @c.case("render with an unwritable --stats path: exit 1 naming the file")
+    def _():
+        r.fails(1, "render", "gallery", "--size", "16x16", "-o", "st.png", "--stats", "/nonexistent/dir/s.json",
+                must_name="/nonexistent/dir/s.json")
+
+    # -- mirage walk without a display --
+    @c.case("walk without a display: exit 0, says so, writes mirage-spawn.png")
+    def _():
+        env = {k: v for k, v in r.env.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+        wd = os.path.join(c.tmp, "walk")
+        os.makedirs(wd, exist_ok=True)
+        res = r.ok("walk", "gallery", "--size", "160x90", env=env, cwd=wd)
+        check(any("no display" in l for l in res.err.splitlines()), "no 'no display' line\n" + res.describe())
+        check_png(os.path.join(wd, "mirage-spawn.png"), 160, 90)
+
+
+def main():
+    source = os.environ.get("MIRAGE_SOURCE") or os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    binary = os.environ.get("MIRAGE_BIN") or os.path.join(source, "build", "engine", "app", "mirage")
+    if not os.access(binary, os.X_OK):
+        print("Bail out! no mirage binary at %s (set MIRAGE_BIN)" % binary)
+        return 1
+    env = dict(os.environ)
+    env.setdefault("VK_ICD_FILENAMES", LVP_ICD)
+    with tempfile.TemporaryDirectory(prefix="mirage-cli-") as tmp:
+        c = Cases(Runner(os.path.abspath(binary), tmp, env), os.path.abspath(source), tmp)
+        define(c)
+        print("1..%d" % len(c.cases), flush=True)
+        failed = 0
+        for n, (name, fn) in enumerate(c.cases, 1):
+            try:
+                fn()
+                print("ok %d - %s" % (n, name), flush=True)
+            except Exception as e:  # a Fail, or a bug in the test itself
+                failed += 1
+                print("not ok %d - %s" % (n, name))
+                text = str(e) if isinstance(e, Fail) else traceback.format_exc()
+                for line in text.splitlines():
+                    print("# " + line)
+                sys.stdout.flush()
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

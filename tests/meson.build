@@ -60,3 +60,7 @@ add_test_setup('sanitize',
     'ASAN_OPTIONS': 'detect_leaks=1:abort_on_error=1',
   },
   timeout_multiplier: 4)
+
+sh = find_program('sh')
+test('layers', sh, args: [files('check_layers.sh')], protocol: 'tap', suite: 'unit', env: test_env)
+test('headers', sh, args: [files('headers.sh')], protocol: 'tap', suite: 'unit', env: test_env)

@@ -14,6 +14,7 @@
 #include <stdio.h>
 
 #include "gpu_util.h"
+#include "lvl.h"
 
 #define FW 320
 #define FH 240
@@ -399,6 +400,54 @@ T_TEST(lit_output_is_blinn_phong_with_inverse_square_falloff_in_srgb)
     img_free(&i);
     gpu_ctx_end(&c);
     scn_destroy(s);
+    gpu_assert_no_validation_messages();
+}
+
+/* ---- golden images: the shipped gallery must not drift ------------------------------ */
+T_TEST(gallery_cameras_match_their_golden_images)
+{
+    gpu_sys();
+    char path[SCN_PATH_MAX], err[1024];
+    scn_scene *g = NULL;
+    T_ASSERT_EQ(lvl_resolve("gallery", path, sizeof path, err, sizeof err), CORE_OK);
+    T_ASSERT_EQ(lvl_load(path, &g, err, sizeof err), CORE_OK);
+    gpu_ctx c;
+    gpu_ctx_begin(&c, g, 160, 90, 1);
+    const char *cams[] = { "corridor", "hall", "grazing", "door", "library" };
+    const char *update = getenv("MIRAGE_UPDATE_GOLDEN");
+    for (size_t i = 0; i < CORE_COUNTOF(cams); i++) {
+        const scn_camera *cam = scn_find_camera(g, cams[i]);
+        T_ASSERT(cam != NULL);
+        scn_view v;
+        scn_camera_view(cam, 0, &v);
+        for (int lit = 0; lit < 2; lit++) {
+            rdr_settings set = { RDR_METHOD_VOBJ, lit ? RDR_SHADING_LIT : RDR_SHADING_UNLIT, 3 };
+            img got = gpu_ctx_render(&c, &v, set, NULL);
+            T_ASSERT(img_distinct_colours(&got, 40) >= 40);
+            char gp[1024];
+            snprintf(gp, sizeof gp, "%s/tests/golden/gallery_%s_%s.png", MIRAGE_SOURCE_DIR, cams[i],
+                     lit ? "lit" : "unlit");
+            if (update && *update) {
+                T_ASSERT(stbi_write_png(gp, 160, 90, 4, got.px, 160 * 4));
+            } else {
+                int w, h, n;
+                uint8_t *gold = stbi_load(gp, &w, &h, &n, 4);
+                if (!gold) T_FAIL("%s: missing golden image (MIRAGE_UPDATE_GOLDEN=1 writes it)", gp);
+                T_ASSERT_EQ(w, 160);
+                T_ASSERT_EQ(h, 90);
+                img ref = { 160, 90, gold };
+                double psnr = img_psnr(&got, &ref);
+                printf("# %s %s: PSNR %.1f dB\n", cams[i], lit ? "lit" : "unlit", psnr);
+                // Stated tolerance: 40 dB (about one level of RMS error), room
+                // for driver rounding, none for a wrong reflection.
+                T_ASSERT(psnr >= 40.0);
+                stbi_image_free(gold);
+            }
+            img_free(&got);
+        }
+    }
+    gpu_ctx_end(&c);
+    scn_destroy(g);
     gpu_assert_no_validation_messages();
 }
 

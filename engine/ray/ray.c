@@ -12,8 +12,9 @@
 #include "core.h"
 #include "core_math.h"
 
+/* A group of triangles moving together (the static world, or one mover). */
 typedef struct ray_group {
-    RTCScene scene;            /* movers: their own scene, instanced */
+    RTCScene scene;            /* the group's triangles, instanced in the top level */
     unsigned geom_id;          /* in the top-level scene */
     uint32_t *tri_of_prim;     /* primID -> scene triangle */
     int32_t mover;             /* -1 for the static group */
@@ -92,7 +93,8 @@ int ray_world_create(const scn_scene *s, unsigned threads, ray_world **out, char
     }
     rtcSetDeviceErrorFunction(w->device, on_error, w);
     w->top = rtcNewScene(w->device);
-    rtcSetSceneBuildQuality(w->top, RTC_BUILD_QUALITY_HIGH);
+    rtcSetSceneFlags(w->top, RTC_SCENE_FLAG_DYNAMIC);
+    rtcSetSceneBuildQuality(w->top, RTC_BUILD_QUALITY_LOW);
     w->group_count = 1 + s->mover_count;
     w->groups = core_calloc(w->group_count, sizeof *w->groups);
     w->group_of_geom = core_calloc(w->group_count, sizeof(unsigned));
@@ -103,21 +105,20 @@ int ray_world_create(const scn_scene *s, unsigned threads, ray_world **out, char
         uint32_t n;
         RTCGeometry tris = make_triangles(w, g->mover, &g->tri_of_prim, &n);
         if (!tris) continue;
-        if (g->mover < 0) {
-            g->geom_id = rtcAttachGeometry(w->top, tris);
-        } else {
-            g->scene = rtcNewScene(w->device);
-            rtcAttachGeometry(g->scene, tris);
-            rtcCommitScene(g->scene);
-            RTCGeometry inst = rtcNewGeometry(w->device, RTC_GEOMETRY_TYPE_INSTANCE);
-            rtcSetGeometryInstancedScene(inst, g->scene);
-            float id[16];
-            glm_mat4_identity((vec4 *)id);
-            rtcSetGeometryTransform(inst, 0, RTC_FORMAT_FLOAT4X4_COLUMN_MAJOR, id);
-            rtcCommitGeometry(inst);
-            g->geom_id = rtcAttachGeometry(w->top, inst);
-            rtcReleaseGeometry(inst);
-        }
+        // Every group is an instance, the static one too: moving a door then
+        // rebuilds a top level of a few instances, not the whole level's BVH.
+        g->scene = rtcNewScene(w->device);
+        rtcSetSceneBuildQuality(g->scene, RTC_BUILD_QUALITY_HIGH);
+        rtcAttachGeometry(g->scene, tris);
+        rtcCommitScene(g->scene);
+        RTCGeometry inst = rtcNewGeometry(w->device, RTC_GEOMETRY_TYPE_INSTANCE);
+        rtcSetGeometryInstancedScene(inst, g->scene);
+        float id[16];
+        glm_mat4_identity((vec4 *)id);
+        rtcSetGeometryTransform(inst, 0, RTC_FORMAT_FLOAT4X4_COLUMN_MAJOR, id);
+        rtcCommitGeometry(inst);
+        g->geom_id = rtcAttachGeometry(w->top, inst);
+        rtcReleaseGeometry(inst);
         rtcReleaseGeometry(tris);
         if (g->geom_id < w->group_count) w->group_of_geom[g->geom_id] = gi;
     }

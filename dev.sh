@@ -43,10 +43,13 @@ build() { # dir [meson options]
 }
 
 # Totals of one `meson test` run, from its machine-readable log.
-count_results() { # dir
-    python3 - "$1/meson-logs/testlog.json" <<'PY'
-import json, sys
+count_results() { # log file
+    python3 - "$1" <<'PY'
+import json, os, sys
 ok = bad = 0
+if not os.path.exists(sys.argv[1]):
+    print(0, 1)  # no log: the run itself failed
+    sys.exit(0)
 for line in open(sys.argv[1]):
     r = json.loads(line).get("result")
     if r in ("OK", "EXPECTEDFAIL", "SKIP"):
@@ -77,11 +80,11 @@ test)
     status=0
     log "tests (debugoptimized build)"
     meson test -C build --print-errorlogs "$@" || status=1
-    set -- $(count_results build)
+    set -- $(count_results build/meson-logs/testlog.json)
     passed=$1 failed=$2
     log "tests (ASan/UBSan build)"
     meson test -C build-asan --setup sanitize --print-errorlogs || status=1
-    set -- $(count_results build-asan)
+    set -- $(count_results build-asan/meson-logs/testlog-sanitize.json)
     passed=$((passed + $1)) failed=$((failed + $2))
     echo "$passed passed, $failed failed"
     [ "$failed" -eq 0 ] || status=1

@@ -374,6 +374,47 @@ T_TEST(unlit_kd_of_one_half_reads_128_and_up_is_the_top_row)
     gpu_assert_no_validation_messages();
 }
 
+T_TEST(supersampling_averages_samples_in_linear_light)
+{
+    // A wall, white above the horizon and black below, seen straight on: with
+    // 49 rows the edge runs through the middle of row 24.
+    scn_scene *s = scn_create();
+    snprintf(s->path, sizeof s->path, "aa");
+    bld b;
+    bld_init(&b, s);
+    uint32_t white = bld_mat(&b, "white", SCN_MAT_DIFFUSE, 1, 1, 1, 0);
+    uint32_t black = bld_mat(&b, "black", SCN_MAT_DIFFUSE, 0, 0, 0, 0);
+    uint32_t o = scn_add_object(s, "wall");
+    bld_quad(&b, white, o, (float[3]){ -10, 0, -5 }, (float[3]){ 10, 0, -5 }, (float[3]){ 10, 10, -5 },
+             (float[3]){ -10, 10, -5 });
+    bld_quad(&b, black, o, (float[3]){ -10, -10, -5 }, (float[3]){ 10, -10, -5 }, (float[3]){ 10, 0, -5 },
+             (float[3]){ -10, 0, -5 });
+    s->ambient[0] = s->ambient[1] = s->ambient[2] = 1.0f; // no lights: lit = Kd, sRGB-encoded
+    char err[256];
+    T_ASSERT_EQ(scn_finalize(s, err, sizeof err), CORE_OK);
+    gpu_sys();
+    gpu_ctx c1, c4;
+    gpu_ctx_begin(&c1, s, 64, 49, 1);
+    gpu_ctx_begin(&c4, s, 64, 49, 4);
+    scn_view v = view_of(0, 0, 0, 0, 0, -1, 60);
+    for (int lit = 0; lit < 2; lit++) {
+        rdr_settings set = { RDR_METHOD_VOBJ, lit ? RDR_SHADING_LIT : RDR_SHADING_UNLIT, 1 };
+        img a = gpu_ctx_render(&c1, &v, set, NULL), q = gpu_ctx_render(&c4, &v, set, NULL);
+        const uint8_t *mid1 = &a.px[(24 * 64 + 32) * 4], *mid4 = &q.px[(24 * 64 + 32) * 4];
+        T_ASSERT(mid1[0] == 0 || mid1[0] == 255); // one sample: all or nothing
+        // Half the samples white: 128 raw, or linear 0.5 encoded as sRGB 188.
+        T_ASSERT_NEAR(mid4[0], lit ? 187.5 : 127.5, 1.0);
+        T_ASSERT_EQ(q.px[(5 * 64 + 32) * 4], 255); // uniform regions as without supersampling
+        T_ASSERT_EQ(q.px[(44 * 64 + 32) * 4], 0);
+        img_free(&a);
+        img_free(&q);
+    }
+    gpu_ctx_end(&c1);
+    gpu_ctx_end(&c4);
+    scn_destroy(s);
+    gpu_assert_no_validation_messages();
+}
+
 T_TEST(lit_output_is_blinn_phong_with_inverse_square_falloff_in_srgb)
 {
     scn_scene *s = scn_create();

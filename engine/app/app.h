@@ -30,6 +30,11 @@ bool app_parse_float(const char *opt, const char *s, double lo, double hi, doubl
 bool app_parse_size(const char *opt, const char *s, uint32_t *w, uint32_t *h);
 /* The value after option argv[*i], advancing *i; NULL (with a message) if missing. */
 const char *app_next_arg(int argc, char **argv, int *i);
+/* --method vobj|flat (the methods this build offers; the others of DESIGN
+ * §1 are a usage error saying they are not built yet). */
+bool app_parse_method(const char *opt, const char *s, rdr_method *out);
+/* --shading lit|unlit */
+bool app_parse_shading(const char *opt, const char *s, rdr_shading *out);
 /* A printf pattern with exactly one integer conversion (%d, %04d, ...). */
 bool app_check_frame_pattern(const char *opt, const char *pattern);
 

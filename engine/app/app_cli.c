@@ -96,6 +96,35 @@ bool app_parse_size(const char *opt, const char *s, uint32_t *w, uint32_t *h)
     return true;
 }
 
+bool app_parse_method(const char *opt, const char *s, rdr_method *out)
+{
+    if (!strcmp(s, "vobj")) {
+        *out = RDR_METHOD_VOBJ;
+    } else if (!strcmp(s, "flat")) {
+        *out = RDR_METHOD_FLAT;
+    } else if (!strcmp(s, "raytrace") || !strcmp(s, "envmap")) {
+        fprintf(stderr, "mirage %s: \"%s\" is not in this build yet (vobj, flat)\n", opt, s);
+        return false;
+    } else {
+        fprintf(stderr, "mirage %s: unknown method \"%s\" (vobj, flat)\n", opt, s);
+        return false;
+    }
+    return true;
+}
+
+bool app_parse_shading(const char *opt, const char *s, rdr_shading *out)
+{
+    if (!strcmp(s, "lit")) {
+        *out = RDR_SHADING_LIT;
+    } else if (!strcmp(s, "unlit")) {
+        *out = RDR_SHADING_UNLIT;
+    } else {
+        fprintf(stderr, "mirage %s: unknown shading \"%s\" (lit, unlit)\n", opt, s);
+        return false;
+    }
+    return true;
+}
+
 bool app_check_frame_pattern(const char *opt, const char *pattern)
 {
     int conversions = 0;

@@ -74,16 +74,7 @@ static int parse(int argc, char **argv, render_opts *o)
         } else if (!strcmp(a, "--size")) {
             NEXT(); if (!app_parse_size(a, v, &o->width, &o->height)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--method")) {
-            NEXT();
-            if (!strcmp(v, "vobj")) o->set.method = RDR_METHOD_VOBJ;
-            else if (!strcmp(v, "flat")) o->set.method = RDR_METHOD_FLAT;
-            else if (!strcmp(v, "raytrace") || !strcmp(v, "envmap")) {
-                fprintf(stderr, "mirage --method: \"%s\" is not in this build yet (vobj, flat)\n", v);
-                return APP_EXIT_USAGE;
-            } else {
-                fprintf(stderr, "mirage --method: unknown method \"%s\" (vobj, flat)\n", v);
-                return APP_EXIT_USAGE;
-            }
+            NEXT(); if (!app_parse_method(a, v, &o->set.method)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--vobj")) {
             NEXT();
             if (!strcmp(v, "paper")) {
@@ -94,13 +85,7 @@ static int parse(int argc, char **argv, render_opts *o)
                 return APP_EXIT_USAGE;
             }
         } else if (!strcmp(a, "--shading")) {
-            NEXT();
-            if (!strcmp(v, "lit")) o->set.shading = RDR_SHADING_LIT;
-            else if (!strcmp(v, "unlit")) o->set.shading = RDR_SHADING_UNLIT;
-            else {
-                fprintf(stderr, "mirage --shading: unknown shading \"%s\" (lit, unlit)\n", v);
-                return APP_EXIT_USAGE;
-            }
+            NEXT(); if (!app_parse_shading(a, v, &o->set.shading)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--shadows")) {
             NEXT();
             if (!strcmp(v, "on")) {

@@ -107,21 +107,9 @@ static int parse(int argc, char **argv, walk_opts *o)
             NEXT(); if (!app_parse_int(a, v, 0, SCN_MAX_DEPTH, &l)) return APP_EXIT_USAGE;
             o->set.depth = (int)l; o->depth_given = true;
         } else if (!strcmp(a, "--method")) {
-            NEXT();
-            if (!strcmp(v, "vobj")) o->set.method = RDR_METHOD_VOBJ;
-            else if (!strcmp(v, "flat")) o->set.method = RDR_METHOD_FLAT;
-            else {
-                fprintf(stderr, "mirage --method: \"%s\" is not available in the window (vobj, flat)\n", v);
-                return APP_EXIT_USAGE;
-            }
+            NEXT(); if (!app_parse_method(a, v, &o->set.method)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--shading")) {
-            NEXT();
-            if (!strcmp(v, "lit")) o->set.shading = RDR_SHADING_LIT;
-            else if (!strcmp(v, "unlit")) o->set.shading = RDR_SHADING_UNLIT;
-            else {
-                fprintf(stderr, "mirage --shading: unknown shading \"%s\" (lit, unlit)\n", v);
-                return APP_EXIT_USAGE;
-            }
+            NEXT(); if (!app_parse_shading(a, v, &o->set.shading)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--fov")) {
             NEXT(); if (!app_parse_float(a, v, 1, 179, &o->fov)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--camera")) {

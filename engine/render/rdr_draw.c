@@ -315,6 +315,15 @@ void rdr__record(rdr_world *w, rdr_slot *slot, VkCommandBuffer cmd, const rdr_ta
     stats->truncated = w->tree->truncated;
 
     vkCmdResetQueryPool(cmd, slot->queries, 0, RDR_MAX_NODES);
+    // Reversed depth clears to 0 (far); the stencil starts at level 0.
+    VkRenderingAttachmentInfo depth_stencil = {
+        .sType = VK_STRUCTURE_TYPE_RENDERING_ATTACHMENT_INFO,
+        .imageView = t->depth_view,
+        .imageLayout = VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
+        .loadOp = VK_ATTACHMENT_LOAD_OP_CLEAR,
+        .storeOp = VK_ATTACHMENT_STORE_OP_DONT_CARE,
+        .clearValue = { .depthStencil = { 0.0f, 0 } },
+    };
     VkClearValue clear_color = { .color = { { s->background[0], s->background[1], s->background[2], 1.0f } } };
     vkCmdBeginRendering(cmd, &(VkRenderingInfo){
                                  .sType = VK_STRUCTURE_TYPE_RENDERING_INFO,
@@ -329,22 +338,8 @@ void rdr__record(rdr_world *w, rdr_slot *slot, VkCommandBuffer cmd, const rdr_ta
                                      .storeOp = VK_ATTACHMENT_STORE_OP_STORE,
                                      .clearValue = clear_color,
                                  },
-                                 .pDepthAttachment = &(VkRenderingAttachmentInfo){
-                                     .sType = VK_STRUCTURE_TYPE_RENDERING_ATTACHMENT_INFO,
-                                     .imageView = t->depth_view,
-                                     .imageLayout = VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
-                                     .loadOp = VK_ATTACHMENT_LOAD_OP_CLEAR,
-                                     .storeOp = VK_ATTACHMENT_STORE_OP_DONT_CARE,
-                                     .clearValue = { .depthStencil = { 0.0f, 0 } },
-                                 },
-                                 .pStencilAttachment = &(VkRenderingAttachmentInfo){
-                                     .sType = VK_STRUCTURE_TYPE_RENDERING_ATTACHMENT_INFO,
-                                     .imageView = t->depth_view,
-                                     .imageLayout = VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
-                                     .loadOp = VK_ATTACHMENT_LOAD_OP_CLEAR,
-                                     .storeOp = VK_ATTACHMENT_STORE_OP_DONT_CARE,
-                                     .clearValue = { .depthStencil = { 0.0f, 0 } },
-                                 },
+                                 .pDepthAttachment = &depth_stencil,
+                                 .pStencilAttachment = &depth_stencil,
                              });
     vkCmdSetViewport(cmd, 0, 1, &(VkViewport){ 0, 0, (float)t->width, (float)t->height, 0.0f, 1.0f });
     vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, w->layout, 0, 1,

@@ -25,6 +25,8 @@ test_ray = executable('test_ray', 'test_ray.c', '../engine/app/app_move.c',
   include_directories: include_directories('../engine/app'),
   dependencies: [ray_dep])
 test('ray', test_ray, protocol: 'tap', suite: 'embree', env: test_env, timeout: 120)
+test_trace = executable('test_trace', 'test_trace.c', dependencies: [trace_dep])
+test('trace', test_trace, protocol: 'tap', suite: 'embree', env: test_env, timeout: 120)
 
 # SPIR-V of every shader passes spirv-val.
 spirv_val = find_program('spirv-val', required: false)

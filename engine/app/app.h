@@ -30,9 +30,10 @@ bool app_parse_float(const char *opt, const char *s, double lo, double hi, doubl
 bool app_parse_size(const char *opt, const char *s, uint32_t *w, uint32_t *h);
 /* The value after option argv[*i], advancing *i; NULL (with a message) if missing. */
 const char *app_next_arg(int argc, char **argv, int *i);
-/* --method vobj|flat (the methods this build offers; the others of DESIGN
- * §1 are a usage error saying they are not built yet). */
-bool app_parse_method(const char *opt, const char *s, rdr_method *out);
+/* --method vobj|flat, and raytrace where `raytrace` is given (set to
+ * whether it was chosen); the other methods of DESIGN §1 are a usage error
+ * saying they are not built yet. */
+bool app_parse_method(const char *opt, const char *s, rdr_method *out, bool *raytrace);
 /* --shading lit|unlit */
 bool app_parse_shading(const char *opt, const char *s, rdr_shading *out);
 /* A printf pattern with exactly one integer conversion (%d, %04d, ...). */
@@ -48,6 +49,8 @@ bool app_validation_clean(rdr_system *sys);
 /* Writes an RGBA8 image (top row first) as PNG. Returns false with one
  * logged line on failure. */
 bool app_write_png(const char *path, const uint8_t *rgba, uint32_t w, uint32_t h);
+/* The same for one 8-bit channel. */
+bool app_write_gray_png(const char *path, const uint8_t *gray, uint32_t w, uint32_t h);
 
 /* Loads the level named on the command line (NULL = default) or prints its
  * one error line; returns NULL on failure. */

@@ -96,17 +96,24 @@ bool app_parse_size(const char *opt, const char *s, uint32_t *w, uint32_t *h)
     return true;
 }
 
-bool app_parse_method(const char *opt, const char *s, rdr_method *out)
+bool app_parse_method(const char *opt, const char *s, rdr_method *out, bool *raytrace)
 {
+    const char *known = raytrace ? "vobj, flat, raytrace" : "vobj, flat";
+    if (raytrace) *raytrace = false;
     if (!strcmp(s, "vobj")) {
         *out = RDR_METHOD_VOBJ;
     } else if (!strcmp(s, "flat")) {
         *out = RDR_METHOD_FLAT;
-    } else if (!strcmp(s, "raytrace") || !strcmp(s, "envmap")) {
-        fprintf(stderr, "mirage %s: \"%s\" is not in this build yet (vobj, flat)\n", opt, s);
+    } else if (!strcmp(s, "raytrace") && raytrace) {
+        *raytrace = true;
+    } else if (!strcmp(s, "raytrace")) {
+        fprintf(stderr, "mirage %s: \"raytrace\" is for mirage render, not the window (%s)\n", opt, known);
+        return false;
+    } else if (!strcmp(s, "envmap")) {
+        fprintf(stderr, "mirage %s: \"%s\" is not in this build yet (%s)\n", opt, s, known);
         return false;
     } else {
-        fprintf(stderr, "mirage %s: unknown method \"%s\" (vobj, flat)\n", opt, s);
+        fprintf(stderr, "mirage %s: unknown method \"%s\" (%s)\n", opt, s, known);
         return false;
     }
     return true;
@@ -168,6 +175,15 @@ bool app_validation_clean(rdr_system *sys)
 bool app_write_png(const char *path, const uint8_t *rgba, uint32_t w, uint32_t h)
 {
     if (!stbi_write_png(path, (int)w, (int)h, 4, rgba, (int)w * 4)) {
+        fprintf(stderr, "%s: cannot write PNG: %s\n", path, strerror(errno ? errno : EIO));
+        return false;
+    }
+    return true;
+}
+
+bool app_write_gray_png(const char *path, const uint8_t *gray, uint32_t w, uint32_t h)
+{
+    if (!stbi_write_png(path, (int)w, (int)h, 1, gray, (int)w)) {
         fprintf(stderr, "%s: cannot write PNG: %s\n", path, strerror(errno ? errno : EIO));
         return false;
     }

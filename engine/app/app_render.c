@@ -7,6 +7,7 @@
 
 #include "app.h"
 #include "core.h"
+#include "trc.h"
 
 static const char k_render_help[] =
     "usage: mirage render LEVEL [options] -o OUT.png\n"
@@ -18,17 +19,22 @@ static const char k_render_help[] =
     "  --eye X,Y,Z --at X,Y,Z [--up X,Y,Z]  an explicit camera (up defaults to 0,1,0)\n"
     "  --fov DEG               full vertical field of view (default: camera's, else 60)\n"
     "  --size WxH              image size (default 1280x720)\n"
-    "  --method vobj|flat      vobj: mirrors through stencil portals (default);\n"
-    "                          flat: mirrors and glass as ordinary surfaces\n"
-    "                          (raytrace and envmap are not in this build yet)\n"
+    "  --method vobj|flat|raytrace\n"
+    "                          vobj: mirrors through stencil portals (default);\n"
+    "                          flat: mirrors and glass as ordinary surfaces;\n"
+    "                          raytrace: the Embree reference, same shading model\n"
+    "                          (envmap is not in this build yet)\n"
     "  --vobj mirage           placement method for curved portals (paper: not in this build yet)\n"
     "  --shading lit|unlit     lit: Blinn-Phong, sRGB output (default); unlit: Kd x texel, raw\n"
-    "  --shadows off           lit shadows (on: not in this build yet; off is the default here)\n"
+    "  --shadows on|off        lit shadows; the raster has none yet, so the default is off\n"
+    "                          and on is for --method raytrace only\n"
     "  --depth N               maximum specular events along a path (default: level's, else 3; 0..8)\n"
     "  --aa N                  N x N supersampling (default 1)\n"
     "  --time SECONDS          pose of moving objects at that time (default 0)\n"
     "  --frames N --fps F      N frames along the camera's path from --time on, movers animated\n"
     "  --stats FILE.json       timings and counts of the (last) frame\n"
+    "  --mask FILE.png         raytrace only: white where the centre ray first meets a portal\n"
+    "  --threads N             raytrace only: tracing threads (default: all cores)\n"
     "  --validation            enable the Vulkan validation layer (also MIRAGE_VALIDATION=1)\n"
     "  -h, --help              this text\n";
 
@@ -39,8 +45,9 @@ typedef struct render_opts {
     double fov;
     uint32_t width, height;
     rdr_settings set;
-    bool depth_given;
-    long aa, frames;
+    bool depth_given, raytrace, shadows;
+    const char *mask;
+    long aa, frames, threads;
     double fps, time;
     bool validation;
 } render_opts;
@@ -74,7 +81,7 @@ static int parse(int argc, char **argv, render_opts *o)
         } else if (!strcmp(a, "--size")) {
             NEXT(); if (!app_parse_size(a, v, &o->width, &o->height)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--method")) {
-            NEXT(); if (!app_parse_method(a, v, &o->set.method)) return APP_EXIT_USAGE;
+            NEXT(); if (!app_parse_method(a, v, &o->set.method, &o->raytrace)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--vobj")) {
             NEXT();
             if (!strcmp(v, "paper")) {
@@ -88,13 +95,16 @@ static int parse(int argc, char **argv, render_opts *o)
             NEXT(); if (!app_parse_shading(a, v, &o->set.shading)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--shadows")) {
             NEXT();
-            if (!strcmp(v, "on")) {
-                fprintf(stderr, "mirage --shadows: \"on\" is not in this build yet (off)\n");
-                return APP_EXIT_USAGE;
-            } else if (strcmp(v, "off") != 0) {
+            if (!strcmp(v, "on")) o->shadows = true;
+            else if (!strcmp(v, "off")) o->shadows = false;
+            else {
                 fprintf(stderr, "mirage --shadows: \"%s\" is not on or off\n", v);
                 return APP_EXIT_USAGE;
             }
+        } else if (!strcmp(a, "--mask")) {
+            NEXT(); o->mask = v;
+        } else if (!strcmp(a, "--threads")) {
+            NEXT(); if (!app_parse_int(a, v, 1, 64, &o->threads)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--depth")) {
             NEXT(); if (!app_parse_int(a, v, 0, SCN_MAX_DEPTH, &l)) return APP_EXIT_USAGE;
             o->set.depth = (int)l; o->depth_given = true;
@@ -145,12 +155,21 @@ static int parse(int argc, char **argv, render_opts *o)
         return APP_EXIT_USAGE;
     }
     if (o->frames > 0 && !app_check_frame_pattern("-o", o->out)) return APP_EXIT_USAGE;
+    if (o->shadows && !o->raytrace) {
+        fprintf(stderr, "mirage --shadows: \"on\" is not in this build yet for the raster (--method raytrace has it)\n");
+        return APP_EXIT_USAGE;
+    }
+    if (o->mask && !o->raytrace) {
+        fprintf(stderr, "mirage --mask: goes with --method raytrace\n");
+        return APP_EXIT_USAGE;
+    }
+    if (o->mask && o->frames > 0 && !app_check_frame_pattern("--mask", o->mask)) return APP_EXIT_USAGE;
     return -1;
 }
 
 /* Returns false (with one logged line) when the file cannot be written. */
-static bool write_stats(const char *path, const render_opts *o, const rdr_stats *st, double total_ms,
-                        bool validation, uint32_t vmsgs, const char *device)
+static bool write_stats(const char *path, const render_opts *o, const rdr_stats *st, uint64_t rays,
+                        double total_ms, bool validation, uint32_t vmsgs, const char *device)
 {
     FILE *f = fopen(path, "w");
     if (!f) {
@@ -160,14 +179,14 @@ static bool write_stats(const char *path, const render_opts *o, const rdr_stats 
     fprintf(f,
             "{\n  \"method\": \"%s\",\n  \"shading\": \"%s\",\n  \"width\": %u,\n  \"height\": %u,\n"
             "  \"depth\": %d,\n  \"aa\": %ld,\n  \"portals_visible\": %u,\n  \"portal_nodes\": %u,\n"
-            "  \"portal_pixels\": %u,\n  \"fallback_pixels\": 0,\n  \"rays\": 0,\n  \"virtual_vertices\": 0,\n"
+            "  \"portal_pixels\": %u,\n  \"fallback_pixels\": 0,\n  \"rays\": %llu,\n  \"virtual_vertices\": 0,\n"
             "  \"triangles_drawn\": %llu,\n  \"draws\": %u,\n  \"chunks_drawn\": %u,\n  \"chunks_culled\": %u,\n"
             "  \"depth_reached\": %u,\n  \"truncated\": %s,\n  \"regen_ms\": 0,\n  \"record_ms\": %.3f,\n"
             "  \"draw_ms\": %.3f,\n  \"total_ms\": %.3f,\n  \"validation_layer\": %s,\n"
             "  \"validation_messages\": %u,\n  \"device\": \"%s\"\n}\n",
-            o->set.method == RDR_METHOD_FLAT ? "flat" : "vobj",
+            o->raytrace ? "raytrace" : o->set.method == RDR_METHOD_FLAT ? "flat" : "vobj",
             o->set.shading == RDR_SHADING_UNLIT ? "unlit" : "lit", o->width, o->height, o->set.depth,
-            o->aa, st->portals_visible, st->portal_nodes, st->portal_pixels,
+            o->aa, st->portals_visible, st->portal_nodes, st->portal_pixels, (unsigned long long)rays,
             (unsigned long long)st->triangles_drawn, st->draws, st->chunks_drawn, st->chunks_culled,
             st->depth_reached, st->truncated ? "true" : "false", st->record_ms, st->gpu_ms, total_ms,
             validation ? "true" : "false", vmsgs, device);
@@ -200,20 +219,32 @@ int app_render_main(int argc, char **argv)
     rdr_system *sys = NULL;
     rdr_world *world = NULL;
     rdr_offscreen *off = NULL;
-    uint8_t *rgba = NULL;
+    ray_world *rays = NULL;
+    uint8_t *rgba = NULL, *mask = NULL;
     scn_pose pose;
     scn_pose_init(&pose, s);
     rc = APP_EXIT_FAIL;
-    if (rdr_system_create(&(rdr_init){ .validation = o.validation, .require_validation = o.validation }, &sys))
-        goto done;
-    if (rdr_world_create(sys, s, &world)) goto done;
-    if (rdr_offscreen_create(sys, o.width, o.height, (uint32_t)o.aa, &off)) goto done;
+    if (o.raytrace) {
+        char err[512];
+        if (ray_world_create(s, 0, &rays, err, sizeof err)) {
+            fprintf(stderr, "%s: %s\n", s->path, err);
+            goto done;
+        }
+        if (o.mask) mask = core_malloc((size_t)o.width * o.height);
+    } else {
+        if (rdr_system_create(&(rdr_init){ .validation = o.validation, .require_validation = o.validation },
+                              &sys))
+            goto done;
+        if (rdr_world_create(sys, s, &world)) goto done;
+        if (rdr_offscreen_create(sys, o.width, o.height, (uint32_t)o.aa, &off)) goto done;
+    }
     rgba = core_malloc((size_t)o.width * o.height * 4);
 
     long frames = o.frames > 0 ? o.frames : 1;
     core_progress prog;
-    core_progress_begin(&prog, "render", (uint64_t)frames);
+    core_progress_begin(&prog, o.raytrace ? "trace" : "render", (uint64_t)frames);
     rdr_stats st = { 0 };
+    uint64_t nrays = 0;
     bool ok = true;
     for (long f = 0; f < frames && ok; f++) {
         double t = o.time + (o.frames > 0 ? (double)f / o.fps : 0.0);
@@ -230,7 +261,18 @@ int app_render_main(int argc, char **argv)
         }
         if (o.fov > 0) view.fov_deg = (float)o.fov;
         scn_pose_at(&pose, s, t);
-        if (rdr_offscreen_render(off, world, &view, &pose, &o.set, rgba, &st)) {
+        if (o.raytrace) {
+            ray_world_set_pose(rays, &pose);
+            trc_ctx tc = { .scene = s, .rays = rays, .pose = &pose, .lit = o.set.shading == RDR_SHADING_LIT,
+                           .shadows = o.shadows, .max_depth = o.set.depth };
+            trc_image_stats ts;
+            trc_render(&tc, &view,
+                       &(trc_image_desc){ .width = o.width, .height = o.height, .aa = (uint32_t)o.aa,
+                                          .threads = (uint32_t)o.threads, .rgba = rgba, .portal_mask = mask },
+                       &ts);
+            nrays = ts.rays;
+            st.gpu_ms = ts.ms;
+        } else if (rdr_offscreen_render(off, world, &view, &pose, &o.set, rgba, &st)) {
             ok = false;
             break;
         }
@@ -238,18 +280,25 @@ int app_render_main(int argc, char **argv)
         if (o.frames > 0) snprintf(path, sizeof path, o.out, (int)f);
         else snprintf(path, sizeof path, "%s", o.out);
         if (!app_write_png(path, rgba, o.width, o.height)) ok = false;
+        if (mask) {
+            if (o.frames > 0) snprintf(path, sizeof path, o.mask, (int)f);
+            else snprintf(path, sizeof path, "%s", o.mask);
+            if (!app_write_gray_png(path, mask, o.width, o.height)) ok = false;
+        }
         core_progress_step(&prog, (uint64_t)f + 1);
     }
     core_progress_end(&prog);
     if (!ok) goto done;
     uint32_t vmsgs = 0;
-    bool vlayer = rdr_system_validation(sys, &vmsgs);
-    if (o.stats && !write_stats(o.stats, &o, &st, (double)(core_time_ns() - t_start) * 1e-6, vlayer, vmsgs,
-                                rdr_system_device_name(sys)))
+    bool vlayer = sys && rdr_system_validation(sys, &vmsgs);
+    if (o.stats && !write_stats(o.stats, &o, &st, nrays, (double)(core_time_ns() - t_start) * 1e-6, vlayer,
+                                vmsgs, sys ? rdr_system_device_name(sys) : "Embree (CPU)"))
         goto done;
     rc = APP_EXIT_OK;
 done:
     core_free(rgba);
+    core_free(mask);
+    ray_world_destroy(rays);
     rdr_offscreen_destroy(off);
     rdr_world_destroy(world);
     if (!app_validation_clean(sys)) rc = APP_EXIT_FAIL;

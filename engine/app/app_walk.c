@@ -107,7 +107,7 @@ static int parse(int argc, char **argv, walk_opts *o)
             NEXT(); if (!app_parse_int(a, v, 0, SCN_MAX_DEPTH, &l)) return APP_EXIT_USAGE;
             o->set.depth = (int)l; o->depth_given = true;
         } else if (!strcmp(a, "--method")) {
-            NEXT(); if (!app_parse_method(a, v, &o->set.method)) return APP_EXIT_USAGE;
+            NEXT(); if (!app_parse_method(a, v, &o->set.method, NULL)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--shading")) {
             NEXT(); if (!app_parse_shading(a, v, &o->set.shading)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--fov")) {

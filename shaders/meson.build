@@ -1,7 +1,8 @@
 # GLSL -> SPIR-V at build time, embedded as uint32_t arrays (one header per
 # shader, named after it: scene.vert -> scene_vert.h, const uint32_t scene_vert[]).
 # Included headers are tracked through glslang's depfile.
-shader_sources = ['scene.vert', 'scene.frag', 'depth_far.frag', 'overlay.vert', 'overlay.frag']
+shader_sources = ['scene.vert', 'scene.frag', 'depth_far.frag', 'vobj.vert', 'vobj.frag',
+                  'overlay.vert', 'overlay.frag']
 shader_headers = []
 shader_spv = []
 foreach s : shader_sources

@@ -19,7 +19,7 @@
 #define FW 320
 #define FH 240
 
-static const rdr_settings k_unlit = { RDR_METHOD_VOBJ, RDR_SHADING_UNLIT, 1 };
+static const rdr_settings k_unlit = { .method = RDR_METHOD_VOBJ, .shading = RDR_SHADING_UNLIT, .depth = 1 };
 
 /* ---- the mirror room ------------------------------------------------------------
  * Local frame: the mirror wall is the plane z = 0, the room is z in [0, 5]. */
@@ -160,7 +160,7 @@ T_TEST(planar_mirror_equals_the_explicitly_reflected_room)
     gpu_ctx ca, cb;
     gpu_ctx_begin(&ca, a, FW, FH, 1);
     gpu_ctx_begin(&cb, b, FW, FH, 1);
-    rdr_settings flat_b = { RDR_METHOD_FLAT, RDR_SHADING_UNLIT, 0 };
+    rdr_settings flat_b = { .method = RDR_METHOD_FLAT, .shading = RDR_SHADING_UNLIT, .depth = 0 };
     double worst_mean = 0, worst_frac = 0;
     for (size_t i = 0; i < CORE_COUNTOF(k_poses); i++) {
         scn_view v = local_view(k_poses[i], k_poses[i] + 3, 60);
@@ -248,10 +248,10 @@ T_TEST(facing_mirrors_equal_the_unfolded_corridor_at_each_depth)
         gpu_ctx_begin(&cb, b, FW, FH, 1);
         for (size_t i = 0; i < CORE_COUNTOF(poses); i++) {
             scn_view v = view_of(poses[i][0], poses[i][1], poses[i][2], poses[i][3], poses[i][4], poses[i][5], 60);
-            rdr_settings set = { RDR_METHOD_VOBJ, RDR_SHADING_UNLIT, depth };
+            rdr_settings set = { .method = RDR_METHOD_VOBJ, .shading = RDR_SHADING_UNLIT, .depth = depth };
             rdr_stats st;
             img ia = gpu_ctx_render(&ca, &v, set, &st);
-            img ib = gpu_ctx_render(&cb, &v, (rdr_settings){ RDR_METHOD_FLAT, RDR_SHADING_UNLIT, 0 }, NULL);
+            img ib = gpu_ctx_render(&cb, &v, (rdr_settings){ .method = RDR_METHOD_FLAT, .shading = RDR_SHADING_UNLIT, .depth = 0 }, NULL);
             T_ASSERT_EQ(st.depth_reached, (uint32_t)depth);
             char name[64];
             snprintf(name, sizeof name, "facing_d%d_%zu_a", depth, i);
@@ -306,7 +306,7 @@ T_TEST(mirror_blends_its_own_colour_by_one_minus_ks)
     gpu_ctx c;
     gpu_ctx_begin(&c, s, 64, 48, 1);
     scn_view v = view_of(0.1f, 0.2f, 2, 0, 0, -3, 60);
-    img i = gpu_ctx_render(&c, &v, (rdr_settings){ RDR_METHOD_VOBJ, RDR_SHADING_UNLIT, 1 }, NULL);
+    img i = gpu_ctx_render(&c, &v, (rdr_settings){ .method = RDR_METHOD_VOBJ, .shading = RDR_SHADING_UNLIT, .depth = 1 }, NULL);
     const uint8_t *p = centre(&i);
     // (1 - Ks) * Kd + Ks * reflected, reflected = the blue wall behind the eye.
     T_ASSERT_NEAR(p[0], 127.5, 1.0);
@@ -325,7 +325,7 @@ T_TEST(mirror_at_the_depth_limit_shows_only_its_own_share)
     gpu_ctx_begin(&c, s, 64, 48, 1);
     scn_view v = view_of(0.1f, 0.2f, 2, 0, 0, -3, 60);
     rdr_stats st;
-    img i = gpu_ctx_render(&c, &v, (rdr_settings){ RDR_METHOD_VOBJ, RDR_SHADING_UNLIT, 0 }, &st);
+    img i = gpu_ctx_render(&c, &v, (rdr_settings){ .method = RDR_METHOD_VOBJ, .shading = RDR_SHADING_UNLIT, .depth = 0 }, &st);
     const uint8_t *p = centre(&i);
     T_ASSERT_NEAR(p[0], 127.5, 1.0); // (1 - 0.5) * 1
     T_ASSERT_EQ(p[1], 0);
@@ -333,7 +333,7 @@ T_TEST(mirror_at_the_depth_limit_shows_only_its_own_share)
     T_ASSERT_EQ(st.portal_nodes, 0);
     img_free(&i);
     // --method flat: the mirror is an ordinary surface: its Kd.
-    i = gpu_ctx_render(&c, &v, (rdr_settings){ RDR_METHOD_FLAT, RDR_SHADING_UNLIT, 3 }, NULL);
+    i = gpu_ctx_render(&c, &v, (rdr_settings){ .method = RDR_METHOD_FLAT, .shading = RDR_SHADING_UNLIT, .depth = 3 }, NULL);
     p = centre(&i);
     T_ASSERT_EQ(p[0], 255);
     T_ASSERT_EQ(p[2], 0);
@@ -398,7 +398,7 @@ T_TEST(supersampling_averages_samples_in_linear_light)
     gpu_ctx_begin(&c4, s, 64, 49, 4);
     scn_view v = view_of(0, 0, 0, 0, 0, -1, 60);
     for (int lit = 0; lit < 2; lit++) {
-        rdr_settings set = { RDR_METHOD_VOBJ, lit ? RDR_SHADING_LIT : RDR_SHADING_UNLIT, 1 };
+        rdr_settings set = { .method = RDR_METHOD_VOBJ, .shading = lit ? RDR_SHADING_LIT : RDR_SHADING_UNLIT, .depth = 1 };
         img a = gpu_ctx_render(&c1, &v, set, NULL), q = gpu_ctx_render(&c4, &v, set, NULL);
         const uint8_t *mid1 = &a.px[(24 * 64 + 32) * 4], *mid4 = &q.px[(24 * 64 + 32) * 4];
         T_ASSERT(mid1[0] == 0 || mid1[0] == 255); // one sample: all or nothing
@@ -432,7 +432,7 @@ T_TEST(lit_output_is_blinn_phong_with_inverse_square_falloff_in_srgb)
     gpu_ctx c;
     gpu_ctx_begin(&c, s, 65, 49, 1);
     scn_view v = view_of(0, 0, 0, 0, 0, -1, 60);
-    img i = gpu_ctx_render(&c, &v, (rdr_settings){ RDR_METHOD_VOBJ, RDR_SHADING_LIT, 1 }, NULL);
+    img i = gpu_ctx_render(&c, &v, (rdr_settings){ .method = RDR_METHOD_VOBJ, .shading = RDR_SHADING_LIT, .depth = 1 }, NULL);
     // Centre: distance 2, n.l = 1: 0.5 * 0.8 / 4 + 0.1 * 0.5 = 0.15 linear.
     double lin = 0.15, srgb = 1.055 * pow(lin, 1 / 2.4) - 0.055;
     const uint8_t *p = centre(&i);
@@ -462,7 +462,7 @@ T_TEST(gallery_cameras_match_their_golden_images)
         scn_view v;
         scn_camera_view(cam, 0, &v);
         for (int lit = 0; lit < 2; lit++) {
-            rdr_settings set = { RDR_METHOD_VOBJ, lit ? RDR_SHADING_LIT : RDR_SHADING_UNLIT, 3 };
+            rdr_settings set = { .method = RDR_METHOD_VOBJ, .shading = lit ? RDR_SHADING_LIT : RDR_SHADING_UNLIT, .depth = 3 };
             img got = gpu_ctx_render(&c, &v, set, NULL);
             T_ASSERT(img_distinct_colours(&got, 40) >= 40);
             char gp[1024];

@@ -38,7 +38,7 @@ static void pair_end(pair *p)
 /* Renders a pose both ways; returns the number of pixels that differ. */
 static uint32_t leak_pixels(pair *p, const scn_view *v, int depth, const char *tag)
 {
-    rdr_settings set = { RDR_METHOD_VOBJ, RDR_SHADING_UNLIT, depth };
+    rdr_settings set = { .method = RDR_METHOD_VOBJ, .shading = RDR_SHADING_UNLIT, .depth = depth };
     img ia = gpu_ctx_render(&p->ca, v, set, NULL), ib = gpu_ctx_render(&p->cb, v, set, NULL);
     uint32_t n = 0;
     for (size_t i = 0; i < (size_t)LW * LH; i++)

@@ -26,7 +26,7 @@ static void build(const float eye[3], const float at[3], uint32_t depth, uint32_
 {
     rdr_tree_desc d = { .eye = { eye[0], eye[1], eye[2] }, .at = { at[0], at[1], at[2] }, .up = { 0, 1, 0 },
                         .fov_deg = 60, .width = W, .height = H, .max_depth = depth, .max_nodes = max_nodes };
-    rdr_tree_build(&g_tree, &d, m, n);
+    rdr_tree_build(&g_tree, &d, m, n, NULL, 0);
 }
 
 T_TEST(facing_mirrors_give_one_chain_as_deep_as_the_limit)

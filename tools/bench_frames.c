@@ -92,10 +92,10 @@ int main(int argc, char **argv)
         ncam++;
     }
     cfg cfgs[] = {
-        { "flat", { RDR_METHOD_FLAT, shading, 0 } },
-        { "depth0", { RDR_METHOD_VOBJ, shading, 0 } },
-        { "depth1", { RDR_METHOD_VOBJ, shading, 1 } },
-        { "depth3", { RDR_METHOD_VOBJ, shading, 3 } },
+        { "flat", { .method = RDR_METHOD_FLAT, .shading = shading, .depth = 0 } },
+        { "depth0", { .method = RDR_METHOD_VOBJ, .shading = shading, .depth = 0 } },
+        { "depth1", { .method = RDR_METHOD_VOBJ, .shading = shading, .depth = 1 } },
+        { "depth3", { .method = RDR_METHOD_VOBJ, .shading = shading, .depth = 3 } },
     };
     const int ncfg = (int)CORE_COUNTOF(cfgs);
     rdr_system *sys = NULL;

@@ -24,7 +24,9 @@ static const char k_render_help[] =
     "                          flat: mirrors and glass as ordinary surfaces;\n"
     "                          raytrace: the Embree reference, same shading model\n"
     "                          (envmap is not in this build yet)\n"
-    "  --vobj mirage           placement method for curved portals (paper: not in this build yet)\n"
+    "  --vobj mirage|paper     placement for curved portals and glass: Mirage's ray grid\n"
+    "                          (default) or the paper's nearest-vertex snapping\n"
+    "  --spacing N             pixels between the eye rays of a virtual object (default 2)\n"
     "  --shading lit|unlit     lit: Blinn-Phong, sRGB output (default); unlit: Kd x texel, raw\n"
     "  --shadows on|off        lit shadows; the raster has none yet, so the default is off\n"
     "                          and on is for --method raytrace only\n"
@@ -47,7 +49,7 @@ typedef struct render_opts {
     rdr_settings set;
     bool depth_given, raytrace, shadows;
     const char *mask;
-    long aa, frames, threads;
+    long aa, frames, threads, spacing;
     double fps, time;
     bool validation;
 } render_opts;
@@ -55,7 +57,7 @@ typedef struct render_opts {
 /* Returns -1 to go on, else an exit status. */
 static int parse(int argc, char **argv, render_opts *o)
 {
-    *o = (render_opts){ .width = 1280, .height = 720, .aa = 1, .frames = 0, .fps = 30,
+    *o = (render_opts){ .width = 1280, .height = 720, .aa = 1, .frames = 0, .fps = 30, .spacing = 2,
                         .set = { .method = RDR_METHOD_VOBJ, .shading = RDR_SHADING_LIT, .depth = 3 } };
     o->validation = app_validation_wanted();
     for (int i = 1; i < argc; i++) {
@@ -85,12 +87,15 @@ static int parse(int argc, char **argv, render_opts *o)
         } else if (!strcmp(a, "--vobj")) {
             NEXT();
             if (!strcmp(v, "paper")) {
-                fprintf(stderr, "mirage --vobj: \"paper\" is not in this build yet (mirage)\n");
-                return APP_EXIT_USAGE;
-            } else if (strcmp(v, "mirage") != 0) {
+                o->set.vobj = VOB_PAPER;
+            } else if (!strcmp(v, "mirage")) {
+                o->set.vobj = VOB_MIRAGE;
+            } else {
                 fprintf(stderr, "mirage --vobj: unknown placement \"%s\" (mirage, paper)\n", v);
                 return APP_EXIT_USAGE;
             }
+        } else if (!strcmp(a, "--spacing")) {
+            NEXT(); if (!app_parse_int(a, v, 1, 64, &o->spacing)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--shading")) {
             NEXT(); if (!app_parse_shading(a, v, &o->set.shading)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--shadows")) {
@@ -179,16 +184,19 @@ static bool write_stats(const char *path, const render_opts *o, const rdr_stats 
     fprintf(f,
             "{\n  \"method\": \"%s\",\n  \"shading\": \"%s\",\n  \"width\": %u,\n  \"height\": %u,\n"
             "  \"depth\": %d,\n  \"aa\": %ld,\n  \"portals_visible\": %u,\n  \"portal_nodes\": %u,\n"
-            "  \"portal_pixels\": %u,\n  \"fallback_pixels\": 0,\n  \"rays\": %llu,\n  \"virtual_vertices\": 0,\n"
+            "  \"portal_pixels\": %u,\n  \"fallback_pixels\": 0,\n  \"rays\": %llu,\n  \"virtual_vertices\": %llu,\n"
+            "  \"vobj_windows\": %u,\n  \"vobj\": \"%s\",\n  \"torn_cells\": %u,\n  \"cells\": %u,\n"
             "  \"triangles_drawn\": %llu,\n  \"draws\": %u,\n  \"chunks_drawn\": %u,\n  \"chunks_culled\": %u,\n"
-            "  \"depth_reached\": %u,\n  \"truncated\": %s,\n  \"regen_ms\": 0,\n  \"record_ms\": %.3f,\n"
+            "  \"depth_reached\": %u,\n  \"truncated\": %s,\n  \"regen_ms\": %.3f,\n  \"record_ms\": %.3f,\n"
             "  \"draw_ms\": %.3f,\n  \"total_ms\": %.3f,\n  \"validation_layer\": %s,\n"
             "  \"validation_messages\": %u,\n  \"device\": \"%s\"\n}\n",
             o->raytrace ? "raytrace" : o->set.method == RDR_METHOD_FLAT ? "flat" : "vobj",
             o->set.shading == RDR_SHADING_UNLIT ? "unlit" : "lit", o->width, o->height, o->set.depth,
-            o->aa, st->portals_visible, st->portal_nodes, st->portal_pixels, (unsigned long long)rays,
+            o->aa, st->portals_visible, st->portal_nodes, st->portal_pixels,
+            (unsigned long long)(rays ? rays : st->rays), (unsigned long long)st->virtual_vertices, st->vobj_windows,
+            o->set.vobj == VOB_PAPER ? "paper" : "mirage", st->torn_cells, st->cells,
             (unsigned long long)st->triangles_drawn, st->draws, st->chunks_drawn, st->chunks_culled,
-            st->depth_reached, st->truncated ? "true" : "false", st->record_ms, st->gpu_ms, total_ms,
+            st->depth_reached, st->truncated ? "true" : "false", st->regen_ms, st->record_ms, st->gpu_ms, total_ms,
             validation ? "true" : "false", vmsgs, device);
     if (fclose(f) != 0) {
         fprintf(stderr, "%s: cannot write stats: %s\n", path, strerror(errno ? errno : EIO));
@@ -220,6 +228,7 @@ int app_render_main(int argc, char **argv)
     rdr_world *world = NULL;
     rdr_offscreen *off = NULL;
     ray_world *rays = NULL;
+    vob_system *vsys = NULL;
     uint8_t *rgba = NULL, *mask = NULL;
     scn_pose pose;
     scn_pose_init(&pose, s);
@@ -237,6 +246,14 @@ int app_render_main(int argc, char **argv)
             goto done;
         if (rdr_world_create(sys, s, &world)) goto done;
         if (rdr_offscreen_create(sys, o.width, o.height, (uint32_t)o.aa, &off)) goto done;
+        char err[512];
+        if (vob_system_create(s, &(vob_system_desc){ 0 }, &vsys, err, sizeof err)) {
+            fprintf(stderr, "%s: %s\n", s->path, err);
+            goto done;
+        }
+        // Supersampled frames trace their virtual objects at the same density per output pixel.
+        rdr_world_set_vobj(world, &(rdr_vobj_desc){ .system = vsys, .sync = true,
+                                                    .spacing = (uint32_t)(o.spacing * o.aa) });
     }
     rgba = core_malloc((size_t)o.width * o.height * 4);
 
@@ -301,6 +318,7 @@ done:
     ray_world_destroy(rays);
     rdr_offscreen_destroy(off);
     rdr_world_destroy(world);
+    vob_system_destroy(vsys);
     if (!app_validation_clean(sys)) rc = APP_EXIT_FAIL;
     rdr_system_destroy(sys);
     scn_pose_deinit(&pose);

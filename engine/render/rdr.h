@@ -17,6 +17,7 @@
 #include <stdint.h>
 
 #include "scn.h"
+#include "vob.h"
 
 #define RDR_MAX_NODES 256    /* portal-tree nodes (views) per frame */
 
@@ -31,6 +32,7 @@ typedef struct rdr_settings {
     rdr_method method;
     rdr_shading shading;
     int depth;               /* max specular events, 0..SCN_MAX_DEPTH */
+    vob_method vobj;         /* placement for curved portals (VOB_MIRAGE default) */
 } rdr_settings;
 
 typedef struct rdr_stats {
@@ -44,7 +46,29 @@ typedef struct rdr_stats {
     bool truncated;            /* the portal tree hit RDR_MAX_NODES */
     double record_ms;          /* CPU: tree, culling, command recording */
     double gpu_ms;             /* submit to fence (offscreen) */
+    /* virtual objects */
+    uint32_t vobj_windows;     /* curved-portal windows drawn */
+    uint32_t vobj_missing;     /* of those, windows with no virtual object yet */
+    uint64_t virtual_vertices; /* drawn this frame */
+    uint64_t rays;             /* ray casts of the results that landed this frame */
+    uint32_t results;          /* results that landed this frame */
+    uint32_t requests;         /* requests submitted this frame */
+    uint32_t torn_cells, cells;/* of the results that landed */
+    double regen_ms;           /* trace + assembly of the results that landed */
+    double upload_ms;          /* CPU time copying them into GPU buffers */
+    double latency_ms;         /* of the last result: eye moved -> geometry on screen */
+    uint32_t latency_frames;
+    bool waited;               /* the render thread waited for regeneration (sync mode only) */
 } rdr_stats;
+
+/* Where a world's virtual objects come from. */
+typedef struct rdr_vobj_desc {
+    vob_system *system;        /* NULL: curved portals show their own share only */
+    uint32_t spacing;          /* pixels between grid rays at least (0: 2) */
+    uint32_t max_rays;         /* per window (0: 65536); the spacing grows past it */
+    bool sync;                 /* wait for current virtual objects every frame (mirage render) */
+    uint64_t upload_budget;    /* bytes of results uploaded per frame at most (0: 32 MiB) */
+} rdr_vobj_desc;
 
 typedef struct rdr_init {
     bool validation;           /* VK_LAYER_KHRONOS_validation */
@@ -70,6 +94,8 @@ bool rdr_system_validation(const rdr_system *sys, uint32_t *messages);
 /* Uploads a finalised scene. The scene must outlive the world. */
 int rdr_world_create(rdr_system *sys, const scn_scene *scene, rdr_world **out);
 void rdr_world_destroy(rdr_world *w);
+/* Connects the world to a source of virtual objects (which must outlive it). */
+void rdr_world_set_vobj(rdr_world *w, const rdr_vobj_desc *d);
 
 /* ---- offscreen -------------------------------------------------------------
  * Renders width x height, supersampled aa x aa (box filter in linear light)

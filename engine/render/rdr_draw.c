@@ -82,10 +82,45 @@ static void draw_range(rec *r, uint32_t pass, int32_t mover, uint32_t mode, uint
     r->stats->triangles_drawn += count / 3;
 }
 
+static void draw_portal(rec *r, uint32_t pass, uint32_t portal, uint32_t mode)
+{
+    const scn_portal *p = &r->w->scene->portals[portal];
+    draw_range(r, pass, p->mover, mode, p->first_index, p->index_count);
+}
+
 static void draw_mirror(rec *r, uint32_t pass, const rdr_mirror *m, uint32_t mode)
 {
-    const scn_portal *p = &r->w->scene->portals[m->portal];
-    draw_range(r, pass, p->mover, mode, p->first_index, p->index_count);
+    draw_portal(r, pass, m->portal, mode);
+}
+
+/* A curved portal's window: its virtual object(s), drawn with the view that sees it. */
+static void record_vobj(rec *r, uint32_t ni)
+{
+    rdr_world *w = r->w;
+    const rdr_node *n = &w->tree->nodes[ni];
+    if (n->level > r->stats->depth_reached) r->stats->depth_reached = n->level;
+    r->stats->vobj_windows++;
+    const rdr_vo_entry *e = rdr__vo_find(w, n->key);
+    if (!e || !e->layer[0].valid) {
+        r->stats->vobj_missing++; // the window shows the background until its object lands
+        return;
+    }
+    vkCmdSetStencilReference(r->cmd, VK_STENCIL_FACE_FRONT_AND_BACK, n->level);
+    rdr_draw_pc pc = { ni, 0, SH_MODE_SHADE, 0 };
+    vkCmdPushConstants(r->cmd, w->layout, VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0, sizeof pc,
+                       &pc);
+    bool lit = r->set->shading == RDR_SHADING_LIT;
+    for (int L = 0; L < (lit ? 2 : 1); L++) {
+        if (!e->layer[L].valid || !e->layer[L].count) continue;
+        bind(r, L == 0 ? PIPE_VOBJ : PIPE_VOBJ_ADD);
+        vkCmdBindVertexBuffers(r->cmd, 0, 1, &e->layer[L].buf.buffer, (VkDeviceSize[]){ 0 });
+        vkCmdDraw(r->cmd, e->layer[L].count, 1, 0, 0);
+        r->stats->draws++;
+        r->stats->virtual_vertices += e->layer[L].count;
+        r->stats->triangles_drawn += e->layer[L].count / 3;
+    }
+    // Back to the world's geometry for the draws that follow.
+    vkCmdBindVertexBuffers(r->cmd, 0, 1, &w->vertices.buffer, (VkDeviceSize[]){ 0 });
 }
 
 /* Bounds of a box moved by a mover (rest-pose bounds when static). */
@@ -144,18 +179,20 @@ static void record_node(rec *r, uint32_t ni)
         r->stats->chunks_drawn++;
         draw_range(r, ni, c->mover, SH_MODE_SHADE, c->first_index, c->index_count);
     }
-    // Portals without their own method yet are ordinary surfaces.
-    for (uint32_t i = 0; i < s->portal_count; i++) {
-        const scn_portal *p = &s->portals[i];
-        if (!flat && w->mirror_of_portal[i] >= 0) continue;
-        float bmin[3], bmax[3];
-        moved_bounds(r, p->mover, p->bmin, p->bmax, bmin, bmax);
-        if (!rdr_box_visible(planes, np, bmin, bmax)) continue;
-        draw_range(r, ni, p->mover, SH_MODE_SHADE, p->first_index, p->index_count);
+    // Flat: every portal is an ordinary surface. Otherwise portals are
+    // windows (below) or, at the limit, their own share.
+    if (flat) {
+        for (uint32_t i = 0; i < s->portal_count; i++) {
+            const scn_portal *p = &s->portals[i];
+            float bmin[3], bmax[3];
+            moved_bounds(r, p->mover, p->bmin, p->bmax, bmin, bmax);
+            if (!rdr_box_visible(planes, np, bmin, bmax)) continue;
+            draw_range(r, ni, p->mover, SH_MODE_SHADE, p->first_index, p->index_count);
+        }
+        return;
     }
-    if (flat) return;
 
-    // Mirrors seen here but not expanded (depth limit, budget, too small):
+    // Portals seen here but not opened (depth limit, budget, too small):
     // their own share only, so nothing behind them ever shows.
     bind(r, PIPE_MIRROR_LIMIT);
     for (uint32_t mi = 0; mi < w->mirror_count; mi++) {
@@ -167,12 +204,22 @@ static void record_node(rec *r, uint32_t ni)
         if (child || !rdr_mirror_rect(n, &w->mirrors[mi], r->t->width, r->t->height, &rc)) continue;
         draw_mirror(r, ni, &w->mirrors[mi], SH_MODE_PORTAL_OWN);
     }
+    for (uint32_t ci = 0; ci < w->curved_count; ci++) {
+        bool child = false;
+        for (uint32_t k = 0; k < n->child_count; k++)
+            if (tree->nodes[n->first_child + k].curved == (int32_t)ci) child = true;
+        rdr_rect rc;
+        if (child || !rdr_box_rect(n, w->curved[ci].bmin, w->curved[ci].bmax, r->t->width, r->t->height, &rc))
+            continue;
+        draw_portal(r, ni, w->curved[ci].portal, SH_MODE_PORTAL_OWN);
+    }
     if (n->child_count == 0) return;
 
     for (uint32_t k = 0; k < n->child_count; k++) {
         uint32_t ci = n->first_child + k;
         const rdr_node *c = &tree->nodes[ci];
-        const rdr_mirror *m = &w->mirrors[c->mirror];
+        uint32_t portal = c->kind == RDR_NODE_VOBJ ? w->curved[c->curved].portal : w->mirrors[c->mirror].portal;
+        const scn_material *pm = &s->materials[s->portals[portal].material];
         scissor(r, c->rect);
         vkCmdSetStencilReference(r->cmd, VK_STENCIL_FACE_FRONT_AND_BACK, n->level);
         bind(r, PIPE_MIRROR_MARK);
@@ -180,22 +227,31 @@ static void record_node(rec *r, uint32_t ni)
         if (count)
             vkCmdBeginQuery(r->cmd, r->slot->queries, ci,
                             w->sys->dev->precise_occlusion ? VK_QUERY_CONTROL_PRECISE_BIT : 0);
-        draw_mirror(r, ni, m, SH_MODE_SHADE);
+        draw_portal(r, ni, portal, SH_MODE_SHADE);
         if (count) vkCmdEndQuery(r->cmd, r->slot->queries, ci);
         r->slot->query_level1[ci] = c->level == 1;
         if (ci + 1 > r->queries) r->queries = ci + 1;
 
         vkCmdSetStencilReference(r->cmd, VK_STENCIL_FACE_FRONT_AND_BACK, c->level);
         bind(r, PIPE_MIRROR_FAR);
-        draw_mirror(r, ni, m, SH_MODE_SHADE);
+        draw_portal(r, ni, portal, SH_MODE_SHADE);
 
-        record_node(r, ci);
+        if (c->kind == RDR_NODE_VOBJ) {
+            record_vobj(r, ci);
+        } else {
+            record_node(r, ci);
+        }
 
+        // A mirror blends its own share by (1 - Ks) over what it shows; glass
+        // has none (its Tf and Fresnel weights are in the virtual object).
         scissor(r, c->rect);
         vkCmdSetStencilReference(r->cmd, VK_STENCIL_FACE_FRONT_AND_BACK, c->level);
-        vkCmdSetBlendConstants(r->cmd, (float[4]){ m->ks[0], m->ks[1], m->ks[2], 1.0f });
+        if (pm->kind == SCN_MAT_MIRROR)
+            vkCmdSetBlendConstants(r->cmd, (float[4]){ pm->ks[0], pm->ks[1], pm->ks[2], 1.0f });
+        else
+            vkCmdSetBlendConstants(r->cmd, (float[4]){ 1.0f, 1.0f, 1.0f, 1.0f });
         bind(r, PIPE_MIRROR_RESOLVE);
-        draw_mirror(r, ni, m, SH_MODE_SHADE);
+        draw_portal(r, ni, portal, SH_MODE_SHADE);
     }
 }
 
@@ -219,6 +275,26 @@ static void update_mirrors(rdr_world *w, const scn_pose *pose)
         core_plane_transform(p->plane, mm, m->plane);
     }
     w->mirror_pose_version = pose->version;
+}
+
+/* World-space bounds of the curved portals at this pose. */
+static void update_curved(rdr_world *w, const scn_pose *pose)
+{
+    const scn_scene *s = w->scene;
+    for (uint32_t ci = 0; ci < w->curved_count; ci++) {
+        const scn_portal *p = &s->portals[w->curved[ci].portal];
+        if (p->mover < 0) {
+            memcpy(w->curved[ci].bmin, p->bmin, sizeof p->bmin);
+            memcpy(w->curved[ci].bmax, p->bmax, sizeof p->bmax);
+            continue;
+        }
+        mat4 m;
+        scn_pose_mover_matrix(pose, p->mover, (float *)m);
+        vec3 box[2] = { { p->bmin[0], p->bmin[1], p->bmin[2] }, { p->bmax[0], p->bmax[1], p->bmax[2] } }, nb[2];
+        glm_aabb_transform(box, m, nb);
+        memcpy(w->curved[ci].bmin, nb[0], sizeof nb[0]);
+        memcpy(w->curved[ci].bmax, nb[1], sizeof nb[1]);
+    }
 }
 
 static void record_overlay(rec *r, const rdr_overlay *ov)
@@ -265,7 +341,7 @@ static void record_overlay(rec *r, const rdr_overlay *ov)
     vkCmdDraw(r->cmd, (uint32_t)nv, 1, 0, 0);
 }
 
-void rdr__record(rdr_world *w, rdr_slot *slot, VkCommandBuffer cmd, const rdr_target *t,
+void rdr__record(rdr_world *w, rdr_slot *slot, gpu_frames *frames, VkCommandBuffer cmd, const rdr_target *t,
                  const scn_view *view, const scn_pose *pose, const rdr_settings *settings,
                  const rdr_overlay *overlay, rdr_stats *stats)
 {
@@ -282,6 +358,7 @@ void rdr__record(rdr_world *w, rdr_slot *slot, VkCommandBuffer cmd, const rdr_ta
     sh_frame *fr = slot->frame.mapped;
     memset(fr, 0, sizeof *fr);
     memcpy(fr->ambient, s->ambient, 3 * sizeof(float));
+    memcpy(fr->background, s->background, 3 * sizeof(float));
     uint32_t nl = CORE_MIN(s->light_count, (uint32_t)SH_MAX_LIGHTS);
     fr->counts[0] = nl;
     for (uint32_t i = 0; i < nl; i++) {
@@ -290,6 +367,8 @@ void rdr__record(rdr_world *w, rdr_slot *slot, VkCommandBuffer cmd, const rdr_ta
     }
 
     update_mirrors(w, pose);
+    update_curved(w, pose);
+    w->frame_serial++;
     bool flat = settings->method == RDR_METHOD_FLAT;
     rdr_tree_build(w->tree,
                    &(rdr_tree_desc){
@@ -301,7 +380,7 @@ void rdr__record(rdr_world *w, rdr_slot *slot, VkCommandBuffer cmd, const rdr_ta
                        .height = t->height,
                        .max_depth = flat ? 0 : (uint32_t)settings->depth,
                    },
-                   w->mirrors, flat ? 0 : w->mirror_count);
+                   w->mirrors, flat ? 0 : w->mirror_count, w->curved, flat ? 0 : w->curved_count);
     sh_pass *passes = slot->passes.mapped;
     for (uint32_t i = 0; i < w->tree->count; i++) {
         const rdr_node *n = &w->tree->nodes[i];
@@ -313,6 +392,19 @@ void rdr__record(rdr_world *w, rdr_slot *slot, VkCommandBuffer cmd, const rdr_ta
     }
     stats->portal_nodes = w->tree->count - 1;
     stats->truncated = w->tree->truncated;
+
+    // Virtual objects: take what landed, ask for what is missing or stale;
+    // mirage render waits for them so that its frames are deterministic.
+    rdr__vo_pump(w, frames, stats);
+    if (!flat) rdr__vo_request(w, t, pose, settings, stats);
+    if (w->vo.sync && w->vo.system && stats->requests) {
+        uint64_t tw = core_time_ns();
+        vob_system_drain(w->vo.system);
+        rdr__vo_pump(w, frames, stats);
+        stats->waited = true;
+        stats->regen_ms = (double)(core_time_ns() - tw) * 1e-6;
+    }
+    rdr__vo_evict(w, frames);
 
     vkCmdResetQueryPool(cmd, slot->queries, 0, RDR_MAX_NODES);
     // Reversed depth clears to 0 (far); the stencil starts at level 0.

@@ -14,7 +14,7 @@
 _Static_assert(sizeof(sh_pass) == 96, "sh_pass layout");
 _Static_assert(sizeof(sh_material) == 64, "sh_material layout");
 _Static_assert(sizeof(sh_light) == 32, "sh_light layout");
-_Static_assert(sizeof(sh_frame) == 32 + 32 * SH_MAX_LIGHTS, "sh_frame layout");
+_Static_assert(sizeof(sh_frame) == 48 + 32 * SH_MAX_LIGHTS, "sh_frame layout");
 _Static_assert(RDR_TREE_MAX == RDR_MAX_NODES, "tree size");
 
 /* The GPU vertex: a scene vertex plus its triangle's material. */
@@ -40,6 +40,8 @@ enum rdr_pipe {
     PIPE_MIRROR_MARK,    /* stencil level -> level + 1 where the mirror is visible */
     PIPE_MIRROR_FAR,     /* depth -> far inside the new window */
     PIPE_MIRROR_RESOLVE, /* blend own by (1 - Ks) over the reflection; depth back; stencil - 1 */
+    PIPE_VOBJ,           /* a virtual object, replacing what the window holds */
+    PIPE_VOBJ_ADD,       /* a virtual object added on top (glass's Fresnel reflection) */
     PIPE_OVERLAY,
     PIPE_COUNT
 };
@@ -66,6 +68,21 @@ typedef struct rdr_slot {
     const rdr_world *world;
 } rdr_slot;
 
+/* The virtual object of one window (node path + portal), one per layer. */
+typedef struct rdr_vo_entry {
+    uint64_t window;
+    struct {
+        gpu_buffer buf;
+        uint32_t count;          /* vertices */
+        bool valid;
+        vob_request req;         /* what the shown mesh answers */
+        uint64_t inflight;       /* request id in flight, 0 none */
+        uint64_t shown_id;
+        uint64_t submit_ns, submit_frame;
+    } layer[2];
+    uint64_t last_used;          /* frame serial */
+} rdr_vo_entry;
+
 struct rdr_world {
     rdr_system *sys;
     const scn_scene *scene;
@@ -85,6 +102,20 @@ struct rdr_world {
     uint64_t mirror_pose_version;
     int32_t *mirror_of_portal;  /* portal -> mirror index or -1 */
     rdr_tree *tree;
+    /* curved portals (curved mirrors and all glass), posed bounds */
+    rdr_curved *curved;
+    uint32_t curved_count;
+    int32_t *curved_of_portal;  /* portal -> curved index or -1 */
+    /* virtual objects */
+    rdr_vobj_desc vo;
+    rdr_vo_entry *vo_entries;
+    uint32_t vo_count, vo_cap;
+    vob_result **vo_pending;    /* landed results waiting for upload budget */
+    uint32_t vo_pending_count, vo_pending_cap;
+    uint64_t vo_next_id, frame_serial;
+    double last_latency_ms;
+    uint32_t last_latency_frames;
+    VkShaderModule vs_vobj, fs_vobj;
 };
 
 typedef struct rdr_target {
@@ -101,10 +132,23 @@ const rdr_pipes *rdr__pipes(rdr_world *w, VkFormat format, bool unlit);
 int rdr__slot_init(rdr_world *w, rdr_slot *s);
 void rdr__slot_deinit(rdr_world *w, rdr_slot *s);
 
-/* rdr_draw.c: records the whole frame's rendering (begin..end rendering). */
-void rdr__record(rdr_world *w, rdr_slot *slot, VkCommandBuffer cmd, const rdr_target *t,
+/* rdr_draw.c: records the whole frame's rendering (begin..end rendering).
+ * frames is the target's frames in flight (for retiring replaced buffers). */
+void rdr__record(rdr_world *w, rdr_slot *slot, gpu_frames *frames, VkCommandBuffer cmd, const rdr_target *t,
                  const scn_view *view, const scn_pose *pose, const rdr_settings *settings,
                  const rdr_overlay *overlay, rdr_stats *stats);
+
+/* rdr_vobj.c: virtual objects of curved-portal windows. */
+/* Takes landed results into GPU buffers (within the upload budget). */
+void rdr__vo_pump(rdr_world *w, gpu_frames *frames, rdr_stats *stats);
+/* Asks for the virtual objects the tree's VOBJ windows lack or have stale. */
+void rdr__vo_request(rdr_world *w, const rdr_target *t, const scn_pose *pose, const rdr_settings *settings,
+                     rdr_stats *stats);
+/* The entry of a window, or NULL. */
+rdr_vo_entry *rdr__vo_find(rdr_world *w, uint64_t window);
+/* Frees entries no window used for a while. */
+void rdr__vo_evict(rdr_world *w, gpu_frames *frames);
+void rdr__vo_destroy_all(rdr_world *w);
 /* Reads the slot's occlusion queries (after its fence) into stats. */
 void rdr__slot_collect(rdr_world *w, rdr_slot *slot, rdr_stats *stats);
 

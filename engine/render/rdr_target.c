@@ -192,7 +192,7 @@ int rdr_offscreen_render(rdr_offscreen *o, rdr_world *w, const scn_view *view,
         .height = H,
     };
     begin_attachments(fr->cmd, t.color, t.depth);
-    rdr__record(w, slot, fr->cmd, &t, view, pose, settings, NULL, stats);
+    rdr__record(w, slot, &o->frames, fr->cmd, &t, view, pose, settings, NULL, stats);
     slot->aa2 = o->aa * o->aa;
     if (rgba) copy_to_buffer(fr->cmd, t.color, VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL, W, H, o->readback.buffer);
     uint64_t t0 = core_time_ns();
@@ -321,7 +321,7 @@ int rdr_window_frame(rdr_window *win, rdr_world *w, const scn_view *view, const 
         .height = win->sc.extent.height,
     };
     begin_attachments(fr->cmd, t.color, t.depth);
-    rdr__record(w, slot, fr->cmd, &t, view, pose, settings, overlay, stats);
+    rdr__record(w, slot, &win->frames, fr->cmd, &t, view, pose, settings, overlay, stats);
     slot->aa2 = 1;
     stats->portal_pixels = prev.portal_pixels;
     VkDeviceSize need = (VkDeviceSize)t.width * t.height * 4;

@@ -11,6 +11,8 @@
 #include "overlay_vert.h"
 #include "scene_frag.h"
 #include "scene_vert.h"
+#include "vobj_frag.h"
+#include "vobj_vert.h"
 
 /* ---- system ------------------------------------------------------------------- */
 int rdr_system_create(const rdr_init *init, rdr_system **out)
@@ -91,6 +93,21 @@ static void build_geometry(const scn_scene *s, rdr_vertex **out_v, uint32_t *out
     *out_i = idx;
 }
 
+/* Curved mirrors and all glass: drawn through virtual objects. */
+static void build_curved_index(rdr_world *w)
+{
+    const scn_scene *s = w->scene;
+    w->curved_of_portal = core_malloc((s->portal_count ? s->portal_count : 1) * sizeof(int32_t));
+    w->curved = core_calloc(s->portal_count ? s->portal_count : 1, sizeof *w->curved);
+    w->curved_count = 0;
+    for (uint32_t i = 0; i < s->portal_count; i++) {
+        w->curved_of_portal[i] = -1;
+        if (scn_portal_is_planar_mirror(&s->portals[i])) continue;
+        w->curved_of_portal[i] = (int32_t)w->curved_count;
+        w->curved[w->curved_count++].portal = i;
+    }
+}
+
 static void build_mirror_index(rdr_world *w)
 {
     const scn_scene *s = w->scene;
@@ -144,7 +161,11 @@ int rdr_world_create(rdr_system *sys, const scn_scene *scene, rdr_world **out)
     core_free(verts);
     core_free(idx);
 
-    sh_material *mats = core_calloc(scene->material_count, sizeof *mats);
+    // One material past the level's: the background, for rays that leave it.
+    sh_material *mats = core_calloc(scene->material_count + 1, sizeof *mats);
+    memcpy(mats[scene->material_count].kd, scene->background, 3 * sizeof(float));
+    mats[scene->material_count].kd[3] = -1.0f;
+    mats[scene->material_count].ke[3] = (float)SH_KIND_BACKGROUND;
     for (uint32_t i = 0; i < scene->material_count; i++) {
         const scn_material *m = &scene->materials[i];
         sh_material *g = &mats[i];
@@ -159,9 +180,9 @@ int rdr_world_create(rdr_system *sys, const scn_scene *scene, rdr_world **out)
         g->tf[3] = m->ni;
     }
     if (!err)
-        err = gpu_buffer_create(dev, scene->material_count * sizeof *mats, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT,
+        err = gpu_buffer_create(dev, (scene->material_count + 1) * sizeof *mats, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT,
                                 GPU_MEM_DEVICE, &w->materials);
-    if (!err) err = gpu_buffer_upload(dev, &w->materials, mats, scene->material_count * sizeof *mats);
+    if (!err) err = gpu_buffer_upload(dev, &w->materials, mats, (scene->material_count + 1) * sizeof *mats);
     core_free(mats);
 
     const scn_texture_array *ta = &scene->texarray;
@@ -250,12 +271,17 @@ int rdr_world_create(rdr_system *sys, const scn_scene *scene, rdr_world **out)
     w->vs = gpu_shader_create(dev, scene_vert, sizeof scene_vert);
     w->fs = gpu_shader_create(dev, scene_frag, sizeof scene_frag);
     w->fs_far = gpu_shader_create(dev, depth_far_frag, sizeof depth_far_frag);
+    w->vs_vobj = gpu_shader_create(dev, vobj_vert, sizeof vobj_vert);
+    w->fs_vobj = gpu_shader_create(dev, vobj_frag, sizeof vobj_frag);
     w->vs_overlay = gpu_shader_create(dev, overlay_vert, sizeof overlay_vert);
     w->fs_overlay = gpu_shader_create(dev, overlay_frag, sizeof overlay_frag);
     build_mirror_index(w);
+    build_curved_index(w);
     *out = w;
     return CORE_OK;
 }
+
+void rdr_world_set_vobj(rdr_world *w, const rdr_vobj_desc *d) { w->vo = *d; }
 
 void rdr_world_destroy(rdr_world *w)
 {
@@ -264,7 +290,8 @@ void rdr_world_destroy(rdr_world *w)
     vkDeviceWaitIdle(dev->device); // teardown only
     for (uint32_t i = 0; i < w->pipes_count; i++)
         for (int k = 0; k < PIPE_COUNT; k++) vkDestroyPipeline(dev->device, w->pipes[i].pipe[k], NULL);
-    VkShaderModule mods[] = { w->vs, w->fs, w->fs_far, w->vs_overlay, w->fs_overlay };
+    rdr__vo_destroy_all(w);
+    VkShaderModule mods[] = { w->vs, w->fs, w->fs_far, w->vs_vobj, w->fs_vobj, w->vs_overlay, w->fs_overlay };
     for (size_t i = 0; i < CORE_COUNTOF(mods); i++)
         if (mods[i]) vkDestroyShaderModule(dev->device, mods[i], NULL);
     if (w->pool) vkDestroyDescriptorPool(dev->device, w->pool, NULL);
@@ -279,13 +306,15 @@ void rdr_world_destroy(rdr_world *w)
     core_free(w->mirrors);
     core_free(w->mirror_tris);
     core_free(w->mirror_of_portal);
+    core_free(w->curved);
+    core_free(w->curved_of_portal);
     core_free(w->tree);
     core_free(w);
 }
 
 /* ---- pipelines ---------------------------------------------------------------------- */
 typedef struct pipe_state {
-    bool color_write, blend_const, depth_write, depth_clamp, far_shader, overlay;
+    bool color_write, blend_const, blend_add, depth_write, depth_test_off, depth_clamp, far_shader, overlay, vobj;
     VkCompareOp depth_op;
     VkStencilOp stencil_pass;
 } pipe_state;
@@ -297,11 +326,17 @@ static const pipe_state k_pipe_states[PIPE_COUNT] = {
                             .depth_op = VK_COMPARE_OP_GREATER, .stencil_pass = VK_STENCIL_OP_KEEP },
     [PIPE_MIRROR_MARK] = { .depth_clamp = true, .depth_op = VK_COMPARE_OP_GREATER,
                            .stencil_pass = VK_STENCIL_OP_INCREMENT_AND_CLAMP },
-    [PIPE_MIRROR_FAR] = { .depth_write = true, .depth_clamp = true, .far_shader = true,
+    [PIPE_MIRROR_FAR] = { .color_write = true, .depth_write = true, .depth_clamp = true, .far_shader = true,
                           .depth_op = VK_COMPARE_OP_ALWAYS, .stencil_pass = VK_STENCIL_OP_KEEP },
     [PIPE_MIRROR_RESOLVE] = { .color_write = true, .blend_const = true, .depth_write = true,
                               .depth_clamp = true, .depth_op = VK_COMPARE_OP_ALWAYS,
                               .stencil_pass = VK_STENCIL_OP_DECREMENT_AND_CLAMP },
+    // A virtual object covers its window once, cell by cell in screen space:
+    // no depth test is needed within it, and the window is the stencil's.
+    [PIPE_VOBJ] = { .color_write = true, .vobj = true, .depth_test_off = true, .depth_op = VK_COMPARE_OP_ALWAYS,
+                    .stencil_pass = VK_STENCIL_OP_KEEP },
+    [PIPE_VOBJ_ADD] = { .color_write = true, .vobj = true, .blend_add = true, .depth_test_off = true,
+                        .depth_op = VK_COMPARE_OP_ALWAYS, .stencil_pass = VK_STENCIL_OP_KEEP },
     [PIPE_OVERLAY] = { .color_write = true, .overlay = true, .depth_op = VK_COMPARE_OP_ALWAYS,
                        .stencil_pass = VK_STENCIL_OP_KEEP },
 };
@@ -319,16 +354,26 @@ static VkPipeline make_pipeline(rdr_world *w, VkFormat format, bool unlit, const
     };
     VkPipelineShaderStageCreateInfo stages[2] = {
         { .sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO, .stage = VK_SHADER_STAGE_VERTEX_BIT,
-          .module = ps->overlay ? w->vs_overlay : w->vs, .pName = "main" },
+          .module = ps->overlay ? w->vs_overlay : ps->vobj ? w->vs_vobj : w->vs, .pName = "main" },
         { .sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO, .stage = VK_SHADER_STAGE_FRAGMENT_BIT,
-          .module = ps->overlay ? w->fs_overlay : ps->far_shader ? w->fs_far : w->fs, .pName = "main",
-          .pSpecializationInfo = (ps->overlay || ps->far_shader) ? NULL : &spec },
+          .module = ps->overlay ? w->fs_overlay : ps->far_shader ? w->fs_far : ps->vobj ? w->fs_vobj : w->fs,
+          .pName = "main", .pSpecializationInfo = (ps->overlay || ps->far_shader) ? NULL : &spec },
     };
     VkVertexInputAttributeDescription scene_attrs[4] = {
         { 0, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(rdr_vertex, pos) },
         { 1, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(rdr_vertex, normal) },
         { 2, 0, VK_FORMAT_R32G32_SFLOAT, offsetof(rdr_vertex, uv) },
         { 3, 0, VK_FORMAT_R32_UINT, offsetof(rdr_vertex, material) },
+    };
+    VkVertexInputAttributeDescription vobj_attrs[8] = {
+        { 0, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(vob_vertex, vpos) },
+        { 1, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(vob_vertex, rpos) },
+        { 2, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(vob_vertex, normal) },
+        { 3, 0, VK_FORMAT_R32G32_SFLOAT, offsetof(vob_vertex, uv) },
+        { 4, 0, VK_FORMAT_R32_UINT, offsetof(vob_vertex, material) },
+        { 5, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(vob_vertex, to_viewer) },
+        { 6, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(vob_vertex, weight) },
+        { 7, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(vob_vertex, add) },
     };
     VkVertexInputAttributeDescription overlay_attrs[2] = {
         { 0, 0, VK_FORMAT_R32G32_SFLOAT, 0 },
@@ -338,9 +383,10 @@ static VkPipeline make_pipeline(rdr_world *w, VkFormat format, bool unlit, const
         .sType = VK_STRUCTURE_TYPE_PIPELINE_VERTEX_INPUT_STATE_CREATE_INFO,
         .vertexBindingDescriptionCount = 1,
         .pVertexBindingDescriptions = &(VkVertexInputBindingDescription){
-            0, ps->overlay ? 12u : (uint32_t)sizeof(rdr_vertex), VK_VERTEX_INPUT_RATE_VERTEX },
-        .vertexAttributeDescriptionCount = ps->overlay ? 2 : 4,
-        .pVertexAttributeDescriptions = ps->overlay ? overlay_attrs : scene_attrs,
+            0, ps->overlay ? 12u : ps->vobj ? (uint32_t)sizeof(vob_vertex) : (uint32_t)sizeof(rdr_vertex),
+            VK_VERTEX_INPUT_RATE_VERTEX },
+        .vertexAttributeDescriptionCount = ps->overlay ? 2 : ps->vobj ? 8 : 4,
+        .pVertexAttributeDescriptions = ps->overlay ? overlay_attrs : ps->vobj ? vobj_attrs : scene_attrs,
     };
     VkStencilOpState st = {
         .failOp = VK_STENCIL_OP_KEEP,
@@ -358,6 +404,14 @@ static VkPipeline make_pipeline(rdr_world *w, VkFormat format, bool unlit, const
         blend.blendEnable = VK_TRUE;
         blend.srcColorBlendFactor = VK_BLEND_FACTOR_ONE_MINUS_CONSTANT_COLOR;
         blend.dstColorBlendFactor = VK_BLEND_FACTOR_CONSTANT_COLOR;
+        blend.colorBlendOp = VK_BLEND_OP_ADD;
+        blend.srcAlphaBlendFactor = VK_BLEND_FACTOR_ONE;
+        blend.dstAlphaBlendFactor = VK_BLEND_FACTOR_ZERO;
+        blend.alphaBlendOp = VK_BLEND_OP_ADD;
+    } else if (ps->blend_add) {
+        blend.blendEnable = VK_TRUE;
+        blend.srcColorBlendFactor = VK_BLEND_FACTOR_ONE;
+        blend.dstColorBlendFactor = VK_BLEND_FACTOR_ONE;
         blend.colorBlendOp = VK_BLEND_OP_ADD;
         blend.srcAlphaBlendFactor = VK_BLEND_FACTOR_ONE;
         blend.dstAlphaBlendFactor = VK_BLEND_FACTOR_ZERO;
@@ -410,7 +464,7 @@ static VkPipeline make_pipeline(rdr_world *w, VkFormat format, bool unlit, const
         },
         .pDepthStencilState = &(VkPipelineDepthStencilStateCreateInfo){
             .sType = VK_STRUCTURE_TYPE_PIPELINE_DEPTH_STENCIL_STATE_CREATE_INFO,
-            .depthTestEnable = !ps->overlay,
+            .depthTestEnable = !ps->overlay && !ps->depth_test_off,
             .depthWriteEnable = ps->depth_write,
             .depthCompareOp = ps->depth_op,
             .stencilTestEnable = !ps->overlay,

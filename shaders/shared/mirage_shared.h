@@ -26,6 +26,7 @@ typedef struct sh_frame sh_frame;
 #define SH_KIND_DIFFUSE 0
 #define SH_KIND_MIRROR 1
 #define SH_KIND_GLASS 2
+#define SH_KIND_BACKGROUND 3 /* the sky: shows its Kd, unlit */
 
 /* Push-constant draw modes (sh_draw.mode). */
 #define SH_MODE_SHADE 0     /* ordinary shading */
@@ -52,6 +53,7 @@ struct sh_light {
 
 struct sh_frame {
     SH_VEC4(ambient);     /* rgb */
+    SH_VEC4(background);  /* rgb, linear (lit) or as stored (unlit) */
     SH_UVEC4(counts);     /* x = light count */
     sh_light lights[SH_MAX_LIGHTS];
 };

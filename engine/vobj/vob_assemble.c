@@ -1,0 +1,247 @@
+/* vob_assemble: a request's traced tiles -> a virtual object mesh.
+ *
+ * Mirage's placement (the ray grid): a cell of four neighbouring rays that
+ * lie on one sheet becomes two triangles whose vertices are the hits
+ * themselves -- no snapping, nothing unreached, nothing at the origin. A cell
+ * is torn when its corners differ in status (portal missed, surface, sky),
+ * in the path they took (signature), in the receiving object or material,
+ * when their path lengths jump, when the receiver's normal turns sharply,
+ * or when the receiver-space winding of its two triangles disagrees (a fold
+ * of a concave mirror, where one receiver point has several images). A torn
+ * cell becomes four quadrants, each carrying the ray of its own corner (or
+ * the nearest corner that met the portal), so the sheets meet without cracks
+ * and no triangle is stretched across a discontinuity.
+ *
+ * The paper's placement: each hit goes to the nearest vertex of its receiver
+ * triangle, the closest hit wins, and the receiver triangles whose three
+ * vertices were all reached are drawn in their own connectivity.
+ */
+#include <math.h>
+#include <string.h>
+
+#include "core.h"
+#include "core_math.h"
+#include "vob.h"
+#include "vob_local.h"
+
+#define DEPTH_JUMP 0.05f   /* relative path-length difference that tears a cell */
+#define CREASE_COS 0.7f    /* receiver normals turning more than ~45 degrees tear a cell */
+
+void vob_result_free(vob_result *r)
+{
+    if (!r) return;
+    core_free(r->vertices);
+    core_free(r);
+}
+
+typedef struct mesh {
+    vob_vertex *v;
+    size_t count, cap;
+} mesh;
+
+static void emit(mesh *m, const vob_vertex *v)
+{
+    m->v = core_grow(m->v, sizeof *m->v, m->count + 1, &m->cap);
+    m->v[m->count++] = *v;
+}
+
+static bool finite3(const float *v) { return isfinite(v[0]) && isfinite(v[1]) && isfinite(v[2]); }
+
+/* A vertex drawn at virtual position eye + dir * length with hit h's attributes. */
+static void vertex_of(const vob_request *r, const vob_hit *h, const float dir[3], vob_vertex *out)
+{
+    for (int k = 0; k < 3; k++) out->vpos[k] = r->eye[k] + dir[k] * h->length;
+    memcpy(out->rpos, h->pos, sizeof out->rpos);
+    memcpy(out->normal, h->normal, sizeof out->normal);
+    memcpy(out->uv, h->uv, sizeof out->uv);
+    out->material = h->material;
+    memcpy(out->to_viewer, h->to_viewer, sizeof out->to_viewer);
+    memcpy(out->weight, h->weight, sizeof out->weight);
+    memcpy(out->add, h->add, sizeof out->add);
+}
+
+static bool vertex_ok(const vob_vertex *v)
+{
+    return finite3(v->vpos) && finite3(v->rpos) && finite3(v->normal) && isfinite(v->uv[0]) &&
+           isfinite(v->uv[1]) && finite3(v->to_viewer) && finite3(v->weight) && finite3(v->add);
+}
+
+static void emit_tri(mesh *m, const vob_vertex *a, const vob_vertex *b, const vob_vertex *c)
+{
+    // Every virtual vertex is finite: a triangle with any that is not is dropped.
+    if (!vertex_ok(a) || !vertex_ok(b) || !vertex_ok(c)) return;
+    emit(m, a);
+    emit(m, b);
+    emit(m, c);
+}
+
+/* Whether two hits lie on one sheet. */
+static bool same_sheet(const vob_scene_info *si, const vob_hit *a, const vob_hit *b)
+{
+    if (a->status != b->status || a->signature != b->signature) return false;
+    if (a->status == VOB_BACKGROUND) return true;
+    if (a->material != b->material || si->tri_object[a->tri] != si->tri_object[b->tri]) return false;
+    float lo = fminf(a->length, b->length), hi = fmaxf(a->length, b->length);
+    if (hi - lo > DEPTH_JUMP * lo) return false;
+    return glm_vec3_dot((float *)a->normal, (float *)b->normal) >= CREASE_COS;
+}
+
+/* Receiver-space winding of (a, b, c) about the receiver normal. */
+static float winding(const vob_hit *a, const vob_hit *b, const vob_hit *c)
+{
+    vec3 e1, e2, n;
+    glm_vec3_sub((float *)b->pos, (float *)a->pos, e1);
+    glm_vec3_sub((float *)c->pos, (float *)a->pos, e2);
+    glm_vec3_cross(e1, e2, n);
+    return glm_vec3_dot(n, (float *)a->normal);
+}
+
+static void assemble_grid(const vob_ctx *c, const vob_request *r, const vob_hit *grid, uint32_t nx, uint32_t ny,
+                          mesh *m, vob_result *res)
+{
+    vob_scene_info si = { .tri_object = c->scene->tri_object };
+    mat4 inv;
+    glm_mat4_inv((vec4 *)r->viewproj, inv);
+    float s = (float)(r->spacing ? r->spacing : 1);
+    for (uint32_t j = 0; j + 1 < ny; j++)
+        for (uint32_t i = 0; i + 1 < nx; i++) {
+            // Corners counter-clockwise on screen: a (i,j), b (i+1,j), c (i+1,j+1), d (i,j+1).
+            const vob_hit *q[4] = { &grid[j * nx + i], &grid[j * nx + i + 1], &grid[(j + 1) * nx + i + 1],
+                                    &grid[(j + 1) * nx + i] };
+            int inside = 0;
+            for (int k = 0; k < 4; k++) inside += q[k]->status != VOB_OUTSIDE;
+            if (inside == 0) continue;
+            res->cells++;
+            float px[4], py[4];
+            for (int k = 0; k < 4; k++) {
+                px[k] = (float)r->x0 + 0.5f + ((float)i + (k == 1 || k == 2)) * s;
+                py[k] = (float)r->y0 + 0.5f + ((float)j + (k >= 2)) * s;
+            }
+            bool torn = inside < 4;
+            for (int k = 1; k < 4 && !torn; k++) torn = !same_sheet(&si, q[0], q[k]);
+            if (!torn && q[0]->status == VOB_SURFACE) {
+                float w1 = winding(q[0], q[1], q[2]), w2 = winding(q[0], q[2], q[3]);
+                torn = (w1 > 0 && w2 < 0) || (w1 < 0 && w2 > 0); // a fold runs through the cell
+            }
+            if (!torn) {
+                vob_vertex v[4];
+                for (int k = 0; k < 4; k++) vertex_of(r, q[k], q[k]->dir, &v[k]);
+                emit_tri(m, &v[0], &v[1], &v[2]);
+                emit_tri(m, &v[0], &v[2], &v[3]);
+                continue;
+            }
+            res->torn_cells++;
+            // Four quadrants, each of one ray: its corner's, or the nearest that met the portal.
+            float cx = (px[0] + px[2]) * 0.5f, cy = (py[0] + py[2]) * 0.5f;
+            for (int k = 0; k < 4; k++) {
+                const vob_hit *own = q[k];
+                if (own->status == VOB_OUTSIDE) {
+                    const int order[3] = { (k + 1) % 4, (k + 3) % 4, (k + 2) % 4 };
+                    for (int o = 0; o < 3 && own->status == VOB_OUTSIDE; o++) own = q[order[o]];
+                }
+                int kn = (k + 1) % 4, kp = (k + 3) % 4;
+                float qx[4] = { px[k], (px[k] + px[kn]) * 0.5f, cx, (px[k] + px[kp]) * 0.5f };
+                float qy[4] = { py[k], (py[k] + py[kn]) * 0.5f, cy, (py[k] + py[kp]) * 0.5f };
+                vob_vertex v[4];
+                for (int e = 0; e < 4; e++) {
+                    float d[3];
+                    vob__direction(r, (float *)inv, qx[e], qy[e], d);
+                    vertex_of(r, own, d, &v[e]);
+                }
+                emit_tri(m, &v[0], &v[1], &v[2]);
+                emit_tri(m, &v[0], &v[2], &v[3]);
+            }
+        }
+}
+
+typedef struct vertex_claim {
+    float dist2;            /* squared distance of the winning hit to the vertex; < 0: unclaimed */
+    const vob_hit *hit;
+} vertex_claim;
+
+static void assemble_paper(const vob_ctx *c, const vob_request *r, const vob_hit *grid, uint32_t n, mesh *m)
+{
+    const scn_scene *s = c->scene;
+    vertex_claim *claim = core_malloc((s->vertex_count ? s->vertex_count : 1) * sizeof *claim);
+    for (uint32_t i = 0; i < s->vertex_count; i++) claim[i].dist2 = -1;
+    uint8_t *reached = core_calloc(s->tri_count ? s->tri_count : 1, 1);
+    for (uint32_t i = 0; i < n; i++) {
+        const vob_hit *h = &grid[i];
+        if (h->status != VOB_SURFACE) continue;
+        // The nearest vertex of the hit triangle; the closest hit wins.
+        float b[3] = { 1.0f - h->bary[0] - h->bary[1], h->bary[0], h->bary[1] };
+        int k = b[0] >= b[1] && b[0] >= b[2] ? 0 : b[1] >= b[2] ? 1 : 2;
+        uint32_t v = s->indices[h->tri * 3 + k];
+        vec3 p;
+        glm_vec3_copy((float *)s->vertices[v].pos, p);
+        int32_t mover = s->objects[s->tri_object[h->tri]].mover;
+        if (mover >= 0) glm_mat4_mulv3((vec4 *)c->pose->matrix[mover], p, 1.0f, p);
+        float d2 = glm_vec3_distance2(p, (float *)h->pos);
+        if (claim[v].dist2 < 0 || d2 < claim[v].dist2) {
+            claim[v].dist2 = d2;
+            claim[v].hit = h;
+        }
+        reached[h->tri] = 1;
+    }
+    // Triangles of every object the rays reached, drawn where all three vertices have a place.
+    uint8_t *obj_hit = core_calloc(s->object_count ? s->object_count : 1, 1);
+    for (uint32_t t = 0; t < s->tri_count; t++)
+        if (reached[t]) obj_hit[s->tri_object[t]] = 1;
+    for (uint32_t t = 0; t < s->tri_count; t++) {
+        if (!obj_hit[s->tri_object[t]]) continue;
+        const uint32_t *ix = &s->indices[t * 3];
+        if (claim[ix[0]].dist2 < 0 || claim[ix[1]].dist2 < 0 || claim[ix[2]].dist2 < 0) continue;
+        int32_t mover = s->objects[s->tri_object[t]].mover;
+        vob_vertex v[3];
+        for (int k = 0; k < 3; k++) {
+            const vob_hit *h = claim[ix[k]].hit;
+            const scn_vertex *sv = &s->vertices[ix[k]];
+            vertex_of(r, h, h->dir, &v[k]);
+            // The real vertex, not the hit: the paper moves the mesh vertex.
+            glm_vec3_copy((float *)sv->pos, v[k].rpos);
+            glm_vec3_copy((float *)sv->normal, v[k].normal);
+            if (mover >= 0) {
+                glm_mat4_mulv3((vec4 *)c->pose->matrix[mover], v[k].rpos, 1.0f, v[k].rpos);
+                glm_mat4_mulv3((vec4 *)c->pose->matrix[mover], v[k].normal, 0.0f, v[k].normal);
+            }
+            memcpy(v[k].uv, sv->uv, sizeof v[k].uv);
+            v[k].material = s->tri_material[t];
+        }
+        emit_tri(m, &v[0], &v[1], &v[2]);
+    }
+    core_free(obj_hit);
+    core_free(reached);
+    core_free(claim);
+}
+
+vob_result *vob_assemble(const vob_ctx *c, const vob_request *r, const vob_tile *tiles, uint32_t tile_count)
+{
+    uint64_t t0 = core_time_ns();
+    uint32_t nx, ny;
+    vob_grid_size(r, &nx, &ny);
+    uint32_t tx = (nx + VOB_TILE - 1) / VOB_TILE;
+    vob_hit *grid = core_malloc((size_t)nx * ny * sizeof *grid);
+    vob_result *res = core_calloc(1, sizeof *res);
+    res->request = r->id;
+    res->window = r->window;
+    res->pose_version = r->pose_version;
+    res->req = *r;
+    res->grid_rays = nx * ny;
+    for (uint32_t t = 0; t < tile_count; t++) {
+        const vob_tile *tile = &tiles[t];
+        CORE_ASSERT(tile->index == t);
+        res->rays += tile->rays;
+        uint32_t i0 = (t % tx) * VOB_TILE, j0 = (t / tx) * VOB_TILE;
+        for (uint32_t j = 0; j < VOB_TILE; j++)
+            for (uint32_t i = 0; i < VOB_TILE; i++)
+                if (i0 + i < nx && j0 + j < ny) grid[(j0 + j) * nx + i0 + i] = tile->hits[j * VOB_TILE + i];
+    }
+    mesh m = { 0 };
+    if (r->method == VOB_PAPER) assemble_paper(c, r, grid, nx * ny, &m);
+    else assemble_grid(c, r, grid, nx, ny, &m, res);
+    core_free(grid);
+    res->vertices = m.v;
+    res->vertex_count = (uint32_t)m.count;
+    res->assemble_ms = (double)(core_time_ns() - t0) * 1e-6;
+    return res;
+}

@@ -1,0 +1,15 @@
+/* vob_local: what the virtual-object files share privately. */
+#ifndef MIRAGE_VOB_LOCAL_H
+#define MIRAGE_VOB_LOCAL_H
+
+#include "vob.h"
+
+typedef struct vob_scene_info {
+    const uint32_t *tri_object;
+} vob_scene_info;
+
+/* The primary direction through screen position (px, py) of a request; inv
+ * is the inverse of its view-projection. Any thread. */
+void vob__direction(const vob_request *r, const float inv[16], float px, float py, float dir[3]);
+
+#endif

@@ -557,7 +557,7 @@ def main(argv):
             for vi, ni in zip(f.v, f.n):
                 p, n = V[vi], VN[ni]
                 exact = norm(sub(p, c))
-                worst_ang = max(worst_ang, math.degrees(math.acos(max(-1.0, min(1.0, dot(n, exact))))))
+                worst_ang = max(worst_ang, math.degrees(math.atan2(length(cross(n, exact)), dot(n, exact))))
                 worst_rad = max(worst_rad, abs(length(sub(p, c)) - r))
                 if dot(n, fn) <= 0:
                     inward += 1
@@ -791,10 +791,7 @@ def main(argv):
         if g not in mirror_groups:
             return None, None
         p = add(eye, mul(d, h[0]))
-        n = group_normal_at(h, d)
-        if not mirror_info[g]['planar']:
-            f = faces[h[1]]
-            # interpolate nothing: the facet is fine for a what-does-it-see test
+        n = group_normal_at(h, d)       # the facet: fine for a what-does-it-see test
         r = reflect(d, n)
         h2 = first_hit(add(p, mul(r, 1e-4)), r)
         return g, hit_group(h2)
@@ -872,8 +869,9 @@ def main(argv):
         cs = tuple(0.5 * (lo[k] + hi[k]) for k in range(3))
         dc = length(sub(cs, r['eye']))
         off = math.degrees(math.acos(dot(r['vd'], norm(sub(cs, r['eye'])))))
-        behind = hit_group(first_hit(r['eye'], r['vd'], skip=glass_set | {'pedestal_sphere'}))
-        bm = by_group[behind][0].mat if behind else None
+        hb = first_hit(r['eye'], r['vd'], skip=glass_set | {'pedestal_sphere'})
+        behind = hit_group(hb)
+        bm = faces[hb[1]].mat if hb else None
         print('camera sphere: sphere centre %.2f m away, %.1f deg off the view axis, fills %.0f%% of the frame; '
               'behind it: %s (%s)' % (dc, off, 100 * frac('sphere', 'glass_sphere'), behind, bm))
         if not 1.2 <= dc <= 1.8 or off > 5 or frac('sphere', 'glass_sphere') < 0.1:
@@ -890,22 +888,20 @@ def main(argv):
         if r['hit'] != 'water' or not r['angle'] >= 74:
             fail('camera water_grazing: centre ray hits %s at %s deg (want the water, grazing)'
                  % (r['hit'], r['angle']))
-    if 'mirror_glass' in R:
-        r = R['mirror_glass']
+    for name in ('mirror_glass', 'gallery_mirror'):
+        if name not in R:
+            continue
+        r = R[name]
         glassy = sum(n_ for (g, g2), n_ in r['refl'].items() if g2 in GLASS_VOLUMES)
-        print('camera mirror_glass: %d frame rays see a mirror that shows glass_sphere / glass_wall' % glassy)
+        print('camera %s: %d frame rays see a mirror that shows glass_sphere / glass_wall' % (name, glassy))
         if glassy < 10:
-            fail('camera mirror_glass: no mirror showing the glass sphere or wall')
+            fail('camera %s: no mirror showing the glass sphere or wall' % name)
     if not seen_through_glass:
         fail('no camera sees a mirror through the glass wall')
     else:
         print('mirrors seen through the glass wall: %s' % ', '.join(
             '%s from %s (%d rays)' % (g, cam, n_) for cam, dct in sorted(seen_through_glass.items())
             for g, n_ in sorted(dct.items())))
-    # a mirror that sees the glass, from anywhere in front of it
-    for g in sorted(mirror_groups):
-        info = mirror_info[g]
-
     # ---- tour path, walked by the player cylinder (r 0.25, up to 1.9 m)
     obstacles = [i for i, g in enumerate(tri_group) if not floorish(g)]
     ogrid = Grid([tri_pts[i] for i in obstacles])

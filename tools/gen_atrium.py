@@ -1359,12 +1359,12 @@ def build():
             ceiling_lamp('lamp_gallery_%d' % (k - 3), p[0], p[2], H_GALLERY)
 
     # ---- atrium ----------------------------------------------------------
-    painting('mural', 'art_mural', (-3.0, 0, -5.0), (0, 0, 1), 3.6, 0.9, 3.3)
+    painting('mural', 'art_mural', (-3.0, 0, -5.0), (0, 0, 1), 3.6, 0.5, 2.9)
     painting('atrium_south', 'art_land', (-2.6, 0, 5.0), (0, 0, -1), 2.0, 1.1, 2.4)
     for k, (x, z) in enumerate(((-4.2, 0.5), (4.2, 0.5), (-4.2, 3.5), (4.2, 3.5))):
         column('column_%d' % (k + 1), x, z, BEAM_Y)
-    stone_bench('bench_basin_west', -2.7, 1.5, 90.0)
-    stone_bench('bench_basin_east', 2.7, 1.5, 90.0)
+    stone_bench('bench_basin_west', -2.55, 1.5, 90.0, 1.4)
+    stone_bench('bench_basin_east', 2.55, 1.5, 90.0, 1.4)
     bench('bench_glass', 3.3, -2.0, 90.0)
     pot_plant('plant_atrium_nw', -5.45, -4.45, 1.2, 3)
     pot_plant('plant_atrium_ne', 5.45, -4.45, 1.2, 4)
@@ -1392,23 +1392,23 @@ def cam(eye, at, fov=60):
     return {'eye': r4(eye), 'at': r4(at), 'up': [0, 1, 0], 'fov': fov}
 
 
-SPAWN = ((-4.6, 1.7, 2.2), (0.0, 1.0, 1.5))
+SPAWN = ((-3.35, 1.7, 4.3), (0.0, 1.0, 1.5))
 CAMERAS = {
-    'glass_wall': ((4.1, 1.7, -1.3), (6.1, 1.55, -2.0)),
-    'glass_grazing': ((5.2, 1.7, 2.0), (6.05, 1.55, -2.0)),
-    'sphere': ((-2.4, 1.7, -1.4), SPHERE_C),
+    'glass_wall': ((3.95, 1.7, -1.22), (6.1, 1.55, -2.0)),
+    'glass_grazing': ((5.55, 1.7, 0.35), (6.05, 1.55, -2.0)),
+    'sphere': ((-2.75, 1.7, -1.5), SPHERE_C),
     'water': ((0.0, 1.7, 2.85), (0.0, 0.45, 1.55)),
-    'water_grazing': ((0.0, 1.05, 4.0), (0.0, 0.55, 1.2)),
-    'mirror_glass': ((-1.2, 1.7, -0.6), (-5.98, 1.45, -2.0)),
-    'gallery_mirror': ((7.2, 1.7, 0.6), (10.18, 1.4, -2.5)),
-    'atrium': ((-5.3, 3.1, 4.3), (1.5, 0.6, -1.2)),
+    'water_grazing': ((0.0, 1.15, 3.9), (0.0, 0.61, 1.4)),
+    'mirror_glass': ((-3.5, 1.7, -1.34), (-5.98, 1.5, -2.0)),
+    'gallery_mirror': ((7.1, 1.7, -1.9), (10.18, 1.4, -2.6)),
+    'atrium': ((-2.5, 3.2, 4.4), (2.0, 0.6, -1.8)),
 }
-TOUR = [((-4.6, 1.7, 2.2), (0.0, 1.0, 1.5)),
-        ((-1.6, 1.7, -0.6), SPHERE_C),
-        ((3.0, 1.7, -0.4), (6.1, 1.5, -2.0)),
-        ((4.8, 1.7, 3.0), (8.0, 1.5, 3.0)),
-        ((7.2, 1.7, 3.0), (10.2, 1.4, -2.5)),
-        ((7.4, 1.7, -1.0), (6.1, 1.4, -2.0)),
+TOUR = [(SPAWN[0], SPAWN[1]),
+        ((-3.35, 1.7, -1.0), SPHERE_C),
+        ((3.35, 1.7, -0.6), (6.1, 1.5, -2.0)),
+        ((3.35, 1.7, 2.8), (8.0, 1.5, 2.9)),
+        ((7.2, 1.7, 2.9), (10.2, 1.4, -2.5)),
+        ((7.2, 1.7, -0.8), (6.1, 1.4, -2.0)),
         ((7.4, 1.7, -2.0), (-3.0, 1.4, -2.8))]
 
 
@@ -1609,7 +1609,7 @@ def write_readme(path, J):
         'water': 'down into the basin at ~45 deg: water, mosaic, stones and coins',
         'water_grazing': 'low over the water (eye 1.05 m), ~80 deg from its normal',
         'mirror_glass': 'the west mirror showing the glass sphere (the sphere itself at right)',
-        'gallery_mirror': 'the gallery\'s east mirror showing the glass wall and the atrium through it',
+        'gallery_mirror': 'the gallery\'s east mirror showing the glass wall behind the viewer and the atrium through it',
         'atrium': 'an overview of the atrium from its south-west corner',
     }
     w('| spawn | %s, yaw %g deg | the basin |' % (v3(J['spawn']['eye']), J['spawn']['yaw_deg']))

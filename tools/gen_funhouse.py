@@ -1145,8 +1145,8 @@ POSTS = [
     ('post_doorway_e', 1.05, 4.62),
     ('post_convex_s', -5.55, -3.35),
     ('post_convex_n', -5.55, -0.65),
-    ('post_wavy_s', 5.55, -3.55),
-    ('post_wavy_n', 5.55, -0.45),
+    ('post_wavy_s', 4.6, -3.75),
+    ('post_wavy_n', 4.6, -0.25),
     ('post_concave_w', -2.4, -7.2),
     ('post_concave_e', 2.4, -7.2),
 ]
@@ -1201,13 +1201,13 @@ SPAWN = ((0.0, 1.7, 8.8), 0.0)                  # eye, yaw (looking -z through t
 
 CAMERAS = [
     ('convex', (-3.2, 1.7, -1.5), (CVX_APEX[0], 1.3, CVX_APEX[1]),
-     'the convex mirror from 2.1 m, 12 degrees off its axis'),
+     'the convex mirror from 2.3 m, 13 degrees off its axis'),
     ('concave', (0.0, 1.7, CCV_APEX_Z + 1.5 * CCV_R), (0.0, 1.3, CCV_APEX_Z),
      'the concave mirror from 1.5 R = 5.25 m, on its axis'),
     ('focus', (CCV_FOCUS[0], 1.7, CCV_FOCUS[1]), (0.0, 1.45, CCV_APEX_Z),
      'the eye on the concave mirror\'s focal line (R/2 = 1.75 m from it)'),
     ('wavy', (3.8, 1.7, -1.5), (WAVY_CX, 1.4, -2.0),
-     'the wavy mirror from 2 m, 15 degrees off its normal'),
+     'the wavy mirror from 2.1 m, 13.5 degrees off its normal'),
     ('grazing', (5.05, 1.7, 1.9), (WAVY_CX, 1.3, -2.0),
      'the wavy mirror 12 degrees from its mean plane'),
     ('entrance', (-0.4, 1.7, 9.5), (0.2, 1.4, -7.85),
@@ -1260,7 +1260,7 @@ def write_mtl(path):
 
 
 def v3(p, nd=2):
-    return '(' + ', '.join(('%.*f' % (nd, c)).replace('-', '\u2212') for c in p) + ')'
+    return '(' + ', '.join('%.*f' % (nd, c) for c in p) + ')'
 
 
 def readme():
@@ -1322,18 +1322,19 @@ def readme():
     w('street door on the entrance\'s south wall is closed for good.')
     w('')
     w('```')
-    w('        z = -8  +------------- concave -------------+')
-    w('                | ball      post  (focus)  post  ball|')
-    w('                |                                    |')
-    w('        convex )|            (centre of             |( wavy')
-    w('        z = -2  |             curvature)             |  z = -2')
-    w('                |                                    |')
-    w('                | ball  bench            [flat mirror]|')
-    w('        z = 4   +--------------+ door +--------------+')
-    w('                       | bench            booth |')
-    w('                       | bench                  |')
-    w('        z = 10         +------ street door -----+')
-    w('               x = -6   x = -4      0       4   x = 6')
+    w('            x = -6        -4            0            4         6')
+    w('   z = -8     +----------------[ concave mirror ]---------------+')
+    w('              | red ball   post    (focus)    post   blue ball  |')
+    w('              |                                                 |')
+    w('   convex     )             (centre of curvature)               (   wavy')
+    w('   z = -2     )                                                 (   z = -2')
+    w('              |                                    posts        |')
+    w('              | yellow ball  bench            [flat mirror]     |')
+    w('   z = 4      +-----------+----------+ door +--------+-----------+')
+    w('                          | bench    post   [booth] |')
+    w('                          |                         |')
+    w('                          | bench                   |')
+    w('   z = 10                 +------ street door ------+')
     w('```')
     w('')
     w('## Mirrors (all `Kd 0.04`, `Ks 0.9`, `Ns 1000`, `illum 3`, one material each)')
@@ -1357,7 +1358,7 @@ def readme():
          2 * CCV_R * math.sin(math.radians((CCV_ARC[1] - CCV_ARC[0]) / 2)), CCV_Y[0], CCV_Y[1]))
     w('  %s, 15 cm in front of the wall; its axis of symmetry is the line x = 0.'
       % v3((0.0, 0.5 * (CCV_Y[0] + CCV_Y[1]), CCV_APEX_Z)))
-    w('  Normal: \u2212(cos a, 0, sin a), towards the axis. %d segments \u00d7 %d rows, %d triangles.'
+    w('  Normal: -(cos a, 0, sin a), towards the axis. %d segments \u00d7 %d rows, %d triangles.'
       % (CCV_SEG, CCV_ROWS, 2 * CCV_SEG * CCV_ROWS))
     w('  **Focal line**: x = %g, z = %g (R/2 = %g m from the mirror), vertical, in the'
       % (CCV_FOCUS[0], CCV_FOCUS[1], CCV_R / 2))
@@ -1365,18 +1366,18 @@ def readme():
     w('  the eye on it at 1.7 m; the centre of curvature (%g, %g) is also open floor.' % (cx, cz))
     w('- **`mirror_wavy`** (material `silver_wavy`): a %g \u00d7 %g m panel on the east'
       % (WAVY_W, WAVY_Y[1] - WAVY_Y[0]))
-    w('  wall, y %g \u2026 %g m, centre %s, mean plane x = %g, facing \u2212x. It is displaced'
+    w('  wall, y %g \u2026 %g m, centre %s, mean plane x = %g, facing -x. It is displaced'
       % (WAVY_Y[0], WAVY_Y[1], v3((WAVY_CX, 0.5 * (WAVY_Y[0] + WAVY_Y[1]), WAVY_WALL[2])), WAVY_CX))
-    w('  along its normal by d = %g sin(2\u03c0\u00b7%g\u00b7u/%g) + %g sin(2\u03c0\u00b7(y \u2212 %g)/%g), u running'
+    w('  along its normal by d = %g sin(2\u03c0\u00b7%g\u00b7u/%g) + %g sin(2\u03c0\u00b7(y - %g)/%g), u running'
       % (WAVY_AMP, WAVY_WAVES, WAVY_W, WAVY_VAMP, WAVY_Y[0], WAVY_Y[1] - WAVY_Y[0]))
     w('  0 \u2026 %g m along +z: %g waves across, amplitude %g cm, plus a weaker vertical'
       % (WAVY_W, WAVY_WAVES, WAVY_AMP * 100))
-    w('  wave of %.1f cm. Normal: the normalised n \u2212 \u2202d/\u2202u r \u2212 \u2202d/\u2202y up (n = \u2212x, r = +z). %d \u00d7 %d quads,'
+    w('  wave of %.1f cm. Normal: the normalised n - \u2202d/\u2202u r - \u2202d/\u2202y up (n = -x, r = +z). %d \u00d7 %d quads,'
       % (WAVY_VAMP * 100, WAVY_NU, WAVY_NV))
     w('  %d triangles.' % (2 * WAVY_NU * WAVY_NV))
     w('- **`mirror_flat`** (material `silver_flat`): a planar %g \u00d7 %g m rectangle'
       % (FLAT_W, FLAT_Y[1] - FLAT_Y[0]))
-    w('  (2 triangles) on the hall side of the south wall, centre %s, normal \u2212z;'
+    w('  (2 triangles) on the hall side of the south wall, centre %s, normal -z;'
       % v3((FLAT_WALL[0], 0.5 * (FLAT_Y[0] + FLAT_Y[1]), FLAT_WALL[2] - 0.02)))
     w('  it faces the concave mirror across the hall and sees the wavy one.')
     w('')
@@ -1384,7 +1385,7 @@ def readme():
     w('into floor-to-ceiling purple shells (`frame_convex`, `frame_concave`) that')
     w('fill the space between the cylinder, 5 mm behind the sheet, and the wall,')
     w('and their gold frames (annular bands) overlap each edge of the sheet by at')
-    w('least 1.2 cm and stand 1.2 cm proud of it. The wavy mirror sits in a gold')
+    w('least 1 cm and stand 1.2 cm proud of it. The wavy mirror sits in a gold')
     w('box frame (`frame_wavy`) from 1 cm inside the wall to 1.2 cm in front of its')
     w('highest crest, with a purple panel behind the sheet; the flat one hangs')
     w('2 cm in front of the wall in a frame like the gallery\'s.')
@@ -1392,11 +1393,12 @@ def readme():
     w('## Props')
     w('')
     w('- %d barber-pole posts (red-and-white helix, brass ball): two flank the' % len(POSTS))
-    w('  doorway on the entrance side, two flank each curved mirror.')
+    w('  doorway on the entrance side, two stand by each curved mirror.')
     w('- Hall: three marble pedestals with red, blue and yellow balls, a bench.')
-    w('- Entrance: a ticket booth (counter, window, roof, striped sign) against')
-    w('  the east wall, two benches along the west wall, a sign ringed with glowing')
-    w('  bulbs above the doorway, the closed street door.')
+    w('- Entrance: a ticket booth (counter, window, roof, striped sign) in the')
+    w('  north-east corner, its window facing the street door; two benches along')
+    w('  the west wall; a sign ringed with glowing bulbs above the doorway; the')
+    w('  closed street door.')
     w('')
     w('## Lights')
     w('')

@@ -68,7 +68,9 @@ void trc_texture(const scn_scene *s, int layer, float u, float v, bool srgb, flo
     // Vulkan's bilinear filter: texel centres at (i + 0.5) / n, repeat wrapping.
     float x = u * (float)n - 0.5f, y = v * (float)n - 0.5f;
     float fx = floorf(x), fy = floorf(y);
-    float ax = x - fx, ay = y - fy;
+    // Filter weights at the 8 bits of sub-texel precision GPUs use (Vulkan
+    // subTexelPrecisionBits; lavapipe and most GPUs: 8).
+    float ax = roundf((x - fx) * 256.0f) / 256.0f, ay = roundf((y - fy) * 256.0f) / 256.0f;
     int x0 = (int)fx, y0 = (int)fy;
     const uint8_t *base = ta->texels + (size_t)layer * n * n * 4;
     float acc[3] = { 0, 0, 0 };
@@ -378,10 +380,22 @@ static int render_rows(void *arg)
                         t0 = s.t + TRC_EPS;
                         continue;
                     }
-                    portal = kind != SCN_MAT_DIFFUSE;
+                    if (kind == SCN_MAT_MIRROR) {
+                        // Planar mirrors 85, curved mirrors 170, glass 255.
+                        portal = true;
+                        bool planar = false;
+                        for (uint32_t p = 0; p < j->c->scene->portal_count; p++) {
+                            const scn_portal *po = &j->c->scene->portals[p];
+                            if (po->material == s.material && po->object == s.object) planar = po->planar;
+                        }
+                        d->portal_mask[i] = planar ? 85 : 170;
+                    } else if (kind == SCN_MAT_GLASS) {
+                        portal = true;
+                        d->portal_mask[i] = 255;
+                    }
                     break;
                 }
-                d->portal_mask[i] = portal ? 255 : 0;
+                if (!portal) d->portal_mask[i] = 0;
             }
         }
     }

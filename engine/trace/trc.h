@@ -92,7 +92,8 @@ typedef struct trc_image_desc {
     uint32_t aa;             /* aa x aa samples per pixel on a regular grid (1 = the centre) */
     uint32_t threads;        /* 0 = as many as the machine has */
     uint8_t *rgba;           /* width * height * 4, top row first (may be NULL) */
-    uint8_t *portal_mask;    /* optional, width * height: 255 where the centre ray first meets a mirror or glass */
+    uint8_t *portal_mask;    /* optional, width * height: where the centre ray first meets a portal,
+                              * 85 for a planar mirror, 170 a curved mirror, 255 glass; else 0 */
 } trc_image_desc;
 
 typedef struct trc_image_stats {

@@ -24,11 +24,18 @@
  *    the real connectivity (the paper is silent on the others: they are left
  *    out).
  *
- * Work is cut into tiles of 8 x 8 rays (PAPER.md §2's task unit). A tile's
- * result is its rays' hits; assembly turns a request's tiles into a mesh and
- * gives the same mesh whoever traced the tiles (local threads today, worker
- * daemons next). Requests, tiles and results are plain data, no pointers into
- * the engine, so that they can cross a network.
+ * Where a cell is torn and the grid is coarser than a pixel, the tile traces
+ * the cell's pixel-centre rays too and adds the cell again at one ray per
+ * pixel, drawn over the coarse version (which fills any crack where a fine
+ * cell meets a coarse one): density goes where the mapping needs it.
+ *
+ * Work is cut into tiles of 8 x 8 cells (PAPER.md §2's task unit of 8 x 8
+ * rays; a tile traces the 9 x 9 rays at its cells' corners, sharing its last
+ * row and column with the next tiles). A tile's result is its hits and its
+ * piece of the mesh; assembly puts a request's tiles together and gives the
+ * same mesh whoever traced them (local threads today, worker daemons next).
+ * Requests, tiles and results are plain data, no pointers into the engine,
+ * so that they can cross a network.
  *
  * Threads: vob_trace_tile and vob_assemble run on any thread (a context may
  * be shared, its pose must not change meanwhile). vob_system_* are for the
@@ -43,7 +50,7 @@
 #include "ray.h"
 #include "scn.h"
 
-#define VOB_TILE 8                 /* rays per tile side */
+#define VOB_TILE 8                 /* grid cells per tile side */
 #define VOB_MAX_RAYS (1u << 20)    /* per request, at most */
 
 typedef enum vob_method { VOB_MIRAGE, VOB_PAPER } vob_method;
@@ -71,8 +78,9 @@ typedef struct vob_request {
 } vob_request;
 
 /* The grid of a request: nx x ny rays at pixel centres
- * (x0 + 0.5 + i * spacing, y0 + 0.5 + j * spacing). */
+ * (x0 + 0.5 + i * spacing, y0 + 0.5 + j * spacing), (nx - 1) x (ny - 1) cells. */
 void vob_grid_size(const vob_request *r, uint32_t *nx, uint32_t *ny);
+/* Tiles of VOB_TILE x VOB_TILE cells over the grid (0 for an empty window). */
 uint32_t vob_tile_count(const vob_request *r);
 
 typedef enum vob_status {
@@ -100,16 +108,27 @@ typedef struct vob_hit {
     float add[3];                 /* the own colours of the mirrors passed (linear) */
 } vob_hit;
 
+#define VOB_TILE_RAYS ((VOB_TILE + 1) * (VOB_TILE + 1))
+
+typedef struct vob_vertex vob_vertex;
+
 typedef struct vob_tile {
     uint64_t request;
     uint32_t index;               /* tile number, row-major over the grid's tiles */
-    uint32_t count;               /* rays in it (edge tiles hold fewer) */
-    uint64_t rays;                /* ray casts it took (shadow rays included) */
-    vob_hit hits[VOB_TILE * VOB_TILE];
+    uint32_t i0, j0;              /* its first cell (= first corner ray) in the grid */
+    uint32_t ni, nj;              /* corner rays traced across and down (<= VOB_TILE + 1) */
+    uint64_t rays;                /* ray casts it took */
+    uint32_t cells, torn_cells;
+    vob_hit hits[VOB_TILE_RAYS];  /* row-major, ni x nj used */
+    vob_vertex *coarse, *fine;    /* its cells' triangles (Mirage's placement); malloc'd */
+    uint32_t coarse_count, fine_count;
 } vob_tile;
 
+/* Frees a tile's triangles (not the tile). */
+void vob_tile_release(vob_tile *t);
+
 /* A vertex of a virtual object, as the raster draws it (84 bytes). */
-typedef struct vob_vertex {
+struct vob_vertex {
     float vpos[3];                /* virtual position: eye + dir * length */
     float rpos[3];                /* real position (lighting) */
     float normal[3];
@@ -118,7 +137,7 @@ typedef struct vob_vertex {
     float to_viewer[3];
     float weight[3];
     float add[3];
-} vob_vertex;
+};
 
 typedef struct vob_result {
     uint64_t request, window, pose_version;
@@ -144,13 +163,15 @@ typedef struct vob_ctx {
 /* Per scene triangle, the portal it belongs to plus one (0: none). Caller frees. */
 uint32_t *vob_tri_portals(const scn_scene *s);
 
-/* Traces tile `index` of a request. */
+/* Traces tile `index` of a request and, for Mirage's placement, builds its
+ * cells' triangles (release them with vob_tile_release). */
 void vob_trace_tile(const vob_ctx *c, const vob_request *r, uint32_t index, vob_tile *out);
 /* Traces one grid ray (exposed for tests). */
 void vob_trace_ray(const vob_ctx *c, const vob_request *r, float px, float py, vob_hit *out, uint64_t *rays);
 
-/* Builds the virtual object from all of a request's tiles (tiles[i].index == i).
- * Returns a result the caller frees with vob_result_free. */
+/* Builds the virtual object from all of a request's tiles (tiles[i].index == i);
+ * the tiles keep their own memory. Returns a result the caller frees with
+ * vob_result_free. */
 vob_result *vob_assemble(const vob_ctx *c, const vob_request *r, const vob_tile *tiles, uint32_t tile_count);
 
 /* ---- local worker threads ------------------------------------------------------------- */

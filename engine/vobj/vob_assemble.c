@@ -96,62 +96,103 @@ static float winding(const vob_hit *a, const vob_hit *b, const vob_hit *c)
     return glm_vec3_dot(n, (float *)a->normal);
 }
 
-static void assemble_grid(const vob_ctx *c, const vob_request *r, const vob_hit *grid, uint32_t nx, uint32_t ny,
-                          mesh *m, vob_result *res)
+/* One cell, corners counter-clockwise on screen: q[0] at (x, y), q[1] at
+ * (x + s, y), q[2] at (x + s, y + s), q[3] at (x, y + s). Emits two triangles,
+ * or four nearest-ray quadrants when torn. Returns whether it was torn. */
+static bool emit_cell(const vob_scene_info *si, const vob_request *r, const float inv[16], const vob_hit *const q[4],
+                      float x, float y, float s, mesh *m)
+{
+    int inside = 0;
+    for (int k = 0; k < 4; k++) inside += q[k]->status != VOB_OUTSIDE;
+    bool torn = inside < 4;
+    for (int k = 1; k < 4 && !torn; k++) torn = !same_sheet(si, q[0], q[k]);
+    if (!torn && q[0]->status == VOB_SURFACE) {
+        float w1 = winding(q[0], q[1], q[2]), w2 = winding(q[0], q[2], q[3]);
+        torn = (w1 > 0 && w2 < 0) || (w1 < 0 && w2 > 0); // a fold runs through the cell
+    }
+    if (!torn) {
+        vob_vertex v[4];
+        for (int k = 0; k < 4; k++) vertex_of(r, q[k], q[k]->dir, &v[k]);
+        emit_tri(m, &v[0], &v[1], &v[2]);
+        emit_tri(m, &v[0], &v[2], &v[3]);
+        return false;
+    }
+    // Four quadrants, each of one ray: its corner's, or the nearest that met the portal.
+    const float px[4] = { x, x + s, x + s, x }, py[4] = { y, y, y + s, y + s };
+    float cx = x + s * 0.5f, cy = y + s * 0.5f;
+    for (int k = 0; k < 4; k++) {
+        const vob_hit *own = q[k];
+        if (own->status == VOB_OUTSIDE) {
+            const int order[3] = { (k + 1) % 4, (k + 3) % 4, (k + 2) % 4 };
+            for (int o = 0; o < 3 && own->status == VOB_OUTSIDE; o++) own = q[order[o]];
+        }
+        int kn = (k + 1) % 4, kp = (k + 3) % 4;
+        float qx[4] = { px[k], (px[k] + px[kn]) * 0.5f, cx, (px[k] + px[kp]) * 0.5f };
+        float qy[4] = { py[k], (py[k] + py[kn]) * 0.5f, cy, (py[k] + py[kp]) * 0.5f };
+        vob_vertex v[4];
+        for (int e = 0; e < 4; e++) {
+            float d[3];
+            vob__direction(r, inv, qx[e], qy[e], d);
+            vertex_of(r, own, d, &v[e]);
+        }
+        emit_tri(m, &v[0], &v[1], &v[2]);
+        emit_tri(m, &v[0], &v[2], &v[3]);
+    }
+    return true;
+}
+
+void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16], vob_tile *t)
 {
     vob_scene_info si = { .tri_object = c->scene->tri_object };
-    mat4 inv;
-    glm_mat4_inv((vec4 *)r->viewproj, inv);
-    float s = (float)(r->spacing ? r->spacing : 1);
-    for (uint32_t j = 0; j + 1 < ny; j++)
-        for (uint32_t i = 0; i + 1 < nx; i++) {
-            // Corners counter-clockwise on screen: a (i,j), b (i+1,j), c (i+1,j+1), d (i,j+1).
-            const vob_hit *q[4] = { &grid[j * nx + i], &grid[j * nx + i + 1], &grid[(j + 1) * nx + i + 1],
-                                    &grid[(j + 1) * nx + i] };
+    uint32_t s = r->spacing ? r->spacing : 1;
+    mesh coarse = { 0 }, fine = { 0 };
+    // A torn cell again at one ray per pixel: (s + 1)^2 rays, its corners reused.
+    vob_hit *sub = s > 1 ? core_malloc((size_t)(s + 1) * (s + 1) * sizeof *sub) : NULL;
+    for (uint32_t j = 0; j + 1 < t->nj; j++)
+        for (uint32_t i = 0; i + 1 < t->ni; i++) {
+            const uint32_t w = VOB_TILE + 1;
+            const vob_hit *q[4] = { &t->hits[j * w + i], &t->hits[j * w + i + 1], &t->hits[(j + 1) * w + i + 1],
+                                    &t->hits[(j + 1) * w + i] };
             int inside = 0;
             for (int k = 0; k < 4; k++) inside += q[k]->status != VOB_OUTSIDE;
-            if (inside == 0) continue;
-            res->cells++;
-            float px[4], py[4];
-            for (int k = 0; k < 4; k++) {
-                px[k] = (float)r->x0 + 0.5f + ((float)i + (k == 1 || k == 2)) * s;
-                py[k] = (float)r->y0 + 0.5f + ((float)j + (k >= 2)) * s;
-            }
-            bool torn = inside < 4;
-            for (int k = 1; k < 4 && !torn; k++) torn = !same_sheet(&si, q[0], q[k]);
-            if (!torn && q[0]->status == VOB_SURFACE) {
-                float w1 = winding(q[0], q[1], q[2]), w2 = winding(q[0], q[2], q[3]);
-                torn = (w1 > 0 && w2 < 0) || (w1 < 0 && w2 > 0); // a fold runs through the cell
-            }
-            if (!torn) {
-                vob_vertex v[4];
-                for (int k = 0; k < 4; k++) vertex_of(r, q[k], q[k]->dir, &v[k]);
-                emit_tri(m, &v[0], &v[1], &v[2]);
-                emit_tri(m, &v[0], &v[2], &v[3]);
-                continue;
-            }
-            res->torn_cells++;
-            // Four quadrants, each of one ray: its corner's, or the nearest that met the portal.
-            float cx = (px[0] + px[2]) * 0.5f, cy = (py[0] + py[2]) * 0.5f;
-            for (int k = 0; k < 4; k++) {
-                const vob_hit *own = q[k];
-                if (own->status == VOB_OUTSIDE) {
-                    const int order[3] = { (k + 1) % 4, (k + 3) % 4, (k + 2) % 4 };
-                    for (int o = 0; o < 3 && own->status == VOB_OUTSIDE; o++) own = q[order[o]];
+            if (inside == 0) continue; // wholly outside the portal
+            t->cells++;
+            float x = (float)r->x0 + 0.5f + (float)((t->i0 + i) * s);
+            float y = (float)r->y0 + 0.5f + (float)((t->j0 + j) * s);
+            if (!emit_cell(&si, r, inv, q, x, y, (float)s, &coarse)) continue;
+            t->torn_cells++;
+            if (!sub) continue;
+            for (uint32_t b = 0; b <= s; b++)
+                for (uint32_t a = 0; a <= s; a++) {
+                    vob_hit *h = &sub[b * (s + 1) + a];
+                    if ((a == 0 || a == s) && (b == 0 || b == s)) {
+                        *h = *q[a == 0 ? (b == 0 ? 0 : 3) : (b == 0 ? 1 : 2)];
+                    } else {
+                        vob__trace_at(c, r, inv, x + (float)a, y + (float)b, h, &t->rays);
+                    }
                 }
-                int kn = (k + 1) % 4, kp = (k + 3) % 4;
-                float qx[4] = { px[k], (px[k] + px[kn]) * 0.5f, cx, (px[k] + px[kp]) * 0.5f };
-                float qy[4] = { py[k], (py[k] + py[kn]) * 0.5f, cy, (py[k] + py[kp]) * 0.5f };
-                vob_vertex v[4];
-                for (int e = 0; e < 4; e++) {
-                    float d[3];
-                    vob__direction(r, (float *)inv, qx[e], qy[e], d);
-                    vertex_of(r, own, d, &v[e]);
+            for (uint32_t b = 0; b < s; b++)
+                for (uint32_t a = 0; a < s; a++) {
+                    const vob_hit *sq[4] = { &sub[b * (s + 1) + a], &sub[b * (s + 1) + a + 1],
+                                             &sub[(b + 1) * (s + 1) + a + 1], &sub[(b + 1) * (s + 1) + a] };
+                    int in = 0;
+                    for (int k = 0; k < 4; k++) in += sq[k]->status != VOB_OUTSIDE;
+                    if (in) emit_cell(&si, r, inv, sq, x + (float)a, y + (float)b, 1.0f, &fine);
                 }
-                emit_tri(m, &v[0], &v[1], &v[2]);
-                emit_tri(m, &v[0], &v[2], &v[3]);
-            }
         }
+    core_free(sub);
+    t->coarse = coarse.v;
+    t->coarse_count = (uint32_t)coarse.count;
+    t->fine = fine.v;
+    t->fine_count = (uint32_t)fine.count;
+}
+
+void vob_tile_release(vob_tile *t)
+{
+    core_free(t->coarse);
+    core_free(t->fine);
+    t->coarse = t->fine = NULL;
+    t->coarse_count = t->fine_count = 0;
 }
 
 typedef struct vertex_claim {
@@ -219,27 +260,46 @@ vob_result *vob_assemble(const vob_ctx *c, const vob_request *r, const vob_tile 
     uint64_t t0 = core_time_ns();
     uint32_t nx, ny;
     vob_grid_size(r, &nx, &ny);
-    uint32_t tx = (nx + VOB_TILE - 1) / VOB_TILE;
-    vob_hit *grid = core_malloc((size_t)nx * ny * sizeof *grid);
     vob_result *res = core_calloc(1, sizeof *res);
     res->request = r->id;
     res->window = r->window;
     res->pose_version = r->pose_version;
     res->req = *r;
     res->grid_rays = nx * ny;
-    for (uint32_t t = 0; t < tile_count; t++) {
-        const vob_tile *tile = &tiles[t];
-        CORE_ASSERT(tile->index == t);
-        res->rays += tile->rays;
-        uint32_t i0 = (t % tx) * VOB_TILE, j0 = (t / tx) * VOB_TILE;
-        for (uint32_t j = 0; j < VOB_TILE; j++)
-            for (uint32_t i = 0; i < VOB_TILE; i++)
-                if (i0 + i < nx && j0 + j < ny) grid[(j0 + j) * nx + i0 + i] = tile->hits[j * VOB_TILE + i];
-    }
     mesh m = { 0 };
-    if (r->method == VOB_PAPER) assemble_paper(c, r, grid, nx * ny, &m);
-    else assemble_grid(c, r, grid, nx, ny, &m, res);
-    core_free(grid);
+    if (r->method == VOB_PAPER) {
+        // All distinct grid rays (tiles share their last row and column).
+        vob_hit *grid = core_malloc((size_t)nx * ny * sizeof *grid);
+        for (uint32_t t = 0; t < tile_count; t++) {
+            const vob_tile *tile = &tiles[t];
+            CORE_ASSERT(tile->index == t);
+            res->rays += tile->rays;
+            for (uint32_t j = 0; j < tile->nj; j++)
+                for (uint32_t i = 0; i < tile->ni; i++)
+                    grid[(tile->j0 + j) * nx + tile->i0 + i] = tile->hits[j * (VOB_TILE + 1) + i];
+        }
+        assemble_paper(c, r, grid, tile_count ? nx * ny : 0, &m);
+        core_free(grid);
+    } else {
+        // Every coarse piece first, then the fine ones drawn over them.
+        size_t total = 0;
+        for (uint32_t t = 0; t < tile_count; t++) total += tiles[t].coarse_count + tiles[t].fine_count;
+        m.v = core_malloc((total ? total : 1) * sizeof *m.v);
+        for (int pass = 0; pass < 2; pass++)
+            for (uint32_t t = 0; t < tile_count; t++) {
+                const vob_tile *tile = &tiles[t];
+                CORE_ASSERT(tile->index == t);
+                const vob_vertex *v = pass ? tile->fine : tile->coarse;
+                uint32_t n = pass ? tile->fine_count : tile->coarse_count;
+                if (n) memcpy(m.v + m.count, v, n * sizeof *v);
+                m.count += n;
+                if (!pass) {
+                    res->rays += tile->rays;
+                    res->cells += tile->cells;
+                    res->torn_cells += tile->torn_cells;
+                }
+            }
+    }
     res->vertices = m.v;
     res->vertex_count = (uint32_t)m.count;
     res->assemble_ms = (double)(core_time_ns() - t0) * 1e-6;

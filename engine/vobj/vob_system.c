@@ -70,6 +70,7 @@ static int worker(void *arg)
                 uint64_t t1 = core_time_ns();
                 vob_result *res = vob_assemble(&v->ctx, &req, tiles, n);
                 res->trace_ms = (double)(t1 - started) * 1e-6;
+                for (uint32_t i = 0; i < n; i++) vob_tile_release(&tiles[i]);
                 core_free(tiles);
                 // The result queue holds twice the request queue: it cannot be full.
                 if (core_queue_push(v->results, res) != CORE_OK) vob_result_free(res);
@@ -160,6 +161,8 @@ void vob_system_destroy(vob_system *v)
     core_queue_destroy(v->results);
     for (uint32_t i = 0; i < v->queue_cap; i++) core_free(v->queue[i].matrix);
     core_free(v->queue);
+    if (v->tiles)
+        for (uint32_t i = 0; i < v->tiles_done; i++) vob_tile_release(&v->tiles[i]);
     core_free(v->tiles);
     core_free(v->threads);
     core_free(v->tri_portal);

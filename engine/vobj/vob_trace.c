@@ -6,6 +6,7 @@
 #include "core_math.h"
 #include "trc.h"
 #include "vob.h"
+#include "vob_local.h"
 
 #define BACKGROUND_DISTANCE 1000.0f /* metres beyond the last surface: a vertex for "the sky" */
 
@@ -31,7 +32,8 @@ uint32_t vob_tile_count(const vob_request *r)
 {
     uint32_t nx, ny;
     vob_grid_size(r, &nx, &ny);
-    return ((nx + VOB_TILE - 1) / VOB_TILE) * ((ny + VOB_TILE - 1) / VOB_TILE);
+    if (nx < 2 || ny < 2) return 0;
+    return ((nx - 1 + VOB_TILE - 1) / VOB_TILE) * ((ny - 1 + VOB_TILE - 1) / VOB_TILE);
 }
 
 static uint32_t hash_u32(uint32_t h, uint32_t v)
@@ -196,35 +198,43 @@ void vob_trace_tile(const vob_ctx *c, const vob_request *r, uint32_t index, vob_
 {
     uint32_t nx, ny;
     vob_grid_size(r, &nx, &ny);
-    uint32_t tx = (nx + VOB_TILE - 1) / VOB_TILE;
-    uint32_t i0 = (index % tx) * VOB_TILE, j0 = (index / tx) * VOB_TILE;
+    uint32_t tx = (nx - 1 + VOB_TILE - 1) / VOB_TILE;
     mat4 inv;
     glm_mat4_inv((vec4 *)r->viewproj, inv);
     trc_ctx tc = trace_ctx(c, r);
+    memset(out, 0, offsetof(vob_tile, hits));
     out->request = r->id;
     out->index = index;
-    out->count = 0;
-    out->rays = 0;
+    out->i0 = (index % tx) * VOB_TILE;
+    out->j0 = (index / tx) * VOB_TILE;
+    out->ni = CORE_MIN((uint32_t)VOB_TILE + 1, nx - out->i0);
+    out->nj = CORE_MIN((uint32_t)VOB_TILE + 1, ny - out->j0);
+    out->coarse = out->fine = NULL;
     uint32_t s = r->spacing ? r->spacing : 1;
-    for (uint32_t j = j0; j < j0 + VOB_TILE; j++)
-        for (uint32_t i = i0; i < i0 + VOB_TILE; i++) {
-            vob_hit *h = &out->hits[(j - j0) * VOB_TILE + (i - i0)];
-            if (i >= nx || j >= ny) {
-                memset(h, 0, sizeof *h);
-                h->status = VOB_OUTSIDE;
-                continue;
-            }
-            float px = (float)r->x0 + 0.5f + (float)(i * s), py = (float)r->y0 + 0.5f + (float)(j * s);
+    for (uint32_t j = 0; j < out->nj; j++)
+        for (uint32_t i = 0; i < out->ni; i++) {
+            vob_hit *h = &out->hits[j * (VOB_TILE + 1) + i];
+            float px = (float)r->x0 + 0.5f + (float)((out->i0 + i) * s);
+            float py = (float)r->y0 + 0.5f + (float)((out->j0 + j) * s);
             float dir[3], tmin, tnear;
             primary(r, inv, px, py, dir, &tmin, &tnear);
             trace(c, &tc, r, dir, tmin, tnear, h);
             out->rays += 1 + h->events;
-            out->count++;
         }
+    if (r->method == VOB_MIRAGE) vob__tile_mesh(c, r, (float *)inv, out);
 }
 
-/* The primary direction of a screen position, for assembly (any thread). */
-void vob__direction(const vob_request *r, const float inv[16], float px, float py, float dir[3]);
+/* Traces the ray of one screen position (refinement inside a tile). */
+void vob__trace_at(const vob_ctx *c, const vob_request *r, const float inv[16], float px, float py, vob_hit *out,
+                   uint64_t *rays)
+{
+    trc_ctx tc = trace_ctx(c, r);
+    float dir[3], tmin, tnear;
+    primary(r, (vec4 *)inv, px, py, dir, &tmin, &tnear);
+    trace(c, &tc, r, dir, tmin, tnear, out);
+    *rays += 1 + out->events;
+}
+
 void vob__direction(const vob_request *r, const float inv[16], float px, float py, float dir[3])
 {
     float tmin, tnear;

@@ -69,6 +69,17 @@ T_TEST(queue_close_wakes_waiters_and_refuses_pushes)
     core_queue_destroy(q);
 }
 
+T_TEST(queue_pop_nowait_takes_items_like_try_pop)
+{
+    core_queue *q = core_queue_create(2);
+    int a = 1;
+    void *out = NULL;
+    T_ASSERT(!core_queue_pop_nowait(q, &out));
+    T_ASSERT_EQ(core_queue_push(q, &a), CORE_OK);
+    T_ASSERT(core_queue_pop_nowait(q, &out) && out == &a);
+    core_queue_destroy(q);
+}
+
 T_TEST(paths_join_relative_to_the_folder)
 {
     char d[64], j[128];

@@ -622,8 +622,8 @@ def main(argv):
                     pin = (x - 0.003 * dx, y, z - 0.003 * dz)
                     if not inside_any(pout, basin) or inside_any(pin, solid_groups):
                         miss += 1
-        rim = min(gbox[g][1][1] for g in basin if gbox[g][1][1] > yw)
-        bottom = max((gbox[g][1][1] for g in basin if gbox[g][1][1] < yw), default=None)
+        rim = min(bbox(g)[1][1] for g in basin if bbox(g)[1][1] > yw)
+        bottom = max((bbox(g)[1][1] for g in basin if bbox(g)[1][1] < yw), default=None)
         print('water edges on the basin\'s inner faces: %d of 56 probes off; rim %.3f (%.3f above the '
               'water), bottom %s (inner depth %s)'
               % (miss, rim, rim - yw, bottom, '%.3f' % (rim - bottom) if bottom is not None else '-'))

@@ -723,12 +723,10 @@ def main(argv):
                             (row[k + 1][1] == 0 and k + 2 < len(row) and row[k][1] * row[k + 2][1] < 0))
             amp_row = max(abs(v) for _, v in row)
             waves = (crossings + 1) / 2.0
-            cen = sub(mul(n0, d0), (0, 0, 0))
             print('  wavy: mean plane n = (%.3f, %.3f, %.3f), n.p = %.4f; %.3f x %.3f m, y %.3f..%.3f; '
                   'displacement %.4f..%.4f m (mid row amplitude %.4f, %g waves across); %d x %d quads'
                   % (n0[0], n0[1], n0[2], d0, width, height, min(ys), max(ys), min(disp), max(disp),
                      amp_row, waves, cols, rws))
-            del cen
             if not (2.2 <= width <= 2.6 and 1.9 <= height <= 2.1 and 0.03 <= amp_row <= 0.06
                     and 1.5 <= waves <= 2.5 and cols >= 64 and rws >= 24):
                 fail('mirror %s: geometry outside the brief' % g)

@@ -545,7 +545,6 @@ material('pebble_green', (0.12, 0.40, 0.20), (0.3, 0.3, 0.3), 60)
 material('coin_gold', (0.60, 0.45, 0.12), (0.7, 0.6, 0.3), 120)
 material('coin_copper', (0.55, 0.25, 0.12), (0.6, 0.4, 0.3), 100)
 # wood, fabric, stone furniture
-material('wood_light', (1.0, 1.0, 1.0), (0.08, 0.08, 0.08), 40, 'wood', 1.0)
 material('wood_dark', (0.45, 0.40, 0.38), (0.1, 0.1, 0.1), 50, 'wood', 1.0)
 material('frame_wood', (0.10, 0.06, 0.035), (0.12, 0.12, 0.12), 60)
 material('frame_gilt', (0.50, 0.36, 0.12), (0.5, 0.4, 0.2), 70)
@@ -559,7 +558,6 @@ material('bark', (0.20, 0.12, 0.06), None, None)
 material('leaf_green', (0.10, 0.32, 0.07), (0.05, 0.05, 0.05), 20)
 material('leaf_dark', (0.05, 0.20, 0.05), (0.05, 0.05, 0.05), 20)
 material('ceramic_blue', (0.08, 0.16, 0.45), (0.5, 0.5, 0.5), 100)
-material('ceramic_white', (0.80, 0.80, 0.78), (0.5, 0.5, 0.5), 100)
 material('lamp_glow', (0.9, 0.9, 0.88), None, None, ke=(1.0, 0.95, 0.85))
 material('brass', (0.45, 0.32, 0.10), (0.6, 0.5, 0.3), 80)
 for _i, _c in enumerate([(0.40, 0.06, 0.05), (0.06, 0.14, 0.35), (0.08, 0.28, 0.10),
@@ -1458,6 +1456,10 @@ def write_mtl(path):
                 f.write('map_Kd textures/%s.png\n' % mt['tex'])
 
 
+def length3(a):
+    return math.sqrt(dot(a, a))
+
+
 def v3(p):
     return '(%s)' % ', '.join(fmt(c) for c in p)
 
@@ -1468,7 +1470,7 @@ def write_readme(path, J):
     w = L.append
     w('# Atrium')
     w('')
-    w('A glass-roofed atrium and a side gallery, made to exercise **glass** and')
+    w('An atrium and a side gallery, made to exercise **glass** and')
     w('mirror <-> glass chains: a thick glass wall between the two spaces, a solid')
     w('glass sphere on a pedestal, a water basin with stones and coins on its')
     w('mosaic bottom, two planar mirrors and a small convex one. Every file here,')
@@ -1490,8 +1492,9 @@ def write_readme(path, J):
     w('3.0. The player is a cylinder of radius 0.25 m with the eye at 1.7 m. Walls')
     w('are closed boxes 0.2 m thick reaching 0.1 m into the floor and roof slabs.')
     w('Every solid is a closed mesh wound counter-clockwise seen from outside;')
-    w('round objects carry analytic `vn`, boxes do not. The roof is opaque: its')
-    w('frosted panels (`roof_frosted`) glow faintly (`Ke`) in lit shading.')
+    w('round objects carry analytic `vn`, boxes do not. The atrium\'s glass roof is')
+    w('modelled opaque: frosted panels (`roof_frosted`, glowing faintly through `Ke`')
+    w('in lit shading) between dark steel beams.')
     w('')
     w('The file has %d triangles in %d uniquely named groups, %d materials and %d'
       % (M.tris, len(M.groups), len(MATERIALS), len(J['lights'])))
@@ -1511,9 +1514,9 @@ def write_readme(path, J):
     w('- the **doorway**, z %g ... %g (%.1f m wide), %.1f m tall, with a stone'
       % (DOOR_Z[0], DOOR_Z[1], DOOR_Z[1] - DOOR_Z[0], DOOR_TOP))
     w('  threshold;')
-    w('- the opening of the **glass wall**, z %g ... %g, y %g ... %g, filled by the'
+    w('- the opening of the **glass wall**, z %g ... %g, y %g ... %g, filled by'
       % (WIN_Z[0], WIN_Z[1], WIN_Y[0], WIN_Y[1]))
-    w('  pane and its steel frame.')
+    w('  the pane and its steel frame.')
     w('')
     w('```')
     w('  z=-5  +-------------------------------------+--------------+')
@@ -1602,15 +1605,30 @@ def write_readme(path, J):
     w('')
     w('| name | eye -> at | shows |')
     w('|---|---|---|')
+    def view(name, normal):
+        e, a = CAMERAS[name]
+        d = norm(sub(a, e))
+        return length3(sub(a, e)), math.degrees(math.acos(abs(dot(d, normal))))
+
+    gw_d, gw_a = view('glass_wall', (1, 0, 0))
+    gg_d, gg_a = view('glass_grazing', (1, 0, 0))
+    w_d, w_a = view('water', (0, 1, 0))
+    wg_d, wg_a = view('water_grazing', (0, 1, 0))
+    sp_d, _ = view('sphere', (0, 1, 0))
     shows = {
-        'glass_wall': 'the glass wall, ~2 m away, ~20 deg off its normal; the gallery and its east mirror behind it',
-        'glass_grazing': 'the glass wall ~78 deg from its normal, where Fresnel reflection is strong',
-        'sphere': 'the glass sphere, ~1.6 m away, the mural behind it',
-        'water': 'down into the basin at ~45 deg: water, mosaic, stones and coins',
-        'water_grazing': 'low over the water (eye 1.05 m), ~80 deg from its normal',
-        'mirror_glass': 'the west mirror showing the glass sphere (the sphere itself at right)',
-        'gallery_mirror': 'the gallery\'s east mirror showing the glass wall behind the viewer and the atrium through it',
-        'atrium': 'an overview of the atrium from its south-west corner',
+        'glass_wall': 'the glass wall, %.1f m away, %.0f deg off its normal; through it the gallery and '
+                      'its east mirror' % (gw_d, gw_a),
+        'glass_grazing': 'the glass wall %.0f deg from its normal, where Fresnel reflection is strong'
+                         % gg_a,
+        'sphere': 'the glass sphere, its centre %.2f m away, the mural behind it' % sp_d,
+        'water': 'down into the basin, %.0f deg from the vertical: water, mosaic, stones and coins' % w_a,
+        'water_grazing': 'low over the water (eye %g m), %.0f deg from its normal' % (CAMERAS['water_grazing'][0][1],
+                                                                                   wg_a),
+        'mirror_glass': 'the west mirror, 15 deg off its normal, showing the glass sphere on its pedestal '
+                        'and, across the atrium, the glass wall',
+        'gallery_mirror': 'the gallery\'s east mirror showing the glass wall behind the viewer and the '
+                          'atrium through it (the sphere beyond is past max_depth 4: black)',
+        'atrium': 'an overview of the atrium from above its south-west quarter',
     }
     w('| spawn | %s, yaw %g deg | the basin |' % (v3(J['spawn']['eye']), J['spawn']['yaw_deg']))
     for name, c in J['cameras'].items():
@@ -1626,9 +1644,13 @@ def write_readme(path, J):
     w('## Textures')
     w('')
     w('8-bit RGB PNGs, procedural, made by the generator from a fixed integer hash')
-    w('(no external data): %s. Floors and walls use world-scaled UVs; each'
-      % ', '.join('%s (%d)' % (n, s) for n, _, s in TEXTURES))
-    w('painting shows its picture once across the canvas.')
+    w('(no external data), side in pixels:')
+    w('')
+    for n_, _, s_ in TEXTURES:
+        w('- `%s.png` (%d)' % (n_, s_))
+    w('')
+    w('Floors and walls use world-scaled UVs; each painting shows its picture once')
+    w('across its canvas.')
     w('')
     w('## Licence')
     w('')

@@ -52,6 +52,11 @@ bool app_write_png(const char *path, const uint8_t *rgba, uint32_t w, uint32_t h
 /* The same for one 8-bit channel. */
 bool app_write_gray_png(const char *path, const uint8_t *gray, uint32_t w, uint32_t h);
 
+/* Starts the local virtual-object workers for a world (threads 0: the
+ * default) and connects them; sync makes every frame wait for current
+ * objects (mirage render). Returns NULL with one line on stderr on failure. */
+vob_system *app_vobj_start(rdr_world *w, const scn_scene *s, uint32_t threads, uint32_t spacing, bool sync);
+
 /* Loads the level named on the command line (NULL = default) or prints its
  * one error line; returns NULL on failure. */
 scn_scene *app_load_level(const char *arg);

@@ -190,6 +190,18 @@ bool app_write_gray_png(const char *path, const uint8_t *gray, uint32_t w, uint3
     return true;
 }
 
+vob_system *app_vobj_start(rdr_world *w, const scn_scene *s, uint32_t threads, uint32_t spacing, bool sync)
+{
+    char err[512];
+    vob_system *v = NULL;
+    if (vob_system_create(s, &(vob_system_desc){ .threads = threads }, &v, err, sizeof err)) {
+        fprintf(stderr, "%s: %s\n", s->path, err);
+        return NULL;
+    }
+    rdr_world_set_vobj(w, &(rdr_vobj_desc){ .system = v, .sync = sync, .spacing = spacing });
+    return v;
+}
+
 scn_scene *app_load_level(const char *arg)
 {
     char path[SCN_PATH_MAX], err[1024];

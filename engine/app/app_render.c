@@ -36,7 +36,8 @@ static const char k_render_help[] =
     "  --frames N --fps F      N frames along the camera's path from --time on, movers animated\n"
     "  --stats FILE.json       timings and counts of the (last) frame\n"
     "  --mask FILE.png         raytrace only: white where the centre ray first meets a portal\n"
-    "  --threads N             raytrace only: tracing threads (default: all cores)\n"
+    "  --threads N             tracing threads (raytrace: default all cores; virtual objects:\n"
+    "                          default all but one)\n"
     "  --validation            enable the Vulkan validation layer (also MIRAGE_VALIDATION=1)\n"
     "  -h, --help              this text\n";
 
@@ -246,14 +247,9 @@ int app_render_main(int argc, char **argv)
             goto done;
         if (rdr_world_create(sys, s, &world)) goto done;
         if (rdr_offscreen_create(sys, o.width, o.height, (uint32_t)o.aa, &off)) goto done;
-        char err[512];
-        if (vob_system_create(s, &(vob_system_desc){ 0 }, &vsys, err, sizeof err)) {
-            fprintf(stderr, "%s: %s\n", s->path, err);
-            goto done;
-        }
         // Supersampled frames trace their virtual objects at the same density per output pixel.
-        rdr_world_set_vobj(world, &(rdr_vobj_desc){ .system = vsys, .sync = true,
-                                                    .spacing = (uint32_t)(o.spacing * o.aa) });
+        vsys = app_vobj_start(world, s, (uint32_t)o.threads, (uint32_t)(o.spacing * o.aa), true);
+        if (!vsys) goto done;
     }
     rgba = core_malloc((size_t)o.width * o.height * 4);
 

@@ -36,6 +36,8 @@ static const char k_walk_help[] =
     "  --depth N            mirror recursion depth (default: level's, else 3; 0..8)\n"
     "  --method vobj|flat   mirrors as portals (default) or as ordinary surfaces\n"
     "  --shading lit|unlit  lighting (default lit)\n"
+    "  --vobj mirage|paper  placement for curved portals and glass (default mirage)\n"
+    "  --threads N          virtual-object worker threads (default: all cores but one)\n"
     "  --fov DEG            vertical field of view (default 70)\n"
     "  --camera NAME        start at a level camera instead of the spawn\n"
     "  --frames N           scripted run: N frames at a fixed 1/60 s step, then exit\n"
@@ -67,7 +69,7 @@ typedef struct walk_opts {
     const char *level, *camera, *script, *shot_dir, *stats;
     uint32_t width, height;
     bool fullscreen, vsync, validation, depth_given;
-    long frames;
+    long frames, threads;
     double fov;
     rdr_settings set;
 } walk_opts;
@@ -110,6 +112,16 @@ static int parse(int argc, char **argv, walk_opts *o)
             NEXT(); if (!app_parse_method(a, v, &o->set.method, NULL)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--shading")) {
             NEXT(); if (!app_parse_shading(a, v, &o->set.shading)) return APP_EXIT_USAGE;
+        } else if (!strcmp(a, "--vobj")) {
+            NEXT();
+            if (!strcmp(v, "paper")) o->set.vobj = VOB_PAPER;
+            else if (!strcmp(v, "mirage")) o->set.vobj = VOB_MIRAGE;
+            else {
+                fprintf(stderr, "mirage --vobj: unknown placement \"%s\" (mirage, paper)\n", v);
+                return APP_EXIT_USAGE;
+            }
+        } else if (!strcmp(a, "--threads")) {
+            NEXT(); if (!app_parse_int(a, v, 1, 64, &o->threads)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--fov")) {
             NEXT(); if (!app_parse_float(a, v, 1, 179, &o->fov)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--camera")) {
@@ -257,6 +269,7 @@ static int no_display(const walk_opts *o, scn_scene *s, const scn_view *view, co
     rdr_system *sys = NULL;
     rdr_world *world = NULL;
     rdr_offscreen *off = NULL;
+    vob_system *vsys = NULL;
     uint8_t *rgba = NULL;
     scn_pose pose;
     scn_pose_init(&pose, s);
@@ -264,6 +277,7 @@ static int no_display(const walk_opts *o, scn_scene *s, const scn_view *view, co
     if (rdr_system_create(&(rdr_init){ .validation = o->validation, .require_validation = o->validation }, &sys))
         goto done;
     if (rdr_world_create(sys, s, &world) || rdr_offscreen_create(sys, o->width, o->height, 1, &off)) goto done;
+    if (!(vsys = app_vobj_start(world, s, (uint32_t)o->threads, 0, true))) goto done;
     rgba = core_malloc((size_t)o->width * o->height * 4);
     rdr_stats st;
     if (rdr_offscreen_render(off, world, view, &pose, &o->set, rgba, &st)) goto done;
@@ -273,6 +287,7 @@ done:
     core_free(rgba);
     rdr_offscreen_destroy(off);
     rdr_world_destroy(world);
+    vob_system_destroy(vsys);
     if (!app_validation_clean(sys)) rc = APP_EXIT_FAIL;
     rdr_system_destroy(sys);
     scn_pose_deinit(&pose);
@@ -374,6 +389,7 @@ int app_walk_main(int argc, char **argv)
     rdr_world *world = NULL;
     rdr_window *rw = NULL;
     ray_world *rays = NULL;
+    vob_system *vsys = NULL;
     uint8_t *shot = NULL;
     double *frame_ms = NULL;
     scn_pose pose;
@@ -401,6 +417,8 @@ int app_walk_main(int argc, char **argv)
                           &sys))
         goto done;
     if (rdr_world_create(sys, s, &world)) goto done;
+    // Virtual objects regenerate on worker threads; frames never wait for them.
+    if (!(vsys = app_vobj_start(world, s, (uint32_t)o.threads, 0, false))) goto done;
     int dw, dh;
     SDL_Vulkan_GetDrawableSize(win, &dw, &dh);
     if (rdr_window_create(sys, make_surface, win, (uint32_t)dw, (uint32_t)dh, o.vsync, &rw)) goto done;
@@ -417,6 +435,8 @@ int app_walk_main(int argc, char **argv)
     if (!captured) core_log(CORE_LOG_WARN, "walk", "cannot capture the mouse: %s", SDL_GetError());
     bool overlay_on = false, running = true, want_shot = false;
     static bool held[SDL_NUM_SCANCODES];
+    long blocked_frames = 0, landed = 0;
+    double latency_sum_ms = 0, latency_sum_frames = 0, latency_max_ms = 0;
     int shots = 0;
     long frame = 0;
     size_t frame_cap = 0;
@@ -499,7 +519,7 @@ int app_walk_main(int argc, char **argv)
         app_player_move(&player, rays, fwd, right, run, (float)dt);
         app_player_view(&player, (float)o.fov, &view);
 
-        char l0[96], l1[96], l2[96], l3[96];
+        char l0[96], l1[96], l2[96], l3[96], l4[128];
         rdr_overlay ov = { .count = 0 };
         if (overlay_on) {
             snprintf(l0, sizeof l0, "%.1f fps   %.2f ms/frame", fps_smooth, fps_smooth > 0 ? 1000.0 / fps_smooth : 0.0);
@@ -509,12 +529,21 @@ int app_walk_main(int argc, char **argv)
                      o.set.shading == RDR_SHADING_UNLIT ? "unlit" : "lit", (unsigned long long)st.triangles_drawn);
             snprintf(l3, sizeof l3, "at %.2f %.2f %.2f  yaw %.0f", (double)player.feet[0], (double)player.feet[1],
                      (double)player.feet[2], (double)player.yaw_deg);
-            ov = (rdr_overlay){ .lines = { l0, l1, l2, l3 }, .count = 4 };
+            snprintf(l4, sizeof l4, "virtual objects: %u windows%s, regeneration latency %u frames %.0f ms",
+                     st.vobj_windows, st.vobj_missing ? " (some pending)" : "", st.latency_frames, st.latency_ms);
+            ov = (rdr_overlay){ .lines = { l0, l1, l2, l3, l4 }, .count = 5 };
         }
         uint32_t ww, wh;
         rdr_window_size(rw, &ww, &wh);
         if (want_shot) shot = core_realloc(shot, (size_t)ww * wh * 4);
         if (rdr_window_frame(rw, world, &view, &pose, &o.set, &ov, want_shot ? shot : NULL, &st)) goto done;
+        if (st.waited) blocked_frames++;
+        if (st.results) {
+            landed++;
+            latency_sum_ms += st.latency_ms;
+            latency_sum_frames += st.latency_frames;
+            if (st.latency_ms > latency_max_ms) latency_max_ms = st.latency_ms;
+        }
         if (want_shot) {
             save_screenshot(&o, shot, ww, wh, &shots);
             want_shot = false;
@@ -540,10 +569,15 @@ int app_walk_main(int argc, char **argv)
                     "{\n  \"frames\": %ld,\n  \"seconds\": %.3f,\n  \"fps\": %.2f,\n  \"median_ms\": %.3f,\n"
                     "  \"p99_ms\": %.3f,\n  \"width\": %u,\n  \"height\": %u,\n  \"feet\": [%.4f, %.4f, %.4f],\n"
                     "  \"yaw_deg\": %.3f,\n  \"screenshots\": %d,\n  \"portals_visible\": %u,\n"
+                    "  \"regen_threads\": %u,\n  \"regen_results\": %ld,\n  \"regen_latency_ms\": %.3f,\n"
+                    "  \"regen_latency_max_ms\": %.3f,\n  \"regen_latency_frames\": %.3f,\n"
+                    "  \"frames_blocked_on_regen\": %ld,\n"
                     "  \"validation_layer\": %s,\n  \"validation_messages\": %u,\n  \"device\": \"%s\"\n}\n",
                     frame, total_s, med > 0 ? 1000.0 / med : 0.0, med, p99, fw, fh,
                     (double)player.feet[0], (double)player.feet[1], (double)player.feet[2],
-                    (double)player.yaw_deg, shots, st.portals_visible, vl ? "true" : "false", vm,
+                    (double)player.yaw_deg, shots, st.portals_visible, vob_system_threads(vsys), landed,
+                    landed ? latency_sum_ms / (double)landed : 0.0, latency_max_ms,
+                    landed ? latency_sum_frames / (double)landed : 0.0, blocked_frames, vl ? "true" : "false", vm,
                     rdr_system_device_name(sys));
             fclose(f);
         } else {
@@ -558,6 +592,7 @@ done:
     ray_world_destroy(rays);
     rdr_window_destroy(rw);
     rdr_world_destroy(world);
+    vob_system_destroy(vsys);
     if (!app_validation_clean(sys)) rc = APP_EXIT_FAIL;
     rdr_system_destroy(sys);
     if (win) SDL_DestroyWindow(win);

@@ -130,6 +130,9 @@ void core_queue_destroy(core_queue *q);
 int core_queue_push(core_queue *q, void *item);
 /* Returns true and stores the oldest item, or false when empty. */
 bool core_queue_try_pop(core_queue *q, void **item);
+/* The same, but also false (at once) when another thread holds the lock:
+ * for the render thread, which must never wait on a lock. */
+bool core_queue_pop_nowait(core_queue *q, void **item);
 /* Waits up to timeout_ms (0 = do not wait) for an item. Worker threads only:
  * the render thread never calls this with a non-zero timeout. */
 bool core_queue_pop_wait(core_queue *q, void **item, unsigned timeout_ms);

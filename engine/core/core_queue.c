@@ -68,6 +68,14 @@ bool core_queue_try_pop(core_queue *q, void **item)
     return ok;
 }
 
+bool core_queue_pop_nowait(core_queue *q, void **item)
+{
+    if (mtx_trylock(&q->mtx) != thrd_success) return false;
+    bool ok = pop_locked(q, item);
+    mtx_unlock(&q->mtx);
+    return ok;
+}
+
 bool core_queue_pop_wait(core_queue *q, void **item, unsigned timeout_ms)
 {
     struct timespec until;

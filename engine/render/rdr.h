@@ -59,6 +59,7 @@ typedef struct rdr_stats {
     double latency_ms;         /* of the last result: eye moved -> geometry on screen */
     uint32_t latency_frames;
     bool waited;               /* the render thread waited for regeneration (sync mode only) */
+    double handoff_ms;         /* time spent handing requests over and taking results (locks) */
 } rdr_stats;
 
 /* Where a world's virtual objects come from. */

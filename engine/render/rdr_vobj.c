@@ -91,7 +91,11 @@ void rdr__vo_pump(rdr_world *w, gpu_frames *frames, rdr_stats *st)
     uint64_t t0 = core_time_ns(), budget = w->vo.upload_budget ? w->vo.upload_budget : (32ull << 20), used = 0;
     vob_result *res;
     // Results held back by last frame's budget first, then new ones, in order.
-    while ((res = w->vo_pending_count ? w->vo_pending[0] : vob_system_poll(w->vo.system)) != NULL) {
+    for (;;) {
+        uint64_t th = core_time_ns();
+        res = w->vo_pending_count ? w->vo_pending[0] : vob_system_poll(w->vo.system);
+        st->handoff_ms += (double)(core_time_ns() - th) * 1e-6;
+        if (!res) break;
         uint64_t bytes = (uint64_t)res->vertex_count * sizeof(vob_vertex);
         if (used > 0 && used + bytes > budget && !w->vo.sync) {
             if (!w->vo_pending_count) {
@@ -166,7 +170,10 @@ void rdr__vo_request(rdr_world *w, const rdr_target *t, const scn_pose *pose, co
             if (e->layer[L].inflight) continue; // one at a time per window and layer
             if (e->layer[L].valid && same_view(&e->layer[L].req, &r)) continue;
             r.id = ++w->vo_next_id;
-            if (vob_system_submit(w->vo.system, &r, pose) != CORE_OK) continue; // full: next frame
+            uint64_t th = core_time_ns();
+            int rc = vob_system_submit(w->vo.system, &r, pose);
+            st->handoff_ms += (double)(core_time_ns() - th) * 1e-6;
+            if (rc != CORE_OK) continue; // full: next frame
             e->layer[L].inflight = r.id;
             e->layer[L].submit_ns = core_time_ns();
             e->layer[L].submit_frame = w->frame_serial;

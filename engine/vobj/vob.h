@@ -185,10 +185,12 @@ typedef struct vob_system_desc {
 /* The system owns its own ray world (posed per request) and threads. */
 int vob_system_create(const scn_scene *s, const vob_system_desc *d, vob_system **out, char *err, size_t err_size);
 void vob_system_destroy(vob_system *v);
-/* Hands a request over (copied). Returns 0, or CORE_EAGAIN when the queue is
- * full. The pose is copied too. Render thread. */
+/* Hands a request over (copied, with the pose). Returns 0, or CORE_EAGAIN
+ * when the queue is full or a worker holds its lock this instant: it never
+ * waits. Render thread. */
 int vob_system_submit(vob_system *v, const vob_request *r, const scn_pose *pose);
-/* The next finished result, or NULL. Never blocks. Render thread. */
+/* The next finished result, or NULL (also when the result queue's lock is
+ * held this instant). Never waits. Render thread. */
 vob_result *vob_system_poll(vob_system *v);
 /* Waits until nothing is queued or in flight (mirage render). */
 void vob_system_drain(vob_system *v);

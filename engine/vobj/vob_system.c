@@ -175,7 +175,8 @@ void vob_system_destroy(vob_system *v)
 
 int vob_system_submit(vob_system *v, const vob_request *r, const scn_pose *pose)
 {
-    mtx_lock(&v->mtx);
+    // The render thread never waits on a worker: a held lock is a full queue.
+    if (mtx_trylock(&v->mtx) != thrd_success) return CORE_EAGAIN;
     if (v->queue_count == v->queue_cap) {
         mtx_unlock(&v->mtx);
         return CORE_EAGAIN;
@@ -194,7 +195,7 @@ int vob_system_submit(vob_system *v, const vob_request *r, const scn_pose *pose)
 vob_result *vob_system_poll(vob_system *v)
 {
     void *item;
-    return core_queue_try_pop(v->results, &item) ? item : NULL;
+    return core_queue_pop_nowait(v->results, &item) ? item : NULL;
 }
 
 void vob_system_drain(vob_system *v)

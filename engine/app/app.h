@@ -49,6 +49,8 @@ bool app_validation_clean(rdr_system *sys);
 /* Writes an RGBA8 image (top row first) as PNG. Returns false with one
  * logged line on failure. */
 bool app_write_png(const char *path, const uint8_t *rgba, uint32_t w, uint32_t h);
+/* Three float channels (top row first) as a PFM file. */
+bool app_write_pfm(const char *path, const float *rgb, uint32_t w, uint32_t h);
 /* The same for one 8-bit channel. */
 bool app_write_gray_png(const char *path, const uint8_t *gray, uint32_t w, uint32_t h);
 

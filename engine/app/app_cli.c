@@ -181,6 +181,22 @@ bool app_write_png(const char *path, const uint8_t *rgba, uint32_t w, uint32_t h
     return true;
 }
 
+bool app_write_pfm(const char *path, const float *rgb, uint32_t w, uint32_t h)
+{
+    FILE *f = fopen(path, "wb");
+    if (!f) {
+        fprintf(stderr, "%s: cannot write PFM: %s\n", path, strerror(errno ? errno : EIO));
+        return false;
+    }
+    // PFM: rows bottom to top; a negative scale means little-endian.
+    fprintf(f, "PF\n%u %u\n-1.0\n", w, h);
+    bool ok = true;
+    for (uint32_t y = h; y-- > 0;) ok &= fwrite(rgb + (size_t)y * w * 3, sizeof(float) * 3, w, f) == w;
+    ok &= fclose(f) == 0;
+    if (!ok) fprintf(stderr, "%s: cannot write PFM: %s\n", path, strerror(errno ? errno : EIO));
+    return ok;
+}
+
 bool app_write_gray_png(const char *path, const uint8_t *gray, uint32_t w, uint32_t h)
 {
     if (!stbi_write_png(path, (int)w, (int)h, 1, gray, (int)w)) {

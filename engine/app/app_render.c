@@ -35,7 +35,9 @@ static const char k_render_help[] =
     "  --time SECONDS          pose of moving objects at that time (default 0)\n"
     "  --frames N --fps F      N frames along the camera's path from --time on, movers animated\n"
     "  --stats FILE.json       timings and counts of the (last) frame\n"
-    "  --mask FILE.png         raytrace only: white where the centre ray first meets a portal\n"
+    "  --mask FILE.png         raytrace only: where the centre ray first meets a portal\n"
+    "                          (85 planar mirror, 170 curved mirror, 255 glass)\n"
+    "  --float FILE.pfm        the frame before its rounding to 8 bits (PFM, for comparisons)\n"
     "  --threads N             tracing threads (raytrace: default all cores; virtual objects:\n"
     "                          default all but one)\n"
     "  --validation            enable the Vulkan validation layer (also MIRAGE_VALIDATION=1)\n"
@@ -49,7 +51,7 @@ typedef struct render_opts {
     uint32_t width, height;
     rdr_settings set;
     bool depth_given, raytrace, shadows;
-    const char *mask;
+    const char *mask, *pfm;
     long aa, frames, threads, spacing;
     double fps, time;
     bool validation;
@@ -109,6 +111,8 @@ static int parse(int argc, char **argv, render_opts *o)
             }
         } else if (!strcmp(a, "--mask")) {
             NEXT(); o->mask = v;
+        } else if (!strcmp(a, "--float")) {
+            NEXT(); o->pfm = v;
         } else if (!strcmp(a, "--threads")) {
             NEXT(); if (!app_parse_int(a, v, 1, 64, &o->threads)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--depth")) {
@@ -170,6 +174,7 @@ static int parse(int argc, char **argv, render_opts *o)
         return APP_EXIT_USAGE;
     }
     if (o->mask && o->frames > 0 && !app_check_frame_pattern("--mask", o->mask)) return APP_EXIT_USAGE;
+    if (o->pfm && o->frames > 0 && !app_check_frame_pattern("--float", o->pfm)) return APP_EXIT_USAGE;
     return -1;
 }
 
@@ -231,6 +236,7 @@ int app_render_main(int argc, char **argv)
     ray_world *rays = NULL;
     vob_system *vsys = NULL;
     uint8_t *rgba = NULL, *mask = NULL;
+    float *frgb = NULL;
     scn_pose pose;
     scn_pose_init(&pose, s);
     rc = APP_EXIT_FAIL;
@@ -252,6 +258,7 @@ int app_render_main(int argc, char **argv)
         if (!vsys) goto done;
     }
     rgba = core_malloc((size_t)o.width * o.height * 4);
+    if (o.pfm) frgb = core_malloc((size_t)o.width * o.height * 3 * sizeof(float));
 
     long frames = o.frames > 0 ? o.frames : 1;
     core_progress prog;
@@ -281,18 +288,26 @@ int app_render_main(int argc, char **argv)
             trc_image_stats ts;
             trc_render(&tc, &view,
                        &(trc_image_desc){ .width = o.width, .height = o.height, .aa = (uint32_t)o.aa,
-                                          .threads = (uint32_t)o.threads, .rgba = rgba, .portal_mask = mask },
+                                          .threads = (uint32_t)o.threads, .rgba = rgba, .rgb = frgb,
+                                          .portal_mask = mask },
                        &ts);
             nrays = ts.rays;
             st.gpu_ms = ts.ms;
         } else if (rdr_offscreen_render(off, world, &view, &pose, &o.set, rgba, &st)) {
             ok = false;
             break;
+        } else if (frgb) {
+            rdr_offscreen_float(off, o.set.shading == RDR_SHADING_LIT, frgb);
         }
         char path[1024];
         if (o.frames > 0) snprintf(path, sizeof path, o.out, (int)f);
         else snprintf(path, sizeof path, "%s", o.out);
         if (!app_write_png(path, rgba, o.width, o.height)) ok = false;
+        if (frgb) {
+            if (o.frames > 0) snprintf(path, sizeof path, o.pfm, (int)f);
+            else snprintf(path, sizeof path, "%s", o.pfm);
+            if (!app_write_pfm(path, frgb, o.width, o.height)) ok = false;
+        }
         if (mask) {
             if (o.frames > 0) snprintf(path, sizeof path, o.mask, (int)f);
             else snprintf(path, sizeof path, "%s", o.mask);
@@ -310,6 +325,7 @@ int app_render_main(int argc, char **argv)
     rc = APP_EXIT_OK;
 done:
     core_free(rgba);
+    core_free(frgb);
     core_free(mask);
     ray_world_destroy(rays);
     rdr_offscreen_destroy(off);

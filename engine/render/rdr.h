@@ -109,6 +109,10 @@ void rdr_offscreen_destroy(rdr_offscreen *o);
 int rdr_offscreen_render(rdr_offscreen *o, rdr_world *w, const scn_view *view,
                          const scn_pose *pose, const rdr_settings *settings, uint8_t *rgba,
                          rdr_stats *stats);
+/* The last frame read back (rgba was given), before its rounding to 8 bits:
+ * width*height*3 floats in [0, 1], sRGB-encoded when lit, linear when unlit,
+ * top row first. For comparisons free of rounding noise. */
+void rdr_offscreen_float(const rdr_offscreen *o, bool lit, float *rgb);
 
 /* ---- window ------------------------------------------------------------------ */
 /* Creates the window surface: instance is a VkInstance, *surface receives a

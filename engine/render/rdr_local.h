@@ -17,6 +17,11 @@ _Static_assert(sizeof(sh_light) == 32, "sh_light layout");
 _Static_assert(sizeof(sh_frame) == 48 + 32 * SH_MAX_LIGHTS, "sh_frame layout");
 _Static_assert(RDR_TREE_MAX == RDR_MAX_NODES, "tree size");
 
+/* Where frames are drawn before their final 8-bit encoding: linear light,
+ * unclamped, so that no level of mirrors rounds or clips what the next one
+ * blends (the reference tracer does neither). */
+#define RDR_HDR_FORMAT VK_FORMAT_R16G16B16A16_SFLOAT
+
 /* The GPU vertex: a scene vertex plus its triangle's material. */
 typedef struct rdr_vertex {
     float pos[3];
@@ -87,7 +92,8 @@ struct rdr_world {
     rdr_system *sys;
     const scn_scene *scene;
     gpu_buffer vertices, indices, materials;
-    gpu_image textures;    /* view = sRGB (lit), view_alt = UNORM (unlit) */
+    gpu_image textures;        /* stored values, RGBA16 UNORM (unlit) */
+    gpu_image textures_linear; /* decoded to linear, RGBA16 UNORM (lit) */
     VkSampler sampler;
     VkDescriptorSetLayout set_layout;
     VkPipelineLayout layout, overlay_layout;

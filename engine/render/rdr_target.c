@@ -75,7 +75,7 @@ static void copy_to_buffer(VkCommandBuffer cmd, VkImage image, VkImageLayout aft
 struct rdr_offscreen {
     rdr_system *sys;
     uint32_t width, height, aa;
-    gpu_image color;      /* R8G8B8A8: view sRGB (lit), view_alt UNORM (unlit) */
+    gpu_image color;      /* R16G16B16A16_SFLOAT: linear, unclamped */
     gpu_image depth;
     gpu_buffer readback;
     gpu_frames frames;
@@ -103,15 +103,16 @@ int rdr_offscreen_create(rdr_system *sys, uint32_t width, uint32_t height, uint3
                                &(gpu_image_desc){
                                    .width = W,
                                    .height = H,
-                                   .format = VK_FORMAT_R8G8B8A8_SRGB,
-                                   .alt_format = VK_FORMAT_R8G8B8A8_UNORM,
+                                   // Half floats: what a mirror shows is stored unclamped and
+                                   // unrounded, so blending it is not a second rounding.
+                                   .format = RDR_HDR_FORMAT,
                                    .usage = VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT | VK_IMAGE_USAGE_TRANSFER_SRC_BIT,
                                    .aspect = VK_IMAGE_ASPECT_COLOR_BIT,
                                },
                                &o->color);
     if (!err) err = depth_image(dev, W, H, &o->depth);
     if (!err)
-        err = gpu_buffer_create(dev, (VkDeviceSize)W * H * 4, VK_BUFFER_USAGE_TRANSFER_DST_BIT,
+        err = gpu_buffer_create(dev, (VkDeviceSize)W * H * 8, VK_BUFFER_USAGE_TRANSFER_DST_BIT,
                                 GPU_MEM_READBACK, &o->readback);
     if (!err) err = gpu_frames_init(dev, &o->frames);
     if (err) {
@@ -135,40 +136,67 @@ void rdr_offscreen_destroy(rdr_offscreen *o)
     core_free(o);
 }
 
-static float srgb_to_linear(float c)
+static float half_to_float(uint16_t h)
 {
-    return c <= 0.04045f ? c / 12.92f : powf((c + 0.055f) / 1.055f, 2.4f);
-}
-
-static uint8_t linear_to_srgb8(float l)
-{
-    l = CORE_CLAMP(l, 0.0f, 1.0f);
-    float c = l <= 0.0031308f ? l * 12.92f : 1.055f * powf(l, 1.0f / 2.4f) - 0.055f;
-    return (uint8_t)lrintf(c * 255.0f);
-}
-
-/* Box filter of aa x aa samples: in linear light for sRGB data. */
-static void downsample(const uint8_t *src, uint32_t w, uint32_t h, uint32_t aa, bool srgb, uint8_t *dst)
-{
-    if (aa == 1) {
-        memcpy(dst, src, (size_t)w * h * 4);
-        return;
+    uint32_t sign = (uint32_t)(h >> 15) << 31, exp = (h >> 10) & 0x1f, man = h & 0x3ff, bits;
+    if (exp == 0) {
+        if (man == 0) {
+            bits = sign;
+        } else { // subnormal: normalise
+            int e = -1;
+            do {
+                e++;
+                man <<= 1;
+            } while (!(man & 0x400));
+            bits = sign | (uint32_t)(127 - 15 - e) << 23 | (man & 0x3ff) << 13;
+        }
+    } else if (exp == 31) {
+        bits = sign | 0x7f800000u | man << 13;
+    } else {
+        bits = sign | (exp + 127 - 15) << 23 | man << 13;
     }
-    float lut[256];
-    for (int i = 0; i < 256; i++) lut[i] = srgb ? srgb_to_linear((float)i / 255.0f) : (float)i / 255.0f;
+    float f;
+    memcpy(&f, &bits, sizeof f);
+    return f;
+}
+
+static float encode_float(float linear, bool srgb)
+{
+    float v = isfinite(linear) ? CORE_CLAMP(linear, 0.0f, 1.0f) : 0.0f;
+    if (srgb) v = v <= 0.0031308f ? v * 12.92f : 1.055f * powf(v, 1.0f / 2.4f) - 0.055f;
+    return v;
+}
+
+static uint8_t encode(float linear, bool srgb) { return (uint8_t)lrintf(encode_float(linear, srgb) * 255.0f); }
+
+/* The box filter of aa x aa linear samples of channel c at pixel (x, y). */
+static float box(const uint16_t *src, uint32_t w, uint32_t aa, uint32_t x, uint32_t y, int c)
+{
     uint32_t W = w * aa;
-    float inv = 1.0f / (float)(aa * aa);
+    float sum = 0;
+    for (uint32_t j = 0; j < aa; j++)
+        for (uint32_t i = 0; i < aa; i++) sum += half_to_float(src[((size_t)(y * aa + j) * W + x * aa + i) * 4 + c]);
+    return sum / (float)(aa * aa);
+}
+
+/* Linear half floats to 8 bits per channel, box-filtering aa x aa samples in
+ * linear light: sRGB-encoded when lit, round(255 c) when unlit. */
+static void resolve(const uint16_t *src, uint32_t w, uint32_t h, uint32_t aa, bool srgb, uint8_t *dst)
+{
     for (uint32_t y = 0; y < h; y++)
-        for (uint32_t x = 0; x < w; x++)
-            for (int c = 0; c < 4; c++) {
-                float sum = 0;
-                for (uint32_t j = 0; j < aa; j++)
-                    for (uint32_t i = 0; i < aa; i++)
-                        sum += lut[src[((size_t)(y * aa + j) * W + x * aa + i) * 4 + c]];
-                float v = sum * inv;
-                dst[((size_t)y * w + x) * 4 + c] =
-                    (srgb && c < 3) ? linear_to_srgb8(v) : (uint8_t)lrintf(CORE_CLAMP(v, 0.0f, 1.0f) * 255.0f);
-            }
+        for (uint32_t x = 0; x < w; x++) {
+            for (int c = 0; c < 3; c++) dst[((size_t)y * w + x) * 4 + c] = encode(box(src, w, aa, x, y, c), srgb);
+            dst[((size_t)y * w + x) * 4 + 3] = 255;
+        }
+}
+
+void rdr_offscreen_float(const rdr_offscreen *o, bool lit, float *rgb)
+{
+    for (uint32_t y = 0; y < o->height; y++)
+        for (uint32_t x = 0; x < o->width; x++)
+            for (int c = 0; c < 3; c++)
+                rgb[((size_t)y * o->width + x) * 3 + c] =
+                    encode_float(box(o->readback.mapped, o->width, o->aa, x, y, c), lit);
 }
 
 int rdr_offscreen_render(rdr_offscreen *o, rdr_world *w, const scn_view *view,
@@ -184,8 +212,8 @@ int rdr_offscreen_render(rdr_offscreen *o, rdr_world *w, const scn_view *view,
     uint32_t W = o->width * o->aa, H = o->height * o->aa;
     rdr_target t = {
         .color = o->color.image,
-        .color_view = unlit ? o->color.view_alt : o->color.view,
-        .color_format = unlit ? VK_FORMAT_R8G8B8A8_UNORM : VK_FORMAT_R8G8B8A8_SRGB,
+        .color_view = o->color.view,
+        .color_format = RDR_HDR_FORMAT,
         .depth = o->depth.image,
         .depth_view = o->depth.view,
         .width = W,
@@ -200,7 +228,7 @@ int rdr_offscreen_render(rdr_offscreen *o, rdr_world *w, const scn_view *view,
     GPU_CHECK(vkWaitForFences(dev->device, 1, &fr->fence, VK_TRUE, UINT64_MAX));
     stats->gpu_ms = (double)(core_time_ns() - t0) * 1e-6;
     rdr__slot_collect(w, slot, stats);
-    if (rgba) downsample(o->readback.mapped, o->width, o->height, o->aa, !unlit, rgba);
+    if (rgba) resolve(o->readback.mapped, o->width, o->height, o->aa, !unlit, rgba);
     gpu_frames_advance(&o->frames);
     return CORE_OK;
 }

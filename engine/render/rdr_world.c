@@ -186,22 +186,22 @@ int rdr_world_create(rdr_system *sys, const scn_scene *scene, rdr_world **out)
     core_free(mats);
 
     const scn_texture_array *ta = &scene->texarray;
-    if (!err)
+    VkDeviceSize texels = (VkDeviceSize)ta->size * ta->size * 4 * ta->layers;
+    for (int lin = 0; lin < 2 && !err; lin++) {
+        gpu_image *img = lin ? &w->textures_linear : &w->textures;
         err = gpu_image_create(dev,
                                &(gpu_image_desc){
                                    .width = ta->size,
                                    .height = ta->size,
                                    .layers = ta->layers,
-                                   .format = VK_FORMAT_R8G8B8A8_SRGB,
-                                   .alt_format = VK_FORMAT_R8G8B8A8_UNORM,
+                                   .format = VK_FORMAT_R16G16B16A16_UNORM,
                                    .usage = VK_IMAGE_USAGE_SAMPLED_BIT | VK_IMAGE_USAGE_TRANSFER_DST_BIT,
                                    .aspect = VK_IMAGE_ASPECT_COLOR_BIT,
                                    .array_view = true,
                                },
-                               &w->textures);
-    if (!err)
-        err = gpu_image_upload(dev, &w->textures, ta->texels,
-                               (VkDeviceSize)ta->size * ta->size * 4 * ta->layers);
+                               img);
+        if (!err) err = gpu_image_upload(dev, img, lin ? ta->linear : ta->stored, texels * 2);
+    }
     if (err) {
         rdr_world_destroy(w);
         return err;
@@ -300,6 +300,7 @@ void rdr_world_destroy(rdr_world *w)
     if (w->set_layout) vkDestroyDescriptorSetLayout(dev->device, w->set_layout, NULL);
     if (w->sampler) vkDestroySampler(dev->device, w->sampler, NULL);
     gpu_image_destroy(dev, &w->textures);
+    gpu_image_destroy(dev, &w->textures_linear);
     gpu_buffer_destroy(dev, &w->materials);
     gpu_buffer_destroy(dev, &w->indices);
     gpu_buffer_destroy(dev, &w->vertices);
@@ -539,7 +540,7 @@ int rdr__slot_init(rdr_world *w, rdr_slot *s)
             { w->materials.buffer, 0, VK_WHOLE_SIZE },
             { s->frame.buffer, 0, VK_WHOLE_SIZE },
         };
-        VkDescriptorImageInfo ii = { w->sampler, i ? w->textures.view_alt : w->textures.view,
+        VkDescriptorImageInfo ii = { w->sampler, i ? w->textures.view : w->textures_linear.view,
                                      VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL };
         VkWriteDescriptorSet wr[5];
         for (uint32_t k = 0; k < 5; k++) {

@@ -36,6 +36,8 @@ void scn_destroy(scn_scene *s)
     core_free(s->chunks);
     core_free(s->portals);
     core_free(s->texarray.texels);
+    core_free(s->texarray.linear);
+    core_free(s->texarray.stored);
     core_free(s);
 }
 

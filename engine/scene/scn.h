@@ -125,11 +125,21 @@ typedef struct scn_chunk {
 
 /* All textures resampled to one square size, one layer each, so the raster
  * (a 2D array texture, bilinear, repeat, no mipmaps) and the tracer sample
- * exactly the same texels. Layer i is scn_scene.textures[i]. */
+ * exactly the same texels. Layer i is scn_scene.textures[i]. Both sides
+ * filter 16-bit copies, so that no 8-bit rounding inside a sampler makes
+ * them differ: the stored values (unlit shading shows them as they are,
+ * 257 * texel = texel / 255 exactly) and the same decoded from sRGB to
+ * linear (lit shading filters those: decoding happens once, before
+ * filtering, identically on both sides). */
 typedef struct scn_texture_array {
     uint32_t size, layers;
-    uint8_t *texels; /* layers * size * size * 4, stored values */
+    uint8_t *texels;  /* layers * size * size * 4, stored values */
+    uint16_t *stored; /* the same, 257 * texel */
+    uint16_t *linear; /* round(65535 * srgb_decode(texel)); alpha 257 * texel */
 } scn_texture_array;
+
+/* The sRGB decoding of an 8-bit value, as both sides use it. */
+float scn_srgb_decode(uint8_t v);
 
 typedef struct scn_spawn {
     float eye[3];

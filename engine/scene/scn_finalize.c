@@ -185,7 +185,22 @@ static void build_texarray(scn_scene *s)
                                     (int)size, 0, 4, 3, 0);
         }
     }
-    s->texarray = (scn_texture_array){ .size = size, .layers = layers, .texels = texels };
+    size_t n = (size_t)size * size * 4 * layers;
+    uint16_t *linear = core_malloc(n * sizeof *linear), *stored = core_malloc(n * sizeof *stored);
+    uint16_t lut[256];
+    for (int i = 0; i < 256; i++) lut[i] = (uint16_t)lrintf(scn_srgb_decode((uint8_t)i) * 65535.0f);
+    for (size_t i = 0; i < n; i++) {
+        stored[i] = (uint16_t)(texels[i] * 257u);
+        linear[i] = (i & 3) == 3 ? stored[i] : lut[texels[i]];
+    }
+    s->texarray = (scn_texture_array){
+        .size = size, .layers = layers, .texels = texels, .stored = stored, .linear = linear };
+}
+
+float scn_srgb_decode(uint8_t v)
+{
+    double c = v / 255.0;
+    return (float)(c <= 0.04045 ? c / 12.92 : pow((c + 0.055) / 1.055, 2.4));
 }
 
 /* ---- finalize ------------------------------------------------------------------ */

@@ -49,37 +49,25 @@ bool trc_hit(const trc_ctx *c, const float org[3], const float dir[3], float tmi
 }
 
 /* ---- textures -------------------------------------------------------------------- */
-static float g_srgb_lut[256];
-static once_flag g_lut_once = ONCE_FLAG_INIT;
-
-static void make_lut(void)
-{
-    for (int i = 0; i < 256; i++) {
-        float c = (float)i / 255.0f;
-        g_srgb_lut[i] = c <= 0.04045f ? c / 12.92f : powf((c + 0.055f) / 1.055f, 2.4f);
-    }
-}
-
 void trc_texture(const scn_scene *s, int layer, float u, float v, bool srgb, float out[3])
 {
-    call_once(&g_lut_once, make_lut);
     const scn_texture_array *ta = &s->texarray;
     int n = (int)ta->size;
     // Vulkan's bilinear filter: texel centres at (i + 0.5) / n, repeat wrapping.
     float x = u * (float)n - 0.5f, y = v * (float)n - 0.5f;
     float fx = floorf(x), fy = floorf(y);
-    // Filter weights at the 8 bits of sub-texel precision GPUs use (Vulkan
-    // subTexelPrecisionBits; lavapipe and most GPUs: 8).
-    float ax = roundf((x - fx) * 256.0f) / 256.0f, ay = roundf((y - fy) * 256.0f) / 256.0f;
+    float ax = x - fx, ay = y - fy;
     int x0 = (int)fx, y0 = (int)fy;
-    const uint8_t *base = ta->texels + (size_t)layer * n * n * 4;
+    size_t base = (size_t)layer * n * n * 4;
     float acc[3] = { 0, 0, 0 };
     for (int j = 0; j < 2; j++)
         for (int i = 0; i < 2; i++) {
             int xi = ((x0 + i) % n + n) % n, yj = ((y0 + j) % n + n) % n;
             float w = (i ? ax : 1 - ax) * (j ? ay : 1 - ay);
-            const uint8_t *t = base + ((size_t)yj * n + xi) * 4;
-            for (int k = 0; k < 3; k++) acc[k] += w * (srgb ? g_srgb_lut[t[k]] : (float)t[k] / 255.0f);
+            size_t t = base + ((size_t)yj * n + xi) * 4;
+            // The 16-bit copies the raster samples: decoded (lit) or stored (unlit).
+            const uint16_t *src = srgb ? ta->linear : ta->stored;
+            for (int k = 0; k < 3; k++) acc[k] += w * ((float)src[t + k] / 65535.0f);
         }
     memcpy(out, acc, sizeof acc);
 }
@@ -329,12 +317,14 @@ void trc_radiance(const trc_ctx *c, const float org[3], const float dir[3], floa
 }
 
 /* ---- the reference renderer ---------------------------------------------------------------------- */
-uint8_t trc_encode(float linear, bool lit)
+float trc_encode_float(float linear, bool lit)
 {
-    float v = CORE_CLAMP(linear, 0.0f, 1.0f);
+    float v = isfinite(linear) ? CORE_CLAMP(linear, 0.0f, 1.0f) : 0.0f;
     if (lit) v = v <= 0.0031308f ? v * 12.92f : 1.055f * powf(v, 1.0f / 2.4f) - 0.055f;
-    return (uint8_t)lrintf(v * 255.0f);
+    return v;
 }
+
+uint8_t trc_encode(float linear, bool lit) { return (uint8_t)lrintf(trc_encode_float(linear, lit) * 255.0f); }
 
 typedef struct render_job {
     const trc_ctx *c;
@@ -368,6 +358,8 @@ static int render_rows(void *arg)
                 for (int k = 0; k < 3; k++) d->rgba[i * 4 + k] = trc_encode(sum[k] * inv, j->c->lit);
                 d->rgba[i * 4 + 3] = 255;
             }
+            if (d->rgb)
+                for (int k = 0; k < 3; k++) d->rgb[i * 3 + k] = trc_encode_float(sum[k] * inv, j->c->lit);
             if (d->portal_mask) {
                 float org[3], dir[3], tnear;
                 trc_primary(j->v, d->width, d->height, (float)x + 0.5f, (float)y + 0.5f, org, dir, &tnear);

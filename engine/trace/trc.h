@@ -92,6 +92,7 @@ typedef struct trc_image_desc {
     uint32_t aa;             /* aa x aa samples per pixel on a regular grid (1 = the centre) */
     uint32_t threads;        /* 0 = as many as the machine has */
     uint8_t *rgba;           /* width * height * 4, top row first (may be NULL) */
+    float *rgb;              /* optional, width * height * 3: the same before rounding (encoded, in [0, 1]) */
     uint8_t *portal_mask;    /* optional, width * height: where the centre ray first meets a portal,
                               * 85 for a planar mirror, 170 a curved mirror, 255 glass; else 0 */
 } trc_image_desc;
@@ -106,5 +107,7 @@ int trc_render(const trc_ctx *c, const scn_view *v, const trc_image_desc *d, trc
 
 /* Linear colour to an 8-bit channel: sRGB-encoded when lit, round(255 c) when unlit. */
 uint8_t trc_encode(float linear, bool lit);
+/* The same before rounding: clamped to [0, 1], sRGB-encoded when lit. */
+float trc_encode_float(float linear, bool lit);
 
 #endif

@@ -98,9 +98,10 @@ static float winding(const vob_hit *a, const vob_hit *b, const vob_hit *c)
 
 /* One cell, corners counter-clockwise on screen: q[0] at (x, y), q[1] at
  * (x + s, y), q[2] at (x + s, y + s), q[3] at (x, y + s). Emits two triangles,
- * or four nearest-ray quadrants when torn. Returns whether it was torn. */
+ * or, when torn and `quadrants`, four nearest-ray quadrants. Returns whether
+ * it was torn. */
 static bool emit_cell(const vob_scene_info *si, const vob_request *r, const float inv[16], const vob_hit *const q[4],
-                      float x, float y, float s, mesh *m)
+                      float x, float y, float s, bool quadrants, mesh *m)
 {
     int inside = 0;
     for (int k = 0; k < 4; k++) inside += q[k]->status != VOB_OUTSIDE;
@@ -117,6 +118,7 @@ static bool emit_cell(const vob_scene_info *si, const vob_request *r, const floa
         emit_tri(m, &v[0], &v[2], &v[3]);
         return false;
     }
+    if (!quadrants) return true;
     // Four quadrants, each of one ray: its corner's, or the nearest that met the portal.
     const float px[4] = { x, x + s, x + s, x }, py[4] = { y, y, y + s, y + s };
     float cx = x + s * 0.5f, cy = y + s * 0.5f;
@@ -159,7 +161,10 @@ void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16],
             t->cells++;
             float x = (float)r->x0 + 0.5f + (float)((t->i0 + i) * s);
             float y = (float)r->y0 + 0.5f + (float)((t->j0 + j) * s);
-            if (!emit_cell(&si, r, inv, q, x, y, (float)s, &coarse)) continue;
+            // A layer that is added on top (glass's reflection) must not have a
+            // refined cell twice: there the coarse version is left out.
+            bool additive = r->layer == VOB_LAYER_REFLECTION && sub;
+            if (!emit_cell(&si, r, inv, q, x, y, (float)s, !additive, &coarse)) continue;
             t->torn_cells++;
             if (!sub) continue;
             for (uint32_t b = 0; b <= s; b++)
@@ -177,7 +182,7 @@ void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16],
                                              &sub[(b + 1) * (s + 1) + a + 1], &sub[(b + 1) * (s + 1) + a] };
                     int in = 0;
                     for (int k = 0; k < 4; k++) in += sq[k]->status != VOB_OUTSIDE;
-                    if (in) emit_cell(&si, r, inv, sq, x + (float)a, y + (float)b, 1.0f, &fine);
+                    if (in) emit_cell(&si, r, inv, sq, x + (float)a, y + (float)b, 1.0f, true, &fine);
                 }
         }
     core_free(sub);

@@ -132,6 +132,15 @@ static void trace(const vob_ctx *c, const trc_ctx *tc, const vob_request *r, con
             sig = hash_u32(hash_u32(sig, c->tri_portal[cur.tri]), 2);
         } else {
             trc_refract(tc, &cur, d, &b);
+            if (!b.total && r->lit && !first && events + 1 <= r->depth) {
+                // Past the portal itself, glass's Fresnel reflection has no
+                // sheet of its own: it is traced here and carried as colour.
+                trc_bounce rb;
+                trc_reflect(&cur, d, &rb);
+                float rad[3];
+                trc_radiance(tc, rb.org, rb.dir, 0, events + 1, rad);
+                for (int k = 0; k < 3; k++) out->add[k] += out->weight[k] * b.fresnel * rad[k];
+            }
             if (!b.total) {
                 float wt = r->lit ? 1.0f - b.fresnel : 1.0f;
                 for (int k = 0; k < 3; k++) out->weight[k] *= wt * m->tf[k];

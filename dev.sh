@@ -12,7 +12,7 @@
 set -eu
 cd "$(dirname "$0")"
 
-PACKAGES="gcc g++ pkg-config python3 meson ninja-build glslang-tools spirv-tools
+PACKAGES="gcc g++ pkg-config python3 python3-venv meson ninja-build glslang-tools spirv-tools
 libvulkan-dev mesa-vulkan-drivers vulkan-tools vulkan-validationlayers
 libembree-dev libuv1-dev libcglm-dev libtinyobjloader-dev libsdl2-dev libstb-dev libcjson-dev
 libsodium-dev xvfb xauth"
@@ -31,6 +31,19 @@ install_packages() {
     $sudo apt-get update -qq
     # shellcheck disable=SC2086
     DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends $missing >/dev/null
+}
+
+# The accuracy tests measure FLIP with flip-evaluator, in a virtualenv of our own.
+FLIP_PIP="flip-evaluator==1.7 numpy==2.4.6"
+make_venv() {
+    if [ -x .venv/bin/python3 ] && .venv/bin/python3 -c "import flip_evaluator, numpy" 2>/dev/null; then
+        return 0
+    fi
+    log "making .venv with $FLIP_PIP"
+    rm -rf .venv
+    python3 -m venv .venv
+    # shellcheck disable=SC2086
+    .venv/bin/pip install -q --disable-pip-version-check $FLIP_PIP
 }
 
 build() { # dir [meson options]
@@ -75,6 +88,7 @@ build)
     ;;
 test)
     install_packages
+    make_venv
     build build
     build build-asan -Db_sanitize=address,undefined -Db_lundef=false
     status=0

@@ -66,3 +66,7 @@ add_test_setup('sanitize',
 sh = find_program('sh')
 test('layers', sh, args: [files('check_layers.sh')], protocol: 'tap', suite: 'unit', env: test_env)
 test('headers', sh, args: [files('headers.sh')], protocol: 'tap', suite: 'unit', env: test_env)
+
+# Accuracy against the Embree reference (mean FLIP; flip-evaluator in .venv).
+test('accuracy', python3, args: [files('test_accuracy.py')], protocol: 'tap', suite: 'accuracy',
+  env: test_env, timeout: 1800, is_parallel: false)

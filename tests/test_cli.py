@@ -13,12 +13,13 @@ Python 3 standard library only. Environment (set by tests/meson.build):
 import json
 import os
 import re
-import struct
 import subprocess
 import sys
 import tempfile
 import traceback
-import zlib
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import mirage_png  # noqa: E402
 
 TIMEOUT_S = 120
 LVP_ICD = "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json"
@@ -88,80 +89,21 @@ class Runner:
 
 # ---- PNG ------------------------------------------------------------------------------
 
-PNG_SIG = b"\x89PNG\r\n\x1a\n"
-
-
-def png_chunks(data):
-    check(data[:8] == PNG_SIG, "not a PNG (bad signature)")
-    pos, chunks = 8, []
-    while pos < len(data):
-        check(pos + 8 <= len(data), "truncated PNG chunk header")
-        length, ctype = struct.unpack(">I4s", data[pos:pos + 8])
-        body = data[pos + 8:pos + 8 + length]
-        check(len(body) == length and pos + 12 + length <= len(data), "truncated PNG chunk %r" % ctype)
-        (crc,) = struct.unpack(">I", data[pos + 8 + length:pos + 12 + length])
-        check(zlib.crc32(ctype + body) & 0xFFFFFFFF == crc, "bad CRC in PNG chunk %r" % ctype)
-        chunks.append((ctype, body))
-        pos += 12 + length
-        if ctype == b"IEND":
-            break
-    check(chunks and chunks[0][0] == b"IHDR", "PNG does not start with IHDR")
-    check(chunks[-1][0] == b"IEND", "PNG does not end with IEND")
-    return chunks
-
-
 def png_header(path):
-    with open(path, "rb") as f:
-        data = f.read()
-    chunks = png_chunks(data)
-    w, h, depth, ctype, comp, filt, interlace = struct.unpack(">IIBBBBB", chunks[0][1])
-    return dict(width=w, height=h, depth=depth, color_type=ctype, compression=comp,
-                filter=filt, interlace=interlace, chunks=chunks)
+    try:
+        return mirage_png.header(path)
+    except mirage_png.PngError as e:
+        raise Fail(str(e))
 
 
 def png_decode(path):
     """Decodes an 8-bit RGB or RGBA, non-interlaced PNG to (w, h, channels, bytes)."""
-    hd = png_header(path)
-    w, h = hd["width"], hd["height"]
-    check(hd["depth"] == 8, "%s: bit depth %d, expected 8" % (path, hd["depth"]))
-    check(hd["color_type"] in (2, 6), "%s: colour type %d, expected RGB or RGBA" % (path, hd["color_type"]))
-    check(hd["compression"] == 0 and hd["filter"] == 0 and hd["interlace"] == 0,
-          "%s: unexpected compression/filter/interlace" % path)
-    bpp = 3 if hd["color_type"] == 2 else 4
-    raw = zlib.decompress(b"".join(body for t, body in hd["chunks"] if t == b"IDAT"))
-    stride = w * bpp
-    check(len(raw) == h * (stride + 1), "%s: %d bytes of image data, expected %d" % (path, len(raw), h * (stride + 1)))
-    out = bytearray(h * stride)
-    prev = bytearray(stride)
-    for y in range(h):
-        ftype = raw[y * (stride + 1)]
-        line = bytearray(raw[y * (stride + 1) + 1:(y + 1) * (stride + 1)])
-        if ftype == 0:
-            pass
-        elif ftype == 1:  # Sub
-            for i in range(bpp, stride):
-                line[i] = (line[i] + line[i - bpp]) & 0xFF
-        elif ftype == 2:  # Up
-            for i in range(stride):
-                line[i] = (line[i] + prev[i]) & 0xFF
-        elif ftype == 3:  # Average
-            for i in range(stride):
-                left = line[i - bpp] if i >= bpp else 0
-                line[i] = (line[i] + ((left + prev[i]) >> 1)) & 0xFF
-        elif ftype == 4:  # Paeth
-            for i in range(stride):
-                a = line[i - bpp] if i >= bpp else 0
-                b = prev[i]
-                c = prev[i - bpp] if i >= bpp else 0
-                p = a + b - c
-                pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
-                pred = a if (pa <= pb and pa <= pc) else (b if pb <= pc else c)
-                line[i] = (line[i] + pred) & 0xFF
-        else:
-            raise Fail("%s: row %d has unknown filter type %d" % (path, y, ftype))
-        out[y * stride:(y + 1) * stride] = line
-        prev = line
-    return w, h, bpp, bytes(out)
+    try:
+        img = mirage_png.decode(path)
+    except mirage_png.PngError as e:
+        raise Fail(str(e))
+    check(img[2] in (3, 4), "%s: %d channels, expected RGB or RGBA" % (path, img[2]))
+    return img
 
 
 def rgb_pixels(img):

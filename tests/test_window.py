@@ -5,11 +5,12 @@ Prints TAP. Without xvfb-run the test skips locally and fails in CI."""
 import json
 import os
 import shutil
-import struct
 import subprocess
 import sys
 import tempfile
-import zlib
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import mirage_png  # noqa: E402
 
 BIN = os.environ["MIRAGE_BIN"]
 SRC = os.environ["MIRAGE_SOURCE"]
@@ -18,46 +19,9 @@ results = []
 
 
 def png_size_and_colours(path):
-    """Width, height and the number of distinct RGB colours (8-bit RGB/RGBA PNG)."""
-    data = open(path, "rb").read()
-    assert data[:8] == b"\x89PNG\r\n\x1a\n", "not a PNG"
-    pos, idat = 8, b""
-    w = h = ctype = 0
-    while pos < len(data):
-        n, kind = struct.unpack(">I4s", data[pos:pos + 8])
-        body = data[pos + 8:pos + 8 + n]
-        if kind == b"IHDR":
-            w, h, depth, ctype = struct.unpack(">IIBB", body[:10])
-            assert depth == 8 and ctype in (2, 6)
-        elif kind == b"IDAT":
-            idat += body
-        pos += 12 + n
-    bpp = 4 if ctype == 6 else 3
-    raw = zlib.decompress(idat)
-    stride = w * bpp
-    prev = bytearray(stride)
-    colours = set()
-    for y in range(h):
-        f = raw[y * (stride + 1)]
-        line = bytearray(raw[y * (stride + 1) + 1:(y + 1) * (stride + 1)])
-        for i in range(stride):
-            a = line[i - bpp] if i >= bpp else 0
-            b = prev[i]
-            c = prev[i - bpp] if i >= bpp else 0
-            if f == 1:
-                line[i] = (line[i] + a) & 255
-            elif f == 2:
-                line[i] = (line[i] + b) & 255
-            elif f == 3:
-                line[i] = (line[i] + (a + b) // 2) & 255
-            elif f == 4:
-                p = a + b - c
-                pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
-                pr = a if pa <= pb and pa <= pc else (b if pb <= pc else c)
-                line[i] = (line[i] + pr) & 255
-        for x in range(0, stride, bpp * 7):
-            colours.add(bytes(line[x:x + 3]))
-        prev = line
+    """Width, height and the number of distinct RGB colours (sampled every 7 pixels)."""
+    w, h, bpp, data = mirage_png.decode(path)
+    colours = set(data[i:i + 3] for i in range(0, w * h * bpp, bpp * 7))
     return w, h, len(colours)
 
 

@@ -326,6 +326,44 @@ float trc_encode_float(float linear, bool lit)
 
 uint8_t trc_encode(float linear, bool lit) { return (uint8_t)lrintf(trc_encode_float(linear, lit) * 255.0f); }
 
+/* The hardest kind of portal a pixel's centre ray passes on its main path
+ * (reflections, refractions, total reflections) before it reaches a surface:
+ * 0 none, 85 planar mirrors only, 170 a curved mirror, 255 glass. */
+static uint8_t mask_value(const trc_ctx *c, const scn_view *v, const trc_image_desc *d, uint32_t x, uint32_t y)
+{
+    float org[3], dir[3], tnear;
+    trc_primary(v, d->width, d->height, (float)x + 0.5f, (float)y + 0.5f, org, dir, &tnear);
+    trc_surface s;
+    float t0 = 0;
+    uint8_t value = 0;
+    for (int events = 0; events <= c->max_depth;) {
+        if (!trc_hit(c, org, dir, t0, TRC_FAR, &s)) break;
+        scn_mat_kind kind = c->scene->materials[s.material].kind;
+        if (events == 0 && s.t < tnear && kind == SCN_MAT_DIFFUSE) {
+            t0 = s.t + TRC_EPS;
+            continue;
+        }
+        if (kind == SCN_MAT_DIFFUSE) break;
+        uint8_t here = 255;
+        if (kind == SCN_MAT_MIRROR) {
+            here = 170;
+            for (uint32_t p = 0; p < c->scene->portal_count; p++) {
+                const scn_portal *po = &c->scene->portals[p];
+                if (po->material == s.material && po->object == s.object && po->planar) here = 85;
+            }
+        }
+        if (here > value) value = here;
+        trc_bounce b;
+        if (kind == SCN_MAT_MIRROR) trc_reflect(&s, dir, &b);
+        else trc_refract(c, &s, dir, &b);
+        memcpy(org, b.org, sizeof org);
+        memcpy(dir, b.dir, sizeof dir);
+        t0 = 0;
+        events++;
+    }
+    return value;
+}
+
 typedef struct render_job {
     const trc_ctx *c;
     const scn_view *v;
@@ -360,35 +398,7 @@ static int render_rows(void *arg)
             }
             if (d->rgb)
                 for (int k = 0; k < 3; k++) d->rgb[i * 3 + k] = trc_encode_float(sum[k] * inv, j->c->lit);
-            if (d->portal_mask) {
-                float org[3], dir[3], tnear;
-                trc_primary(j->v, d->width, d->height, (float)x + 0.5f, (float)y + 0.5f, org, dir, &tnear);
-                trc_surface s;
-                float t0 = 0;
-                bool portal = false;
-                while (trc_hit(j->c, org, dir, t0, TRC_FAR, &s)) {
-                    scn_mat_kind kind = j->c->scene->materials[s.material].kind;
-                    if (s.t < tnear && kind == SCN_MAT_DIFFUSE) {
-                        t0 = s.t + TRC_EPS;
-                        continue;
-                    }
-                    if (kind == SCN_MAT_MIRROR) {
-                        // Planar mirrors 85, curved mirrors 170, glass 255.
-                        portal = true;
-                        bool planar = false;
-                        for (uint32_t p = 0; p < j->c->scene->portal_count; p++) {
-                            const scn_portal *po = &j->c->scene->portals[p];
-                            if (po->material == s.material && po->object == s.object) planar = po->planar;
-                        }
-                        d->portal_mask[i] = planar ? 85 : 170;
-                    } else if (kind == SCN_MAT_GLASS) {
-                        portal = true;
-                        d->portal_mask[i] = 255;
-                    }
-                    break;
-                }
-                if (!portal) d->portal_mask[i] = 0;
-            }
+            if (d->portal_mask) d->portal_mask[i] = mask_value(j->c, j->v, d, x, y);
         }
     }
     j->rays = t_rays;

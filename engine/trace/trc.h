@@ -93,8 +93,8 @@ typedef struct trc_image_desc {
     uint32_t threads;        /* 0 = as many as the machine has */
     uint8_t *rgba;           /* width * height * 4, top row first (may be NULL) */
     float *rgb;              /* optional, width * height * 3: the same before rounding (encoded, in [0, 1]) */
-    uint8_t *portal_mask;    /* optional, width * height: where the centre ray first meets a portal,
-                              * 85 for a planar mirror, 170 a curved mirror, 255 glass; else 0 */
+    uint8_t *portal_mask;    /* optional, width * height: the hardest portal the centre ray meets on its
+                              * main path: 85 planar mirrors only, 170 a curved mirror, 255 glass; else 0 */
 } trc_image_desc;
 
 typedef struct trc_image_stats {

@@ -10,7 +10,10 @@
  * of a concave mirror, where one receiver point has several images). A torn
  * cell becomes four quadrants, each carrying the ray of its own corner (or
  * the nearest corner that met the portal), so the sheets meet without cracks
- * and no triangle is stretched across a discontinuity.
+ * and no triangle is stretched across a discontinuity. Torn cells, and cells
+ * whose texture is minified (more than a texel per pixel, where a grid of
+ * interpolated rays would alias differently from rays at every pixel), are
+ * traced again at one ray per pixel (vob__tile_mesh).
  *
  * The paper's placement: each hit goes to the nearest vertex of its receiver
  * triangle, the closest hit wins, and the receiver triangles whose three
@@ -96,30 +99,52 @@ static float winding(const vob_hit *a, const vob_hit *b, const vob_hit *c)
     return glm_vec3_dot(n, (float *)a->normal);
 }
 
-/* One cell, corners counter-clockwise on screen: q[0] at (x, y), q[1] at
- * (x + s, y), q[2] at (x + s, y + s), q[3] at (x, y + s). Emits two triangles,
- * or, when torn and `quadrants`, four nearest-ray quadrants. Returns whether
- * it was torn. */
-static bool emit_cell(const vob_scene_info *si, const vob_request *r, const float inv[16], const vob_hit *const q[4],
-                      float x, float y, float s, bool quadrants, mesh *m)
+/* Whether a continuous cell of s pixels spans more than one texel per pixel
+ * of its receiver's texture. */
+static bool minified(const vob_scene_info *si, const vob_hit *const q[4], float s)
+{
+    if (q[0]->status != VOB_SURFACE) return false;
+    const scn_material *m = &si->scene->materials[q[0]->material];
+    if (m->texture < 0) return false;
+    float texels = (float)si->scene->texarray.size, span = 0;
+    for (int a = 0; a < 4; a++)
+        for (int b = a + 1; b < 4; b++)
+            span = fmaxf(span, fmaxf(fabsf(q[a]->uv[0] - q[b]->uv[0]), fabsf(q[a]->uv[1] - q[b]->uv[1])));
+    return span * texels > s * 1.5f; // the diagonal is 1.4 s pixels
+}
+
+typedef enum cell_kind { CELL_EMPTY, CELL_SMOOTH, CELL_MINIFIED, CELL_TORN } cell_kind;
+
+/* A cell, corners counter-clockwise on screen: q[0] at (x, y), q[1] at
+ * (x + s, y), q[2] at (x + s, y + s), q[3] at (x, y + s). */
+static cell_kind classify(const vob_scene_info *si, const vob_hit *const q[4], float s)
 {
     int inside = 0;
     for (int k = 0; k < 4; k++) inside += q[k]->status != VOB_OUTSIDE;
-    bool torn = inside < 4;
-    for (int k = 1; k < 4 && !torn; k++) torn = !same_sheet(si, q[0], q[k]);
-    if (!torn && q[0]->status == VOB_SURFACE) {
+    if (inside == 0) return CELL_EMPTY;
+    if (inside < 4) return CELL_TORN;
+    for (int k = 1; k < 4; k++)
+        if (!same_sheet(si, q[0], q[k])) return CELL_TORN;
+    if (q[0]->status == VOB_SURFACE) {
         float w1 = winding(q[0], q[1], q[2]), w2 = winding(q[0], q[2], q[3]);
-        torn = (w1 > 0 && w2 < 0) || (w1 < 0 && w2 > 0); // a fold runs through the cell
+        if ((w1 > 0 && w2 < 0) || (w1 < 0 && w2 > 0)) return CELL_TORN; // a fold runs through the cell
     }
-    if (!torn) {
-        vob_vertex v[4];
-        for (int k = 0; k < 4; k++) vertex_of(r, q[k], q[k]->dir, &v[k]);
-        emit_tri(m, &v[0], &v[1], &v[2]);
-        emit_tri(m, &v[0], &v[2], &v[3]);
-        return false;
-    }
-    if (!quadrants) return true;
-    // Four quadrants, each of one ray: its corner's, or the nearest that met the portal.
+    return minified(si, q, s) ? CELL_MINIFIED : CELL_SMOOTH;
+}
+
+/* Two triangles whose vertices are the four rays. */
+static void emit_smooth(const vob_request *r, const vob_hit *const q[4], mesh *m)
+{
+    vob_vertex v[4];
+    for (int k = 0; k < 4; k++) vertex_of(r, q[k], q[k]->dir, &v[k]);
+    emit_tri(m, &v[0], &v[1], &v[2]);
+    emit_tri(m, &v[0], &v[2], &v[3]);
+}
+
+/* Four quadrants, each of one ray: its corner's, or the nearest that met the portal. */
+static void emit_quadrants(const vob_request *r, const float inv[16], const vob_hit *const q[4], float x, float y,
+                           float s, mesh *m)
+{
     const float px[4] = { x, x + s, x + s, x }, py[4] = { y, y, y + s, y + s };
     float cx = x + s * 0.5f, cy = y + s * 0.5f;
     for (int k = 0; k < 4; k++) {
@@ -140,12 +165,18 @@ static bool emit_cell(const vob_scene_info *si, const vob_request *r, const floa
         emit_tri(m, &v[0], &v[1], &v[2]);
         emit_tri(m, &v[0], &v[2], &v[3]);
     }
-    return true;
+}
+
+static void emit_cell(const vob_request *r, const float inv[16], const vob_hit *const q[4], cell_kind kind, float x,
+                      float y, float s, mesh *m)
+{
+    if (kind == CELL_TORN) emit_quadrants(r, inv, q, x, y, s, m);
+    else if (kind != CELL_EMPTY) emit_smooth(r, q, m);
 }
 
 void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16], vob_tile *t)
 {
-    vob_scene_info si = { .tri_object = c->scene->tri_object };
+    vob_scene_info si = { .scene = c->scene, .tri_object = c->scene->tri_object };
     uint32_t s = r->spacing ? r->spacing : 1;
     mesh coarse = { 0 }, fine = { 0 };
     // A torn cell again at one ray per pixel: (s + 1)^2 rays, its corners reused.
@@ -155,18 +186,17 @@ void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16],
             const uint32_t w = VOB_TILE + 1;
             const vob_hit *q[4] = { &t->hits[j * w + i], &t->hits[j * w + i + 1], &t->hits[(j + 1) * w + i + 1],
                                     &t->hits[(j + 1) * w + i] };
-            int inside = 0;
-            for (int k = 0; k < 4; k++) inside += q[k]->status != VOB_OUTSIDE;
-            if (inside == 0) continue; // wholly outside the portal
-            t->cells++;
             float x = (float)r->x0 + 0.5f + (float)((t->i0 + i) * s);
             float y = (float)r->y0 + 0.5f + (float)((t->j0 + j) * s);
-            // A layer that is added on top (glass's reflection) must not have a
-            // refined cell twice: there the coarse version is left out.
-            bool additive = r->layer == VOB_LAYER_REFLECTION && sub;
-            if (!emit_cell(&si, r, inv, q, x, y, (float)s, !additive, &coarse)) continue;
-            t->torn_cells++;
-            if (!sub) continue;
+            cell_kind kind = classify(&si, q, (float)s);
+            if (kind == CELL_EMPTY) continue; // wholly outside the portal
+            t->cells++;
+            if (kind == CELL_TORN) t->torn_cells++;
+            bool refine = sub && (kind == CELL_TORN || kind == CELL_MINIFIED);
+            // A layer added on top (glass's reflection) must not hold a refined
+            // cell twice: there the coarse version is left out.
+            if (!(refine && r->layer == VOB_LAYER_REFLECTION)) emit_cell(r, inv, q, kind, x, y, (float)s, &coarse);
+            if (!refine) continue;
             for (uint32_t b = 0; b <= s; b++)
                 for (uint32_t a = 0; a <= s; a++) {
                     vob_hit *h = &sub[b * (s + 1) + a];
@@ -180,9 +210,7 @@ void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16],
                 for (uint32_t a = 0; a < s; a++) {
                     const vob_hit *sq[4] = { &sub[b * (s + 1) + a], &sub[b * (s + 1) + a + 1],
                                              &sub[(b + 1) * (s + 1) + a + 1], &sub[(b + 1) * (s + 1) + a] };
-                    int in = 0;
-                    for (int k = 0; k < 4; k++) in += sq[k]->status != VOB_OUTSIDE;
-                    if (in) emit_cell(&si, r, inv, sq, x + (float)a, y + (float)b, 1.0f, true, &fine);
+                    emit_cell(r, inv, sq, classify(&si, sq, 1.0f), x + (float)a, y + (float)b, 1.0f, &fine);
                 }
         }
     core_free(sub);

@@ -5,6 +5,7 @@
 #include "vob.h"
 
 typedef struct vob_scene_info {
+    const scn_scene *scene;
     const uint32_t *tri_object;
 } vob_scene_info;
 

@@ -22,7 +22,7 @@ layout(location = 3) flat out uint v_material;
 
 out gl_PerVertex {
     vec4 gl_Position;
-    float gl_ClipDistance[1];
+    float gl_ClipDistance[2];
 };
 
 void main()
@@ -31,6 +31,10 @@ void main()
     vec4 world = model * vec4(in_pos, 1.0);
     gl_Position = passes[draw.pass].viewproj * world;
     gl_ClipDistance[0] = dot(passes[draw.pass].clip_plane, world);
+    // Portals are drawn with depth clamp (no near plane): still cut them just
+    // in front of the eye, so that a vertex at the eye itself cannot spread a
+    // window over the screen.
+    gl_ClipDistance[1] = gl_Position.w - 1e-6;
     v_world = world.xyz;
     v_normal = mat3(model) * in_normal;
     v_uv = in_uv;

@@ -40,6 +40,7 @@ endif
 gpu_tests = {
   'frames': files('test_frames.c'),
   'leaks': files('test_leaks.c'),
+  'stability': files('test_stability.c'),
 }
 foreach name, src : gpu_tests
   exe = executable('test_' + name, src, dependencies: [render_dep, level_dep, ray_dep, stb_dep, cglm_dep])

@@ -398,9 +398,16 @@ void rdr__record(rdr_world *w, rdr_slot *slot, gpu_frames *frames, VkCommandBuff
     rdr__vo_pump(w, frames, stats);
     if (!flat) rdr__vo_request(w, t, pose, settings, stats);
     if (w->vo.sync && w->vo.system && stats->requests) {
+        // Until every window's object is current: a request the queue refused
+        // (full, or its lock busy that instant) is made again once it drained.
         uint64_t tw = core_time_ns();
-        vob_system_drain(w->vo.system);
-        rdr__vo_pump(w, frames, stats);
+        for (int round = 0; round < 64; round++) {
+            vob_system_drain(w->vo.system);
+            rdr__vo_pump(w, frames, stats);
+            uint32_t before = stats->requests;
+            rdr__vo_request(w, t, pose, settings, stats);
+            if (stats->requests == before) break;
+        }
         stats->waited = true;
         stats->regen_ms = (double)(core_time_ns() - tw) * 1e-6;
     }

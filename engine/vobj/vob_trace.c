@@ -186,6 +186,15 @@ static void trace(const vob_ctx *c, const trc_ctx *tc, const vob_request *r, con
     }
 }
 
+/* The inverse of a request's view-projection. The request may sit anywhere
+ * (a network buffer): copy it into an aligned matrix before cglm sees it. */
+static void viewproj_inverse(const vob_request *r, mat4 inv)
+{
+    mat4 vp;
+    memcpy(vp, r->viewproj, sizeof vp);
+    glm_mat4_inv(vp, inv);
+}
+
 static trc_ctx trace_ctx(const vob_ctx *c, const vob_request *r)
 {
     return (trc_ctx){ .scene = c->scene, .rays = c->rays, .pose = c->pose, .lit = r->lit, .shadows = false,
@@ -195,7 +204,7 @@ static trc_ctx trace_ctx(const vob_ctx *c, const vob_request *r)
 void vob_trace_ray(const vob_ctx *c, const vob_request *r, float px, float py, vob_hit *out, uint64_t *rays)
 {
     mat4 inv;
-    glm_mat4_inv((vec4 *)r->viewproj, inv);
+    viewproj_inverse(r, inv);
     float dir[3], tmin, tnear;
     primary(r, inv, px, py, dir, &tmin, &tnear);
     trc_ctx tc = trace_ctx(c, r);
@@ -209,7 +218,7 @@ void vob_trace_tile(const vob_ctx *c, const vob_request *r, uint32_t index, vob_
     vob_grid_size(r, &nx, &ny);
     uint32_t tx = (nx - 1 + VOB_TILE - 1) / VOB_TILE;
     mat4 inv;
-    glm_mat4_inv((vec4 *)r->viewproj, inv);
+    viewproj_inverse(r, inv);
     trc_ctx tc = trace_ctx(c, r);
     memset(out, 0, offsetof(vob_tile, hits));
     out->request = r->id;

@@ -5,7 +5,8 @@
 #                                     (no display: the spawn view goes to mirage-spawn.png)
 #   ./dev.sh test                     install, build (plain and ASan/UBSan), run every test
 #                                     in both builds, print "N passed, N failed"
-#   ./dev.sh bench                    build, run the benchmarks, write bench/*.json
+#   ./dev.sh bench                    build, run the benchmarks, write bench/*.json (and charts)
+#   ./dev.sh charts                   bench/*.json and build/accuracy.json -> bench/*.png
 #   ./dev.sh build                    install and build only
 #
 # Packages come from Debian 12 with apt-get (through sudo when not root).
@@ -73,6 +74,17 @@ print(ok, bad)
 PY
 }
 
+# Charts (PNG) from the benchmarks' JSON: with matplotlib when the venv or the
+# system Python has it (`.venv/bin/pip install matplotlib`), else a plain
+# standard-library PNG writer.
+charts() {
+    py=python3
+    if [ -x .venv/bin/python3 ] && .venv/bin/python3 -c "import matplotlib" 2>/dev/null; then
+        py=.venv/bin/python3
+    fi
+    $py tools/chart.py --out bench
+}
+
 cmd=${1:-walk}
 [ $# -gt 0 ] && shift
 case "$cmd" in
@@ -117,9 +129,15 @@ bench)
             --stats bench/window_$shading.json >/dev/null
         python3 -c "import json,sys; s=json.load(open(sys.argv[1])); print('window %s 1280x720: %.1f fps (median %.1f ms, p99 %.1f ms, %d frames)' % (sys.argv[2], s['fps'], s['median_ms'], s['p99_ms'], s['frames']))" bench/window_$shading.json $shading
     done
+    build/tools/mirage-bench-vobj --json bench/vobj.json
+    tools/bench_regen.sh bench/regen.json
+    charts
+    ;;
+charts)
+    charts
     ;;
 *)
-    echo "usage: ./dev.sh walk [LEVEL] | test | bench | build" >&2
+    echo "usage: ./dev.sh walk [LEVEL] | test | bench | charts | build" >&2
     exit 2
     ;;
 esac

@@ -1,2 +1,4 @@
 bench_frames_exe = executable('mirage-bench-frames', 'bench_frames.c',
   dependencies: [level_dep, render_dep])
+bench_vobj_exe = executable('mirage-bench-vobj', 'bench_vobj.c',
+  dependencies: [level_dep, vobj_dep, portal_dep])

@@ -177,25 +177,33 @@ static void fill_ray(struct RTCRay *r, const float org[3], const float dir[3], f
     r->flags = 0;
 }
 
-bool ray_cast(const ray_world *w, const float org[3], const float dir[3], float tmin, float tmax,
-              ray_hit *hit)
+static _Thread_local ray_log *t_log; /* ray_log_attach */
+
+static void log_ray(ray_query **a, size_t *count, size_t *cap, const float org[3], const float dir[3], float tmin,
+                    float tmax)
 {
-    struct RTCIntersectContext ctx;
-    rtcInitIntersectContext(&ctx);
-    struct RTCRayHit rh;
-    fill_ray(&rh.ray, org, dir, tmin, tmax);
-    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-    rtcIntersect1(w->top, &ctx, &rh);
-    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;
-    unsigned top_geom = rh.hit.instID[0] != RTC_INVALID_GEOMETRY_ID ? rh.hit.instID[0] : rh.hit.geomID;
+    *a = core_grow(*a, sizeof **a, *count + 1, cap);
+    ray_query *q = &(*a)[(*count)++];
+    memcpy(q->org, org, sizeof q->org);
+    memcpy(q->dir, dir, sizeof q->dir);
+    q->tmin = tmin;
+    q->tmax = tmax;
+}
+
+void ray_log_attach(ray_log *log) { t_log = log; }
+
+/* A hit as Embree reports it (instance, geometry, primitive, t, u, v, Ng) into ray_hit. */
+static void finish_hit(const ray_world *w, unsigned inst_id, unsigned geom_id, unsigned prim_id, float t, float u,
+                       float v, const float ng[3], ray_hit *hit)
+{
+    unsigned top_geom = inst_id != RTC_INVALID_GEOMETRY_ID ? inst_id : geom_id;
     const ray_group *g = &w->groups[w->group_of_geom[top_geom]];
-    hit->t = rh.ray.tfar;
-    hit->tri = g->tri_of_prim[rh.hit.primID];
+    hit->t = t;
+    hit->tri = g->tri_of_prim[prim_id];
     hit->object = w->scene->tri_object[hit->tri];
-    hit->u = rh.hit.u;
-    hit->v = rh.hit.v;
-    vec3 n = { rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z };
+    hit->u = u;
+    hit->v = v;
+    vec3 n = { ng[0], ng[1], ng[2] };
     if (g->mover >= 0) {
         // Ng is in the instance's space: rotate it (movers are rigid).
         RTCGeometry inst = rtcGetGeometry(w->top, g->geom_id);
@@ -207,11 +215,70 @@ bool ray_cast(const ray_world *w, const float org[3], const float dir[3], float 
     }
     glm_vec3_normalize(n);
     memcpy(hit->ng, n, sizeof n);
+}
+
+bool ray_cast(const ray_world *w, const float org[3], const float dir[3], float tmin, float tmax,
+              ray_hit *hit)
+{
+    if (t_log) log_ray(&t_log->casts, &t_log->cast_count, &t_log->cast_cap, org, dir, tmin, tmax);
+    struct RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    struct RTCRayHit rh;
+    fill_ray(&rh.ray, org, dir, tmin, tmax);
+    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+    rtcIntersect1(w->top, &ctx, &rh);
+    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;
+    finish_hit(w, rh.hit.instID[0], rh.hit.geomID, rh.hit.primID, rh.ray.tfar, rh.hit.u, rh.hit.v,
+               (const float[3]){ rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z }, hit);
     return true;
+}
+
+uint32_t ray_cast_many(const ray_world *w, const ray_query *q, uint32_t n, ray_hit *hits)
+{
+    struct RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    uint32_t found = 0;
+    for (uint32_t i0 = 0; i0 < n; i0 += 16) {
+        _Alignas(64) struct RTCRayHit16 rh;
+        _Alignas(64) int valid[16];
+        uint32_t m = CORE_MIN(16u, n - i0);
+        for (uint32_t k = 0; k < 16; k++) {
+            const ray_query *r = &q[i0 + (k < m ? k : 0)];
+            valid[k] = k < m ? -1 : 0;
+            rh.ray.org_x[k] = r->org[0];
+            rh.ray.org_y[k] = r->org[1];
+            rh.ray.org_z[k] = r->org[2];
+            rh.ray.dir_x[k] = r->dir[0];
+            rh.ray.dir_y[k] = r->dir[1];
+            rh.ray.dir_z[k] = r->dir[2];
+            rh.ray.tnear[k] = r->tmin;
+            rh.ray.tfar[k] = r->tmax;
+            rh.ray.time[k] = 0;
+            rh.ray.mask[k] = 0xffffffffu;
+            rh.ray.id[k] = k;
+            rh.ray.flags[k] = 0;
+            rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+            rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+        }
+        rtcIntersect16(valid, w->top, &ctx, &rh);
+        for (uint32_t k = 0; k < m; k++) {
+            ray_hit *h = &hits[i0 + k];
+            if (rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) {
+                h->tri = RAY_MISS;
+                continue;
+            }
+            finish_hit(w, rh.hit.instID[0][k], rh.hit.geomID[k], rh.hit.primID[k], rh.ray.tfar[k], rh.hit.u[k],
+                       rh.hit.v[k], (const float[3]){ rh.hit.Ng_x[k], rh.hit.Ng_y[k], rh.hit.Ng_z[k] }, h);
+            found++;
+        }
+    }
+    return found;
 }
 
 bool ray_occluded(const ray_world *w, const float org[3], const float dir[3], float tmin, float tmax)
 {
+    if (t_log) log_ray(&t_log->occlusions, &t_log->occlusion_count, &t_log->occlusion_cap, org, dir, tmin, tmax);
     struct RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     struct RTCRay r;

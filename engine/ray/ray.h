@@ -43,4 +43,34 @@ bool ray_cast(const ray_world *w, const float org[3], const float dir[3], float 
               ray_hit *hit);
 bool ray_occluded(const ray_world *w, const float org[3], const float dir[3], float tmin, float tmax);
 
+/* ---- many rays at once, and a log of the rays cast (benchmarks) ---------------- */
+#define RAY_MISS UINT32_MAX /* ray_hit.tri of a ray that hit nothing (ray_cast_many) */
+
+/* One ray: org + t*dir, t in [tmin, tmax] (as ray_cast's arguments). */
+typedef struct ray_query {
+    float org[3], dir[3];
+    float tmin, tmax;
+} ray_query;
+
+/* Casts n rays in Embree packets of 16 (rtcIntersect16; the rays need not be
+ * coherent, but coherent ones go faster). hits[i] is what ray_cast gives for
+ * q[i], or has tri == RAY_MISS (and nothing else set) on a miss. Returns the
+ * number of hits. Same threads as ray_cast. */
+uint32_t ray_cast_many(const ray_world *w, const ray_query *q, uint32_t n, ray_hit *hits);
+
+/* A debug hook for benchmarks: while a log is attached to a thread, every
+ * ray_cast and ray_occluded made on that thread (ray_cast_many's are not)
+ * also appends its ray to the log's arrays, which grow as needed (free them
+ * with core_free). Results are unchanged; with no log attached a cast costs
+ * one thread-local test more. */
+typedef struct ray_log {
+    ray_query *casts;           /* ray_cast's rays, in the order cast */
+    size_t cast_count, cast_cap;
+    ray_query *occlusions;      /* ray_occluded's */
+    size_t occlusion_count, occlusion_cap;
+} ray_log;
+
+/* Attaches log to the calling thread (NULL detaches). Any thread, its own log. */
+void ray_log_attach(ray_log *log);
+
 #endif

@@ -1,0 +1,831 @@
+/* mirage-bench-vobj: what virtual objects cost, measured side by side.
+ *
+ * Part 1, generation against raw Embree. For each named camera (funhouse
+ * convex, concave, wavy; atrium sphere, glass_wall by default) the requests
+ * are built as the renderer builds them (the portal tree of the camera's view
+ * at 1280x720, one request per curved-portal window and layer: its screen
+ * rectangle from its bounds, spacing 2 grown to 65536 rays at most, depth =
+ * the level's max_depth minus the window's level, lit, Mirage's placement).
+ * Then, interleaved round by round, on this thread alone:
+ *  - gen: the whole generation (every tile traced, then assembled);
+ *  - ray_cast: exactly the rays the generation cast, replayed with ray_cast
+ *    one by one (recorded once beforehand through ray.h's ray log: primary
+ *    rays, the rays after every mirror and glass event, torn cells' per-pixel
+ *    rays, glass's Fresnel reflections; tiles share their edge rays, and the
+ *    generation casts those twice, so does the replay);
+ *  - packets: the same rays in Embree packets of 16 (ray_cast_many), an upper
+ *    bound for raw Embree on these rays.
+ * "efficiency" = ray_cast time / gen time: the generation's ray casts per
+ * second as a share of raw Embree's on the same rays (the target is 60 %).
+ * Virtual vertices per second are given two ways: traced (one per eye ray,
+ * i.e. per path: the virtual positions computed) and meshed (the triangle
+ * list's vertices the raster draws, rdr_stats.virtual_vertices).
+ *
+ * Part 2, regeneration latency against worker threads. A vob_system of 1, 2,
+ * ... workers gets the requests of a moving eye (the funhouse's tour camera,
+ * 60 steps) step by step, like the renderer with one request in flight per
+ * window: a step's requests are submitted, then polled for until all have
+ * landed. Per request: submit -> result time (median, p90, max); per run:
+ * requests and rays per second; speed-up against 1 thread. Configurations are
+ * interleaved round by round.
+ *
+ * Prints text, --json writes the same numbers. It never fails on time.
+ */
+#define _GNU_SOURCE /* RUSAGE_THREAD */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/resource.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "core.h"
+#include "core_math.h"
+#include "lvl.h"
+#include "ray.h"
+#include "rdr_portal.h"
+#include "vob.h"
+
+#define MAX_CASES 16
+#define MAX_REQ 64
+#define MAX_THREADS 8
+#define RDR_MAX_RAYS 65536u /* rdr_vobj.c's default rays per window */
+
+static int cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return x < y ? -1 : x > y;
+}
+
+/* The q-quantile of v (sorted in place). */
+static double quantile(double *v, size_t n, double q)
+{
+    if (!n) return 0;
+    qsort(v, n, sizeof *v, cmp_double);
+    return v[(size_t)((double)(n - 1) * q + 0.5)];
+}
+
+static double ms_since(uint64_t t0) { return (double)(core_time_ns() - t0) * 1e-6; }
+
+static void sleep_us(long us)
+{
+    struct timespec ts = { us / 1000000, (us % 1000000) * 1000 };
+    nanosleep(&ts, NULL);
+}
+
+/* ---- a level, with the renderer's lists of mirrors and curved portals ----------------- */
+typedef struct level {
+    char name[64];
+    scn_scene *s;
+    scn_pose pose;
+    ray_world *rays;          /* Embree, one thread: part 1 */
+    uint32_t *tri_portal;
+    vob_ctx ctx;
+    rdr_mirror *mirrors;
+    float *mirror_tris;
+    uint32_t mirror_count;
+    rdr_curved *curved;
+    uint32_t curved_count;
+    rdr_tree *tree;
+} level;
+
+static int level_load(level *L, const char *name)
+{
+    memset(L, 0, sizeof *L);
+    snprintf(L->name, sizeof L->name, "%s", name);
+    char path[SCN_PATH_MAX], err[1024];
+    if (lvl_resolve(name, path, sizeof path, err, sizeof err) || lvl_load(path, &L->s, err, sizeof err)) {
+        fprintf(stderr, "%s\n", err);
+        return 1;
+    }
+    const scn_scene *s = L->s;
+    scn_pose_init(&L->pose, s);
+    if (ray_world_create(s, 1, &L->rays, err, sizeof err)) {
+        fprintf(stderr, "%s: %s\n", s->path, err);
+        return 1;
+    }
+    ray_world_set_pose(L->rays, &L->pose);
+    L->tri_portal = vob_tri_portals(s);
+    L->ctx = (vob_ctx){ .scene = s, .rays = L->rays, .pose = &L->pose, .tri_portal = L->tri_portal };
+    // As rdr_world.c and rdr_draw.c: planar mirrors by plane and triangles,
+    // every other portal (curved mirrors, glass) by its bounds, at this pose.
+    uint32_t tris = 0;
+    for (uint32_t i = 0; i < s->portal_count; i++)
+        if (scn_portal_is_planar_mirror(&s->portals[i])) {
+            L->mirror_count++;
+            tris += s->portals[i].index_count / 3;
+        }
+    L->mirrors = core_calloc(L->mirror_count ? L->mirror_count : 1, sizeof *L->mirrors);
+    L->mirror_tris = core_malloc((tris ? tris : 1) * 9 * sizeof(float));
+    L->curved = core_calloc(s->portal_count ? s->portal_count : 1, sizeof *L->curved);
+    float *at = L->mirror_tris;
+    uint32_t m = 0;
+    for (uint32_t i = 0; i < s->portal_count; i++) {
+        const scn_portal *p = &s->portals[i];
+        mat4 mm;
+        scn_pose_mover_matrix(&L->pose, p->mover, (float *)mm);
+        if (scn_portal_is_planar_mirror(p)) {
+            rdr_mirror *mr = &L->mirrors[m++];
+            mr->portal = i;
+            mr->tris = at;
+            mr->tri_count = p->index_count / 3;
+            memcpy(mr->ks, s->materials[p->material].ks, sizeof mr->ks);
+            for (uint32_t k = 0; k < p->index_count; k++) {
+                vec3 q;
+                glm_mat4_mulv3(mm, (float *)s->vertices[s->draw_indices[p->first_index + k]].pos, 1.0f, q);
+                memcpy(&at[k * 3], q, sizeof q);
+            }
+            at += mr->tri_count * 9;
+            core_plane_transform(p->plane, mm, mr->plane);
+        } else {
+            rdr_curved *c = &L->curved[L->curved_count++];
+            c->portal = i;
+            vec3 box[2] = { { p->bmin[0], p->bmin[1], p->bmin[2] }, { p->bmax[0], p->bmax[1], p->bmax[2] } }, nb[2];
+            glm_aabb_transform(box, mm, nb);
+            memcpy(c->bmin, nb[0], sizeof nb[0]);
+            memcpy(c->bmax, nb[1], sizeof nb[1]);
+        }
+    }
+    L->tree = core_malloc(sizeof *L->tree);
+    return 0;
+}
+
+static void level_free(level *L)
+{
+    core_free(L->tree);
+    core_free(L->curved);
+    core_free(L->mirror_tris);
+    core_free(L->mirrors);
+    core_free(L->tri_portal);
+    ray_world_destroy(L->rays);
+    if (L->s) scn_pose_deinit(&L->pose);
+    scn_destroy(L->s);
+}
+
+/* The requests the renderer would submit for this view (rdr_draw.c's tree,
+ * rdr_vobj.c's rdr__vo_request), with ids from *next_id. Returns the count;
+ * *windows gets the curved-portal windows. */
+static uint32_t view_requests(level *L, const scn_view *v, uint32_t width, uint32_t height, bool lit,
+                              uint64_t *next_id, vob_request *out, uint32_t max, uint32_t *windows)
+{
+    const scn_scene *s = L->s;
+    int depth = s->max_depth;
+    rdr_tree_build(L->tree,
+                   &(rdr_tree_desc){ .eye = { v->eye[0], v->eye[1], v->eye[2] },
+                                     .at = { v->at[0], v->at[1], v->at[2] },
+                                     .up = { v->up[0], v->up[1], v->up[2] },
+                                     .fov_deg = v->fov_deg,
+                                     .width = width,
+                                     .height = height,
+                                     .max_depth = (uint32_t)depth },
+                   L->mirrors, L->mirror_count, L->curved, L->curved_count);
+    uint32_t n = 0;
+    *windows = 0;
+    for (uint32_t i = 0; i < L->tree->count; i++) {
+        const rdr_node *nd = &L->tree->nodes[i];
+        if (nd->kind != RDR_NODE_VOBJ) continue;
+        (*windows)++;
+        const rdr_node *parent = &L->tree->nodes[nd->parent];
+        const scn_portal *p = &s->portals[L->curved[nd->curved].portal];
+        uint64_t area = (uint64_t)(nd->rect.x1 - nd->rect.x0) * (uint64_t)(nd->rect.y1 - nd->rect.y0);
+        uint32_t spacing = 2;
+        while ((uint64_t)spacing * spacing * RDR_MAX_RAYS < area) spacing++;
+        vob_request r = {
+            .window = nd->key,
+            .scene_hash = s->content_hash,
+            .pose_version = L->pose.version,
+            .portal = L->curved[nd->curved].portal,
+            .eye = { parent->eye[0], parent->eye[1], parent->eye[2] },
+            .clip_plane = { parent->clip_plane[0], parent->clip_plane[1], parent->clip_plane[2],
+                            parent->clip_plane[3] },
+            .x0 = nd->rect.x0, .y0 = nd->rect.y0, .x1 = nd->rect.x1, .y1 = nd->rect.y1,
+            .width = width,
+            .height = height,
+            .spacing = spacing,
+            .depth = depth - (int)parent->level,
+            .lit = lit,
+            .method = VOB_MIRAGE,
+        };
+        memcpy(r.viewproj, parent->viewproj, sizeof r.viewproj);
+        int layers = (p->kind == SCN_MAT_GLASS && lit) ? 2 : 1;
+        for (int k = 0; k < layers && n < max; k++) {
+            r.layer = (vob_layer)k;
+            r.id = ++*next_id;
+            out[n++] = r;
+        }
+    }
+    return n;
+}
+
+/* ---- part 1 ------------------------------------------------------------------------------- */
+typedef struct gen_totals {
+    uint64_t engine_rays;     /* vob_result.rays: the engine's own count */
+    uint64_t grid_rays, vertices, cells, torn;
+    double assemble_ms;       /* of the wall time: vob_assemble's */
+    double user_ms, sys_ms;   /* CPU time of this thread (user, kernel: page faults) */
+    double cpu_ms;            /* the same, precisely (CLOCK_THREAD_CPUTIME_ID) */
+} gen_totals;
+
+/* This thread's CPU time: immune to other processes taking the cores meanwhile. */
+static double thread_cpu_now_ms(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec * 1e-6;
+}
+
+static void thread_cpu_ms(double *user, double *sys)
+{
+    struct rusage ru;
+    getrusage(RUSAGE_THREAD, &ru);
+    *user = (double)ru.ru_utime.tv_sec * 1e3 + (double)ru.ru_utime.tv_usec * 1e-3;
+    *sys = (double)ru.ru_stime.tv_sec * 1e3 + (double)ru.ru_stime.tv_usec * 1e-3;
+}
+
+/* One request's whole generation on this thread: every tile, then assembly. */
+static vob_result *generate(const vob_ctx *c, const vob_request *r)
+{
+    uint32_t n = vob_tile_count(r);
+    vob_tile *tiles = core_malloc((n ? n : 1) * sizeof *tiles);
+    for (uint32_t i = 0; i < n; i++) vob_trace_tile(c, r, i, &tiles[i]);
+    vob_result *res = vob_assemble(c, r, tiles, n);
+    for (uint32_t i = 0; i < n; i++) vob_tile_release(&tiles[i]);
+    core_free(tiles);
+    return res;
+}
+
+static double time_generation(const vob_ctx *c, const vob_request *rq, uint32_t nreq, gen_totals *tot)
+{
+    memset(tot, 0, sizeof *tot);
+    double ms = 0, u0, s0, u1, s1, c0 = thread_cpu_now_ms();
+    thread_cpu_ms(&u0, &s0);
+    for (uint32_t i = 0; i < nreq; i++) {
+        uint64_t t0 = core_time_ns();
+        vob_result *res = generate(c, &rq[i]);
+        ms += ms_since(t0);
+        tot->assemble_ms += res->assemble_ms;
+        tot->engine_rays += res->rays;
+        tot->grid_rays += res->grid_rays;
+        tot->vertices += res->vertex_count;
+        tot->cells += res->cells;
+        tot->torn += res->torn_cells;
+        vob_result_free(res);
+    }
+    thread_cpu_ms(&u1, &s1);
+    tot->user_ms = u1 - u0;
+    tot->sys_ms = s1 - s0;
+    tot->cpu_ms = thread_cpu_now_ms() - c0;
+    return ms;
+}
+
+static volatile uint64_t g_sink; /* keeps the replayed casts' results alive */
+
+static double time_raw(const ray_world *w, const ray_log *log, double *cpu_ms)
+{
+    double c0 = thread_cpu_now_ms();
+    uint64_t t0 = core_time_ns(), hits = 0;
+    ray_hit h;
+    for (size_t i = 0; i < log->cast_count; i++) {
+        const ray_query *q = &log->casts[i];
+        if (ray_cast(w, q->org, q->dir, q->tmin, q->tmax, &h)) hits += h.tri;
+    }
+    for (size_t i = 0; i < log->occlusion_count; i++) {
+        const ray_query *q = &log->occlusions[i];
+        hits += ray_occluded(w, q->org, q->dir, q->tmin, q->tmax);
+    }
+    double ms = ms_since(t0);
+    *cpu_ms = thread_cpu_now_ms() - c0;
+    g_sink += hits;
+    return ms;
+}
+
+static double time_packets(const ray_world *w, const ray_log *log, ray_hit *hits)
+{
+    uint64_t t0 = core_time_ns();
+    uint32_t found = ray_cast_many(w, log->casts, (uint32_t)log->cast_count, hits);
+    for (size_t i = 0; i < log->occlusion_count; i++) {
+        const ray_query *q = &log->occlusions[i];
+        found += ray_occluded(w, q->org, q->dir, q->tmin, q->tmax);
+    }
+    double ms = ms_since(t0);
+    g_sink += found;
+    return ms;
+}
+
+typedef struct bench_case {
+    level *L;
+    char camera[64];
+    // vob_trace_tile reads viewproj as cglm's mat4 (SSE loads): 16-byte aligned.
+    _Alignas(16) vob_request req[MAX_REQ];
+    uint32_t nreq, windows;
+    uint64_t pixels;          /* window pixels, all requests */
+    ray_log log;
+    uint64_t eye_rays;        /* logged casts from a request's eye: one per path, i.e. per traced vertex */
+    uint64_t packet_mismatch; /* rays whose ray_cast_many triangle differs from ray_cast's */
+    gen_totals tot;
+    double *gen_ms, *raw_ms, *pkt_ms, *asm_ms, *user_ms, *sys_ms, *gen_cpu, *raw_cpu; /* per round */
+    double gen_med, raw_med, pkt_med, asm_med, user_med, sys_med, gen_cpu_med, raw_cpu_med;
+} bench_case;
+
+/* Records the case's rays once, and checks ray_cast_many against ray_cast on
+ * them; *hits (*cap entries) grows to hold them. */
+static void record_case(bench_case *bc, ray_hit **hits, size_t *cap)
+{
+    const vob_ctx *c = &bc->L->ctx;
+    for (uint32_t i = 0; i < bc->nreq; i++) {
+        size_t first = bc->log.cast_count;
+        ray_log_attach(&bc->log);
+        vob_result *res = generate(c, &bc->req[i]);
+        ray_log_attach(NULL);
+        vob_result_free(res);
+        for (size_t k = first; k < bc->log.cast_count; k++)
+            if (!memcmp(bc->log.casts[k].org, bc->req[i].eye, sizeof bc->req[i].eye)) bc->eye_rays++;
+        bc->pixels += (uint64_t)(bc->req[i].x1 - bc->req[i].x0) * (uint64_t)(bc->req[i].y1 - bc->req[i].y0);
+    }
+    *hits = core_grow(*hits, sizeof **hits, bc->log.cast_count ? bc->log.cast_count : 1, cap);
+    ray_cast_many(bc->L->rays, bc->log.casts, (uint32_t)bc->log.cast_count, *hits);
+    for (size_t k = 0; k < bc->log.cast_count; k++) {
+        const ray_query *q = &bc->log.casts[k];
+        ray_hit h;
+        uint32_t tri = ray_cast(bc->L->rays, q->org, q->dir, q->tmin, q->tmax, &h) ? h.tri : RAY_MISS;
+        if (tri != (*hits)[k].tri) bc->packet_mismatch++;
+    }
+}
+
+/* ---- part 2 ------------------------------------------------------------------------------- */
+typedef struct path_step {
+    _Alignas(16) vob_request req[MAX_REQ]; /* as bench_case.req */
+    uint32_t nreq;
+} path_step;
+
+typedef struct thread_run {
+    uint32_t threads;
+    vob_system *sys;
+    double *lat;              /* ms, every request of every round */
+    size_t lat_count;
+    double *seconds;          /* per round */
+    uint64_t requests, rays, vertices; /* per round (the same every round) */
+    double lat_med, lat_p90, lat_max, sec_med;
+} thread_run;
+
+/* Submits every step's requests and polls until they have all landed (a
+ * full queue is retried while results are taken). Returns the seconds taken. */
+static double run_path(thread_run *tr, const path_step *steps, uint32_t nsteps, const scn_pose *pose)
+{
+    uint64_t t_start = core_time_ns();
+    uint64_t sub_ns[MAX_REQ];
+    tr->requests = tr->rays = tr->vertices = 0;
+    for (uint32_t st = 0; st < nsteps; st++) {
+        const path_step *p = &steps[st];
+        uint64_t base = p->nreq ? p->req[0].id : 0;
+        uint32_t sent = 0, got = 0;
+        while (got < p->nreq) {
+            while (sent < p->nreq && vob_system_submit(tr->sys, &p->req[sent], pose) == CORE_OK)
+                sub_ns[sent++] = core_time_ns();
+            vob_result *res = vob_system_poll(tr->sys);
+            if (!res) {
+                sleep_us(100);
+                continue;
+            }
+            uint64_t now = core_time_ns();
+            uint64_t k = res->request - base;
+            if (k < sent) tr->lat[tr->lat_count++] = (double)(now - sub_ns[k]) * 1e-6;
+            tr->requests++;
+            tr->rays += res->rays;
+            tr->vertices += res->vertex_count;
+            vob_result_free(res);
+            got++;
+        }
+    }
+    return (double)(core_time_ns() - t_start) * 1e-9;
+}
+
+/* ---- main --------------------------------------------------------------------------------- */
+static const char k_help[] =
+    "usage: mirage-bench-vobj [--case LEVEL:CAMERA]... [--size WxH] [--rounds N] [--shading lit|unlit]\n"
+    "                         [--threads 1,2,4] [--path LEVEL:CAMERA] [--steps N] [--path-rounds N]\n"
+    "                         [--json FILE]\n"
+    "Part 1: virtual-object generation (one thread) against raw Embree casting the same rays.\n"
+    "Part 2: submit->result latency and throughput of a vob_system per worker-thread count.\n"
+    "Defaults: funhouse:convex,concave,wavy and atrium:sphere,glass_wall; 1280x720; 7 rounds; lit;\n"
+    "threads 1,2,4; the path funhouse:tour in 60 steps, 3 rounds.\n";
+
+static const char *const k_default_cases[] = { "funhouse:convex", "funhouse:concave", "funhouse:wavy",
+                                               "atrium:sphere", "atrium:glass_wall" };
+
+static level *find_level(level *levels, uint32_t *nlevels, const char *name)
+{
+    for (uint32_t i = 0; i < *nlevels; i++)
+        if (!strcmp(levels[i].name, name)) return &levels[i];
+    if (*nlevels >= MAX_CASES) return NULL;
+    level *L = &levels[*nlevels];
+    if (level_load(L, name)) {
+        level_free(L);
+        return NULL;
+    }
+    (*nlevels)++;
+    return L;
+}
+
+/* Splits "level:camera" into its parts. */
+static bool split_case(const char *arg, char *lvl, size_t lsz, char *cam, size_t csz)
+{
+    const char *colon = strchr(arg, ':');
+    if (!colon || colon == arg || !colon[1]) return false;
+    snprintf(lvl, lsz, "%.*s", (int)(colon - arg), arg);
+    snprintf(cam, csz, "%s", colon + 1);
+    return true;
+}
+
+int main(int argc, char **argv)
+{
+    const char *case_args[MAX_CASES], *json = NULL, *path_arg = "funhouse:tour", *threads_arg = "1,2,4";
+    uint32_t ncase_args = 0, width = 1280, height = 720, steps = 60;
+    int rounds = 7, path_rounds = 3;
+    bool lit = true;
+    for (int i = 1; i < argc; i++) {
+        if (!strcmp(argv[i], "-h") || !strcmp(argv[i], "--help")) {
+            fputs(k_help, stdout);
+            return 0;
+        } else if (!strcmp(argv[i], "--case") && i + 1 < argc) {
+            if (ncase_args < MAX_CASES) case_args[ncase_args++] = argv[++i];
+        } else if (!strcmp(argv[i], "--size") && i + 1 < argc) {
+            if (sscanf(argv[++i], "%ux%u", &width, &height) != 2 || !width || !height) {
+                fprintf(stderr, "mirage-bench-vobj --size: \"%s\" is not WIDTHxHEIGHT\n", argv[i]);
+                return 2;
+            }
+        } else if (!strcmp(argv[i], "--rounds") && i + 1 < argc) {
+            rounds = atoi(argv[++i]);
+        } else if (!strcmp(argv[i], "--path-rounds") && i + 1 < argc) {
+            path_rounds = atoi(argv[++i]);
+        } else if (!strcmp(argv[i], "--steps") && i + 1 < argc) {
+            steps = (uint32_t)atoi(argv[++i]);
+        } else if (!strcmp(argv[i], "--shading") && i + 1 < argc) {
+            lit = strcmp(argv[++i], "unlit") != 0;
+        } else if (!strcmp(argv[i], "--threads") && i + 1 < argc) {
+            threads_arg = argv[++i];
+        } else if (!strcmp(argv[i], "--path") && i + 1 < argc) {
+            path_arg = argv[++i];
+        } else if (!strcmp(argv[i], "--json") && i + 1 < argc) {
+            json = argv[++i];
+        } else {
+            fprintf(stderr, "mirage-bench-vobj: unknown option %s (see --help)\n", argv[i]);
+            return 2;
+        }
+    }
+    if (rounds < 1 || rounds > 1000 || path_rounds < 1 || path_rounds > 100 || steps < 1 || steps > 10000) {
+        fprintf(stderr, "mirage-bench-vobj: --rounds 1..1000, --path-rounds 1..100, --steps 1..10000\n");
+        return 2;
+    }
+    if (!ncase_args)
+        for (size_t i = 0; i < CORE_COUNTOF(k_default_cases); i++) case_args[ncase_args++] = k_default_cases[i];
+    uint32_t thread_counts[MAX_THREADS], nthreads = 0;
+    {
+        char buf[128];
+        snprintf(buf, sizeof buf, "%s", threads_arg);
+        for (char *save = NULL, *tok = strtok_r(buf, ",", &save); tok && nthreads < MAX_THREADS;
+             tok = strtok_r(NULL, ",", &save)) {
+            int t = atoi(tok);
+            if (t < 1 || t > 64) {
+                fprintf(stderr, "mirage-bench-vobj --threads: counts 1..64, comma-separated\n");
+                return 2;
+            }
+            thread_counts[nthreads++] = (uint32_t)t;
+        }
+    }
+    ray_thread_init();
+    long cores = sysconf(_SC_NPROCESSORS_ONLN);
+    double load[1] = { -1 }; // other work on the machine at the start skews every figure
+    if (getloadavg(load, 1) != 1) load[0] = -1;
+
+    static level levels[MAX_CASES];
+    uint32_t nlevels = 0;
+    static bench_case cases[MAX_CASES];
+    uint32_t ncase = 0;
+    int rc = 1;
+    uint64_t next_id = 0;
+    ray_hit *hits = NULL;
+    size_t hits_cap = 0;
+    path_step *path = NULL;
+    thread_run runs[MAX_THREADS];
+    memset(runs, 0, sizeof runs);
+    for (uint32_t i = 0; i < ncase_args; i++) {
+        char lname[64], cname[64];
+        if (!split_case(case_args[i], lname, sizeof lname, cname, sizeof cname)) {
+            fprintf(stderr, "mirage-bench-vobj --case: \"%s\" is not LEVEL:CAMERA\n", case_args[i]);
+            rc = 2;
+            goto done;
+        }
+        level *L = find_level(levels, &nlevels, lname);
+        if (!L) goto done;
+        const scn_camera *cam = scn_find_camera(L->s, cname);
+        if (!cam) {
+            fprintf(stderr, "mirage-bench-vobj: %s has no camera \"%s\"\n", L->s->path, cname);
+            rc = 2;
+            goto done;
+        }
+        bench_case *bc = &cases[ncase++];
+        bc->L = L;
+        snprintf(bc->camera, sizeof bc->camera, "%s", cname);
+        scn_view view;
+        scn_camera_view(cam, 0, &view);
+        bc->nreq = view_requests(L, &view, width, height, lit, &next_id, bc->req, MAX_REQ, &bc->windows);
+        bc->gen_ms = core_calloc((size_t)rounds, sizeof(double));
+        bc->raw_ms = core_calloc((size_t)rounds, sizeof(double));
+        bc->pkt_ms = core_calloc((size_t)rounds, sizeof(double));
+        bc->asm_ms = core_calloc((size_t)rounds, sizeof(double));
+        bc->user_ms = core_calloc((size_t)rounds, sizeof(double));
+        bc->sys_ms = core_calloc((size_t)rounds, sizeof(double));
+        bc->gen_cpu = core_calloc((size_t)rounds, sizeof(double));
+        bc->raw_cpu = core_calloc((size_t)rounds, sizeof(double));
+    }
+
+    // ---- part 1: record each case's rays, then interleave gen / ray_cast / packets ----
+    core_progress prog;
+    core_progress_begin(&prog, "rays", (uint64_t)ncase);
+    for (uint32_t c = 0; c < ncase; c++) {
+        record_case(&cases[c], &hits, &hits_cap);
+        core_progress_step(&prog, c + 1);
+    }
+    core_progress_end(&prog);
+    const int warmup = 1;
+    core_progress_begin(&prog, "part 1", (uint64_t)(rounds + warmup));
+    for (int r = -warmup; r < rounds; r++) {
+        for (uint32_t c = 0; c < ncase; c++) {
+            bench_case *bc = &cases[c];
+            // Rotate the order of the three each round so that none always goes first.
+            for (int k = 0; k < 3; k++) {
+                int which = (k + (r + warmup)) % 3;
+                double ms, cpu = 0;
+                if (which == 0) ms = time_generation(&bc->L->ctx, bc->req, bc->nreq, &bc->tot);
+                else if (which == 1) ms = time_raw(bc->L->rays, &bc->log, &cpu);
+                else ms = time_packets(bc->L->rays, &bc->log, hits);
+                if (r < 0) continue;
+                (which == 0 ? bc->gen_ms : which == 1 ? bc->raw_ms : bc->pkt_ms)[r] = ms;
+                if (which == 0) {
+                    bc->asm_ms[r] = bc->tot.assemble_ms;
+                    bc->user_ms[r] = bc->tot.user_ms;
+                    bc->sys_ms[r] = bc->tot.sys_ms;
+                    bc->gen_cpu[r] = bc->tot.cpu_ms;
+                } else if (which == 1) {
+                    bc->raw_cpu[r] = cpu;
+                }
+            }
+        }
+        core_progress_step(&prog, (uint64_t)(r + warmup + 1));
+    }
+    core_progress_end(&prog);
+
+    // ---- part 2: a moving eye, one vob_system per thread count ----
+    char pl[64], pc[64];
+    if (!split_case(path_arg, pl, sizeof pl, pc, sizeof pc)) {
+        fprintf(stderr, "mirage-bench-vobj --path: \"%s\" is not LEVEL:CAMERA\n", path_arg);
+        rc = 2;
+        goto done;
+    }
+    level *PL = find_level(levels, &nlevels, pl);
+    if (!PL) goto done;
+    const scn_camera *pcam = scn_find_camera(PL->s, pc);
+    if (!pcam) {
+        fprintf(stderr, "mirage-bench-vobj: %s has no camera \"%s\"\n", PL->s->path, pc);
+        rc = 2;
+        goto done;
+    }
+    double dur = scn_camera_duration(pcam);
+    path = core_calloc(steps, sizeof *path);
+    uint64_t path_requests = 0, path_pixels = 0;
+    uint32_t steps_with_windows = 0;
+    for (uint32_t st = 0; st < steps; st++) {
+        scn_view v;
+        scn_camera_view(pcam, steps > 1 ? dur * (double)st / (double)(steps - 1) : 0.0, &v);
+        uint32_t windows;
+        path[st].nreq = view_requests(PL, &v, width, height, lit, &next_id, path[st].req, MAX_REQ, &windows);
+        path_requests += path[st].nreq;
+        steps_with_windows += path[st].nreq > 0;
+        for (uint32_t i = 0; i < path[st].nreq; i++) {
+            const vob_request *q = &path[st].req[i];
+            path_pixels += (uint64_t)(q->x1 - q->x0) * (uint64_t)(q->y1 - q->y0);
+        }
+    }
+    for (uint32_t t = 0; t < nthreads; t++) {
+        char err[512];
+        runs[t].threads = thread_counts[t];
+        if (vob_system_create(PL->s, &(vob_system_desc){ .threads = thread_counts[t] }, &runs[t].sys, err,
+                              sizeof err)) {
+            fprintf(stderr, "%s: %s\n", PL->s->path, err);
+            goto done;
+        }
+        runs[t].lat = core_calloc((size_t)(path_requests ? path_requests : 1) * (size_t)path_rounds, sizeof(double));
+        runs[t].seconds = core_calloc((size_t)path_rounds, sizeof(double));
+    }
+    core_progress_begin(&prog, "part 2", (uint64_t)(path_rounds + 1));
+    for (int r = -1; r < path_rounds; r++) {
+        for (uint32_t k = 0; k < nthreads; k++) {
+            thread_run *tr = &runs[(k + (uint32_t)(r + 1)) % nthreads];
+            size_t keep = tr->lat_count;
+            double sec = run_path(tr, path, steps, &PL->pose);
+            if (r < 0) {
+                tr->lat_count = keep; // warm-up round: not counted
+                continue;
+            }
+            tr->seconds[r] = sec;
+        }
+        core_progress_step(&prog, (uint64_t)(r + 2));
+    }
+    core_progress_end(&prog);
+
+    // ---- report ----
+    FILE *jf = json ? fopen(json, "w") : NULL;
+    if (json && !jf) fprintf(stderr, "mirage-bench-vobj: cannot write %s\n", json);
+    printf("Mirage virtual-object benchmark: %ux%u, %s, Mirage placement, %d rounds (median of each), "
+           "%ld cores, load average %.2f at the start\n",
+           width, height, lit ? "lit" : "unlit", rounds, cores, load[0]);
+    printf("Part 1: one thread. gen = trace every tile + assemble; ray_cast = the same rays replayed one by one;\n"
+           "packets = the same rays in packets of 16. efficiency = ray_cast time / gen time (target >= 60 %%).\n");
+    printf("%-9s %-10s %3s %4s %9s %9s %8s %8s %8s %9s %9s %9s %9s %6s %6s\n", "level", "camera", "win", "req",
+           "casts", "traced_vv", "gen_ms", "cast_ms", "pkt_ms", "Mcast/s", "raw_Mr/s", "Mvv/s", "Mmesh_v/s",
+           "eff", "pkt");
+    if (jf)
+        fprintf(jf,
+                "{\n  \"width\": %u,\n  \"height\": %u,\n  \"shading\": \"%s\",\n  \"rounds\": %d,\n"
+                "  \"cores\": %ld,\n  \"load_average_start\": %.2f,\n  \"generation\": {\n    \"cases\": [\n",
+                width, height, lit ? "lit" : "unlit", rounds, cores, load[0]);
+    double sum_gen = 0, sum_raw = 0, sum_pkt = 0, sum_gen_cpu = 0, sum_raw_cpu = 0;
+    uint64_t sum_casts = 0, sum_vv = 0, sum_mesh = 0, sum_grid = 0, sum_engine = 0, sum_mismatch = 0;
+    for (uint32_t c = 0; c < ncase; c++) {
+        bench_case *bc = &cases[c];
+        bc->gen_med = quantile(bc->gen_ms, (size_t)rounds, 0.5);
+        bc->raw_med = quantile(bc->raw_ms, (size_t)rounds, 0.5);
+        bc->pkt_med = quantile(bc->pkt_ms, (size_t)rounds, 0.5);
+        bc->asm_med = quantile(bc->asm_ms, (size_t)rounds, 0.5);
+        bc->user_med = quantile(bc->user_ms, (size_t)rounds, 0.5);
+        bc->sys_med = quantile(bc->sys_ms, (size_t)rounds, 0.5);
+        bc->gen_cpu_med = quantile(bc->gen_cpu, (size_t)rounds, 0.5);
+        bc->raw_cpu_med = quantile(bc->raw_cpu, (size_t)rounds, 0.5);
+        uint64_t casts = bc->log.cast_count + bc->log.occlusion_count;
+        double gen_s = bc->gen_med * 1e-3, raw_s = bc->raw_med * 1e-3, pkt_s = bc->pkt_med * 1e-3;
+        double cast_rate = gen_s > 0 ? (double)casts / gen_s : 0, raw_rate = raw_s > 0 ? (double)casts / raw_s : 0;
+        double pkt_rate = pkt_s > 0 ? (double)casts / pkt_s : 0;
+        double vv_rate = gen_s > 0 ? (double)bc->eye_rays / gen_s : 0;
+        double mesh_rate = gen_s > 0 ? (double)bc->tot.vertices / gen_s : 0;
+        double grid_rate = gen_s > 0 ? (double)bc->tot.grid_rays / gen_s : 0;
+        double eff = bc->gen_med > 0 ? bc->raw_med / bc->gen_med : 0;
+        double eff_pkt = bc->gen_med > 0 ? bc->pkt_med / bc->gen_med : 0;
+        printf("%-9s %-10s %3u %4u %9llu %9llu %8.2f %8.2f %8.2f %9.3f %9.3f %9.3f %9.3f %5.1f%% %5.1f%%\n",
+               bc->L->name, bc->camera, bc->windows, bc->nreq, (unsigned long long)casts,
+               (unsigned long long)bc->eye_rays, bc->gen_med, bc->raw_med, bc->pkt_med, cast_rate * 1e-6,
+               raw_rate * 1e-6, vv_rate * 1e-6, mesh_rate * 1e-6, 100 * eff, 100 * eff_pkt);
+        if (jf)
+            fprintf(jf,
+                    "      {\"level\": \"%s\", \"camera\": \"%s\", \"windows\": %u, \"requests\": %u, "
+                    "\"window_pixels\": %llu, \"casts\": %llu, \"occlusion_casts\": %llu, \"engine_rays\": %llu, "
+                    "\"grid_rays\": %llu, \"traced_vertices\": %llu, \"mesh_vertices\": %llu, \"cells\": %llu, "
+                    "\"torn_cells\": %llu, \"gen_ms\": %.3f, \"gen_ms_min\": %.3f, \"gen_ms_max\": %.3f, "
+                    "\"ray_cast_ms\": %.3f, \"ray_cast_ms_min\": %.3f, \"ray_cast_ms_max\": %.3f, "
+                    "\"packets_ms\": %.3f, \"gen_casts_per_s\": %.0f, \"raw_rays_per_s\": %.0f, "
+                    "\"packet_rays_per_s\": %.0f, \"grid_rays_per_s\": %.0f, \"traced_vertices_per_s\": %.0f, "
+                    "\"mesh_vertices_per_s\": %.0f, \"efficiency\": %.4f, \"efficiency_vs_packets\": %.4f, "
+                    "\"traced_vertices_per_raw_ray\": %.4f, \"packet_mismatches\": %llu, \"assemble_ms\": %.3f, "
+                    "\"gen_cpu_user_ms\": %.3f, \"gen_cpu_sys_ms\": %.3f, \"gen_cpu_ms\": %.3f, \"ray_cast_cpu_ms\": %.3f, "
+                    "\"efficiency_cpu\": %.4f}%s\n",
+                    bc->L->name, bc->camera, bc->windows, bc->nreq, (unsigned long long)bc->pixels,
+                    (unsigned long long)bc->log.cast_count, (unsigned long long)bc->log.occlusion_count,
+                    (unsigned long long)bc->tot.engine_rays, (unsigned long long)bc->tot.grid_rays,
+                    (unsigned long long)bc->eye_rays, (unsigned long long)bc->tot.vertices,
+                    (unsigned long long)bc->tot.cells, (unsigned long long)bc->tot.torn, bc->gen_med,
+                    bc->gen_ms[0], bc->gen_ms[rounds - 1], bc->raw_med, bc->raw_ms[0], bc->raw_ms[rounds - 1],
+                    bc->pkt_med, cast_rate, raw_rate, pkt_rate, grid_rate, vv_rate, mesh_rate, eff, eff_pkt,
+                    raw_rate > 0 ? vv_rate / raw_rate : 0.0, (unsigned long long)bc->packet_mismatch,
+                    bc->asm_med, bc->user_med, bc->sys_med, bc->gen_cpu_med, bc->raw_cpu_med,
+                    bc->gen_cpu_med > 0 ? bc->raw_cpu_med / bc->gen_cpu_med : 0.0, c + 1 < ncase ? "," : "");
+        sum_gen += bc->gen_med;
+        sum_raw += bc->raw_med;
+        sum_pkt += bc->pkt_med;
+        sum_gen_cpu += bc->gen_cpu_med;
+        sum_raw_cpu += bc->raw_cpu_med;
+        sum_casts += casts;
+        sum_vv += bc->eye_rays;
+        sum_mesh += bc->tot.vertices;
+        sum_grid += bc->tot.grid_rays;
+        sum_engine += bc->tot.engine_rays;
+        sum_mismatch += bc->packet_mismatch;
+    }
+    {
+        double gs = sum_gen * 1e-3, rs = sum_raw * 1e-3, ps = sum_pkt * 1e-3;
+        double cast_rate = gs > 0 ? (double)sum_casts / gs : 0, raw_rate = rs > 0 ? (double)sum_casts / rs : 0;
+        double pkt_rate = ps > 0 ? (double)sum_casts / ps : 0, vv_rate = gs > 0 ? (double)sum_vv / gs : 0;
+        double mesh_rate = gs > 0 ? (double)sum_mesh / gs : 0;
+        printf("%-9s %-10s %3s %4s %9llu %9llu %8.2f %8.2f %8.2f %9.3f %9.3f %9.3f %9.3f %5.1f%% %5.1f%%\n",
+               "all", "", "", "", (unsigned long long)sum_casts, (unsigned long long)sum_vv, sum_gen, sum_raw,
+               sum_pkt, cast_rate * 1e-6, raw_rate * 1e-6, vv_rate * 1e-6, mesh_rate * 1e-6,
+               sum_gen > 0 ? 100 * sum_raw / sum_gen : 0.0, sum_gen > 0 ? 100 * sum_pkt / sum_gen : 0.0);
+        printf("All cases: %.3f M virtual vertices/s traced (%.3f M mesh vertices/s) against %.3f M raw Embree "
+               "rays/s on the same rays (%.3f M/s in packets): one traced vertex per %.2f raw rays' time;\n"
+               "generation casts at %.1f %% of raw ray_cast speed (target >= 60 %%), %.1f %% of packets. "
+               "In thread CPU time (other processes' load left out): %.1f %%.\n"
+               "Engine-counted rays %llu of %llu casts; %llu packet hits differ from ray_cast.\n",
+               vv_rate * 1e-6, mesh_rate * 1e-6, raw_rate * 1e-6, pkt_rate * 1e-6,
+               vv_rate > 0 ? raw_rate / vv_rate : 0.0, sum_gen > 0 ? 100 * sum_raw / sum_gen : 0.0,
+               sum_gen > 0 ? 100 * sum_pkt / sum_gen : 0.0, sum_gen_cpu > 0 ? 100 * sum_raw_cpu / sum_gen_cpu : 0.0,
+               (unsigned long long)sum_engine, (unsigned long long)sum_casts, (unsigned long long)sum_mismatch);
+        if (jf)
+            fprintf(jf,
+                    "    ],\n    \"total\": {\"casts\": %llu, \"engine_rays\": %llu, \"grid_rays\": %llu, "
+                    "\"traced_vertices\": %llu, \"mesh_vertices\": %llu, \"gen_ms\": %.3f, \"ray_cast_ms\": %.3f, "
+                    "\"packets_ms\": %.3f, \"gen_casts_per_s\": %.0f, \"raw_rays_per_s\": %.0f, "
+                    "\"packet_rays_per_s\": %.0f, \"traced_vertices_per_s\": %.0f, \"mesh_vertices_per_s\": %.0f, "
+                    "\"efficiency\": %.4f, \"efficiency_vs_packets\": %.4f, \"traced_vertices_per_raw_ray\": %.4f, "
+                    "\"gen_cpu_ms\": %.3f, \"ray_cast_cpu_ms\": %.3f, \"efficiency_cpu\": %.4f, "
+                    "\"target_efficiency\": 0.6}\n  },\n",
+                    (unsigned long long)sum_casts, (unsigned long long)sum_engine, (unsigned long long)sum_grid,
+                    (unsigned long long)sum_vv, (unsigned long long)sum_mesh, sum_gen, sum_raw, sum_pkt, cast_rate,
+                    raw_rate, pkt_rate, vv_rate, mesh_rate, sum_gen > 0 ? sum_raw / sum_gen : 0.0,
+                    sum_gen > 0 ? sum_pkt / sum_gen : 0.0, raw_rate > 0 ? vv_rate / raw_rate : 0.0, sum_gen_cpu,
+                    sum_raw_cpu, sum_gen_cpu > 0 ? sum_raw_cpu / sum_gen_cpu : 0.0);
+    }
+
+    printf("\nWhere generation time goes (medians; user/sys: CPU time of the generating thread, sys mostly page\n"
+           "faults of fresh buffers; eff_cpu = ray_cast CPU time / gen CPU time):\n");
+    printf("%-9s %-10s %8s %9s %8s %8s %8s %9s %9s %9s %10s\n", "level", "camera", "gen_ms", "assem_ms", "user_ms",
+           "sys_ms", "eff_cpu", "grid_rays", "cells", "torn", "mesh_verts");
+    for (uint32_t c = 0; c < ncase; c++) {
+        const bench_case *bc = &cases[c];
+        printf("%-9s %-10s %8.2f %9.2f %8.1f %8.1f %7.1f%% %9llu %9llu %9llu %10llu\n", bc->L->name, bc->camera,
+               bc->gen_med, bc->asm_med, bc->user_med, bc->sys_med,
+               bc->gen_cpu_med > 0 ? 100 * bc->raw_cpu_med / bc->gen_cpu_med : 0.0, (unsigned long long)bc->tot.grid_rays,
+               (unsigned long long)bc->tot.cells, (unsigned long long)bc->tot.torn,
+               (unsigned long long)bc->tot.vertices);
+    }
+
+    printf("\nPart 2: %s:%s, %u steps over %.1f s of the path (%u with curved windows), %llu requests "
+           "(%.0f window pixels each on average), %d rounds; submit -> result per request; speed-up = 1-thread "
+           "time / N-thread time.\n",
+           PL->name, pc, steps, dur, steps_with_windows, (unsigned long long)path_requests,
+           path_requests ? (double)path_pixels / (double)path_requests : 0.0, path_rounds);
+    printf("%7s %9s %10s %8s %8s %8s %9s %10s %8s\n", "threads", "requests", "seconds", "med_ms", "p90_ms",
+           "max_ms", "req/s", "Mrays/s", "speedup");
+    if (jf)
+        fprintf(jf,
+                "  \"threads\": {\n    \"level\": \"%s\",\n    \"path\": \"%s\",\n    \"steps\": %u,\n"
+                "    \"rounds\": %d,\n    \"requests_per_round\": %llu,\n    \"results\": [\n",
+                PL->name, pc, steps, path_rounds, (unsigned long long)path_requests);
+    double base_sec = 0, base_med = 0;
+    for (uint32_t t = 0; t < nthreads; t++) {
+        thread_run *tr = &runs[t];
+        tr->lat_med = quantile(tr->lat, tr->lat_count, 0.5);
+        tr->lat_p90 = quantile(tr->lat, tr->lat_count, 0.9);
+        tr->lat_max = tr->lat_count ? tr->lat[tr->lat_count - 1] : 0;
+        tr->sec_med = quantile(tr->seconds, (size_t)path_rounds, 0.5);
+        if (t == 0 || tr->threads == 1) {
+            base_sec = tr->sec_med;
+            base_med = tr->lat_med;
+        }
+    }
+    for (uint32_t t = 0; t < nthreads; t++) {
+        thread_run *tr = &runs[t];
+        double speedup = tr->sec_med > 0 ? base_sec / tr->sec_med : 0;
+        double rps = tr->sec_med > 0 ? (double)tr->requests / tr->sec_med : 0;
+        double rays = tr->sec_med > 0 ? (double)tr->rays / tr->sec_med : 0;
+        printf("%7u %9llu %10.3f %8.2f %8.2f %8.2f %9.1f %10.3f %7.2fx\n", tr->threads,
+               (unsigned long long)tr->requests, tr->sec_med, tr->lat_med, tr->lat_p90, tr->lat_max, rps,
+               rays * 1e-6, speedup);
+        if (jf)
+            fprintf(jf,
+                    "      {\"threads\": %u, \"requests\": %llu, \"rays\": %llu, \"mesh_vertices\": %llu, "
+                    "\"seconds\": %.4f, \"seconds_min\": %.4f, \"seconds_max\": %.4f, \"latency_ms_median\": %.3f, "
+                    "\"latency_ms_p90\": %.3f, \"latency_ms_max\": %.3f, \"requests_per_s\": %.2f, "
+                    "\"rays_per_s\": %.0f, \"speedup\": %.4f, \"latency_speedup\": %.4f}%s\n",
+                    tr->threads, (unsigned long long)tr->requests, (unsigned long long)tr->rays,
+                    (unsigned long long)tr->vertices, tr->sec_med, tr->seconds[0], tr->seconds[path_rounds - 1],
+                    tr->lat_med, tr->lat_p90, tr->lat_max, rps, rays, speedup,
+                    tr->lat_med > 0 ? base_med / tr->lat_med : 0.0, t + 1 < nthreads ? "," : "");
+    }
+    if (jf) {
+        fprintf(jf, "    ]\n  }\n}\n");
+        fclose(jf);
+    }
+    rc = 0;
+done:
+    for (uint32_t t = 0; t < nthreads; t++) {
+        vob_system_destroy(runs[t].sys);
+        core_free(runs[t].lat);
+        core_free(runs[t].seconds);
+    }
+    core_free(path);
+    core_free(hits);
+    for (uint32_t c = 0; c < ncase; c++) {
+        core_free(cases[c].log.casts);
+        core_free(cases[c].log.occlusions);
+        core_free(cases[c].gen_ms);
+        core_free(cases[c].raw_ms);
+        core_free(cases[c].pkt_ms);
+        core_free(cases[c].asm_ms);
+        core_free(cases[c].user_ms);
+        core_free(cases[c].sys_ms);
+        core_free(cases[c].gen_cpu);
+        core_free(cases[c].raw_cpu);
+    }
+    for (uint32_t i = 0; i < nlevels; i++) level_free(&levels[i]);
+    return rc;
+}

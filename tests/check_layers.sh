@@ -24,7 +24,7 @@ rule "libuv_only_in_net" '#include <uv\.h>' '^net/'
 rule "sdl_only_in_app" '#include <SDL2?/' '^engine/app/'
 rule "tinyobjloader_only_in_the_shim" 'tiny_obj_loader\.h' '^engine/level/obj_shim\.cpp$'
 rule "gpu_header_only_in_gpu_and_render" '#include "gpu\.h"' '^engine/(gpu|render)/'
-rule "scene_depends_on_core_alone" '#include "(lvl|rdr|ray|trc|gpu|app|net|vob)[a-z_]*\.h"' '^(engine/(level|render|ray|trace|vobj|gpu|app)|tools|tests|net)/'
+rule "scene_depends_on_core_alone" '#include "(lvl|rdr|ray|trc|gpu|app|net|vob|shd)[a-z_]*\.h"' '^(engine/(level|render|ray|trace|vobj|shadow|gpu|app)|tools|tests|net)/'
 rule "optics_know_no_gpu" '#include "(rdr|gpu)[a-z_]*\.h"' '^(engine/(render|gpu|app)|tools|tests)/'
 n=$((n + 1))
 cpp=$(find engine net tools tests -name '*.cpp' -o -name '*.cc' -o -name '*.cxx' | grep -v '^engine/level/obj_shim\.cpp$')

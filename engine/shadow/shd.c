@@ -1,0 +1,852 @@
+/* shd: lit and shadow pieces, split along the projected silhouettes of the
+ * occluders and classified by rays from each light. */
+#include "shd.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <threads.h>
+
+#include "core.h"
+#include "core_math.h"
+#include "ray.h"
+
+#define PLANE_EPS 1e-5   /* metres: an occluder this close to the receiver's plane lies in it */
+#define AREA_EPS 1e-14   /* relative to the receiver's area: pieces smaller are dropped */
+#define ON_EDGE_EPS 1e-9 /* relative: a vertex this close to a piece's edge lies on it */
+#define MAX_POLY 24      /* vertices of a convex piece, at most (a triangle cut by lines gains one per cut) */
+#define MAX_PIECES 1024  /* pieces of one receiver, at most: past it, pieces are no longer cut */
+
+/* ---- bounding-volume hierarchy over boxes ------------------------------------------------- */
+typedef struct bvh_node {
+    float lo[3], hi[3];
+    uint32_t first, count; /* leaf: items [first, first + count) of the order; inner: count 0 */
+    uint32_t left, right;  /* inner: children */
+} bvh_node;
+
+typedef struct bvh {
+    bvh_node *nodes;
+    uint32_t node_count, node_cap;
+    uint32_t *order;       /* item ids */
+    const float (*lo)[3], (*hi)[3];
+} bvh;
+
+static const bvh *g_sort_bvh;
+static int g_sort_axis;
+
+static int cmp_centroid(const void *a, const void *b)
+{
+    uint32_t ia = *(const uint32_t *)a, ib = *(const uint32_t *)b;
+    float ca = g_sort_bvh->lo[ia][g_sort_axis] + g_sort_bvh->hi[ia][g_sort_axis];
+    float cb = g_sort_bvh->lo[ib][g_sort_axis] + g_sort_bvh->hi[ib][g_sort_axis];
+    return ca < cb ? -1 : ca > cb;
+}
+
+/* Not reentrant (qsort's comparator reads g_sort_*): build on one thread. */
+static uint32_t bvh_build(bvh *b, uint32_t first, uint32_t count)
+{
+    uint32_t idx = b->node_count;
+    size_t cap = b->node_cap;
+    b->nodes = core_grow(b->nodes, sizeof *b->nodes, b->node_count + 1, &cap);
+    b->node_cap = (uint32_t)cap;
+    b->node_count++;
+    bvh_node n = { .lo = { INFINITY, INFINITY, INFINITY }, .hi = { -INFINITY, -INFINITY, -INFINITY } };
+    for (uint32_t i = first; i < first + count; i++)
+        for (int k = 0; k < 3; k++) {
+            n.lo[k] = fminf(n.lo[k], b->lo[b->order[i]][k]);
+            n.hi[k] = fmaxf(n.hi[k], b->hi[b->order[i]][k]);
+        }
+    if (count <= 4) {
+        n.first = first;
+        n.count = count;
+        b->nodes[idx] = n;
+        return idx;
+    }
+    int axis = 0;
+    for (int k = 1; k < 3; k++)
+        if (n.hi[k] - n.lo[k] > n.hi[axis] - n.lo[axis]) axis = k;
+    g_sort_bvh = b;
+    g_sort_axis = axis;
+    qsort(b->order + first, count, sizeof *b->order, cmp_centroid);
+    uint32_t half = count / 2;
+    n.left = bvh_build(b, first, half);
+    n.right = bvh_build(b, first + half, count - half);
+    n.count = 0;
+    b->nodes[idx] = n; // b->nodes may have moved while the children were built
+    return idx;
+}
+
+static void bvh_free(bvh *b)
+{
+    core_free(b->nodes);
+    core_free(b->order);
+}
+
+static bool box_outside(const float lo[3], const float hi[3], const double (*planes)[4], int np)
+{
+    for (int p = 0; p < np; p++) {
+        const double *pl = planes[p];
+        double x = pl[0] > 0 ? hi[0] : lo[0], y = pl[1] > 0 ? hi[1] : lo[1], z = pl[2] > 0 ? hi[2] : lo[2];
+        if (pl[0] * x + pl[1] * y + pl[2] * z + pl[3] < 0) return true;
+    }
+    return false;
+}
+
+static void bvh_query(const bvh *b, uint32_t node, const double (*planes)[4], int np, uint32_t **out,
+                      uint32_t *count, size_t *cap)
+{
+    const bvh_node *n = &b->nodes[node];
+    if (box_outside(n->lo, n->hi, planes, np)) return;
+    if (n->count) {
+        *out = core_grow(*out, sizeof **out, *count + n->count, cap);
+        for (uint32_t i = 0; i < n->count; i++) (*out)[(*count)++] = b->order[n->first + i];
+        return;
+    }
+    bvh_query(b, n->left, planes, np, out, count, cap);
+    bvh_query(b, n->right, planes, np, out, count, cap);
+}
+
+/* ---- convex polygons in a receiver's plane --------------------------------------------- */
+typedef struct poly {
+    double x[MAX_POLY], y[MAX_POLY];
+    int n;
+} poly;
+
+static double poly_area(const poly *p)
+{
+    double a = 0;
+    for (int i = 0; i < p->n; i++) {
+        int j = (i + 1) % p->n;
+        a += p->x[i] * p->y[j] - p->x[j] * p->y[i];
+    }
+    return a * 0.5;
+}
+
+/* Keeps the part of p where a x + b y + c >= 0 (exact on the line). */
+static void clip_half(const poly *p, double a, double b, double c, poly *out)
+{
+    out->n = 0;
+    for (int i = 0; i < p->n; i++) {
+        int j = (i + 1) % p->n;
+        double di = a * p->x[i] + b * p->y[i] + c, dj = a * p->x[j] + b * p->y[j] + c;
+        if (di >= 0 && out->n < MAX_POLY) {
+            out->x[out->n] = p->x[i];
+            out->y[out->n++] = p->y[i];
+        }
+        if (((di >= 0) != (dj >= 0)) && out->n < MAX_POLY) {
+            double t = di / (di - dj);
+            out->x[out->n] = p->x[i] + t * (p->x[j] - p->x[i]);
+            out->y[out->n++] = p->y[i] + t * (p->y[j] - p->y[i]);
+        }
+    }
+}
+
+typedef struct piece {
+    poly p;
+    uint64_t lights;
+} piece;
+
+typedef struct pieces {
+    piece *v;
+    uint32_t n;
+    size_t cap;
+} pieces;
+
+static void pieces_add(pieces *ps, const poly *p, uint64_t lights)
+{
+    ps->v = core_grow(ps->v, sizeof *ps->v, ps->n + 1, &ps->cap);
+    ps->v[ps->n].p = *p;
+    ps->v[ps->n].lights = lights;
+    ps->n++;
+}
+
+/* ---- one receiver, one light ------------------------------------------------------------------ */
+typedef struct frame2d {
+    double o[3], u[3], v[3], n[3], d; /* plane n.x + d = 0, 2D basis u, v at o */
+} frame2d;
+
+static double dot3(const double *a, const double *b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+
+static void to2d(const frame2d *f, const double p[3], double *x, double *y)
+{
+    double q[3] = { p[0] - f->o[0], p[1] - f->o[1], p[2] - f->o[2] };
+    *x = dot3(q, f->u);
+    *y = dot3(q, f->v);
+}
+
+/* The part of segment (a, b) strictly between the receiver's plane and the
+ * light, projected from the light onto the plane, in its frame. Returns
+ * false when no part lies there. */
+static bool project_segment(const frame2d *f, const double l[3], double dl, const double a[3], const double b[3],
+                            double out[2][2])
+{
+    double s = dl > 0 ? 1.0 : -1.0;
+    double da = s * (dot3(f->n, a) + f->d), db = s * (dot3(f->n, b) + f->d), top = s * dl;
+    double t0 = 0, t1 = 1;
+    // keep PLANE_EPS < dist < top - PLANE_EPS along a + t (b - a)
+    const double lim[2] = { PLANE_EPS, top - PLANE_EPS };
+    for (int k = 0; k < 2; k++) {
+        double fa = k == 0 ? da - lim[0] : lim[1] - da, fb = k == 0 ? db - lim[0] : lim[1] - db;
+        if (fa < 0 && fb < 0) return false;
+        if (fa < 0) t0 = fmax(t0, fa / (fa - fb));
+        else if (fb < 0) t1 = fmin(t1, fa / (fa - fb));
+    }
+    if (t1 - t0 <= 1e-12) return false;
+    for (int e = 0; e < 2; e++) {
+        double t = e ? t1 : t0, p[3], q[3];
+        for (int k = 0; k < 3; k++) p[k] = a[k] + t * (b[k] - a[k]);
+        double dp = dot3(f->n, p) + f->d, kk = dl / (dl - dp);
+        for (int k = 0; k < 3; k++) q[k] = l[k] + (p[k] - l[k]) * kk;
+        to2d(f, q, &out[e][0], &out[e][1]);
+    }
+    return true;
+}
+
+/* Splits convex p by the line through segment (s0, s1) if the segment
+ * crosses p's interior. Returns true and both halves when it does. */
+static bool split_by_segment(const poly *p, const double s0[2], const double s1[2], double area, poly *l, poly *r,
+                             double *seg_t0, double *seg_t1)
+{
+    double a = s0[1] - s1[1], b = s1[0] - s0[0], c = -(a * s0[0] + b * s0[1]);
+    double nrm = sqrt(a * a + b * b);
+    if (nrm <= 0) return false;
+    a /= nrm;
+    b /= nrm;
+    c /= nrm;
+    double tol = 1e-9 * sqrt(area) + 1e-12;
+    if (p->n >= MAX_POLY - 1) return false; // as finely cut as a piece gets
+    bool pos = false, neg = false;
+    for (int i = 0; i < p->n; i++) {
+        double d = a * p->x[i] + b * p->y[i] + c;
+        pos |= d > tol;
+        neg |= d < -tol;
+    }
+    if (!pos || !neg) return false;
+    // Does the segment itself reach into the polygon? Clip it by p's edges.
+    double t0 = 0, t1 = 1, dx = s1[0] - s0[0], dy = s1[1] - s0[1];
+    double orient = poly_area(p) > 0 ? 1.0 : -1.0;
+    for (int i = 0; i < p->n && t0 < t1; i++) {
+        int j = (i + 1) % p->n;
+        double ea = -(p->y[j] - p->y[i]) * orient, eb = (p->x[j] - p->x[i]) * orient; // inward normal
+        double f0 = ea * (s0[0] - p->x[i]) + eb * (s0[1] - p->y[i]);
+        double fd = ea * dx + eb * dy;
+        if (fabs(fd) < 1e-300) {
+            if (f0 < 0) return false;
+            continue;
+        }
+        double t = -f0 / fd;
+        if (fd > 0) t0 = fmax(t0, t);
+        else t1 = fmin(t1, t);
+    }
+    if (t1 - t0 <= 1e-9) return false;
+    *seg_t0 = t0;
+    *seg_t1 = t1;
+    clip_half(p, a, b, c, l);
+    clip_half(p, -a, -b, -c, r);
+    return l->n >= 3 && r->n >= 3 && fabs(poly_area(l)) > AREA_EPS * area && fabs(poly_area(r)) > AREA_EPS * area;
+}
+
+/* What split_all needs to ask the light. */
+typedef struct cutter {
+    const ray_world *rays;
+    const frame2d *f;
+    float light[3];
+    double side;               /* +-1: the light's side of the receiver's plane */
+    double area;
+    const double (*segs)[2][2];
+    uint32_t ns;
+    uint32_t *capped;
+    uint64_t *rays_cast;
+} cutter;
+
+static bool lit_at(const cutter *c, double x, double y)
+{
+    float org[3], dir[3];
+    for (int k = 0; k < 3; k++)
+        org[k] = (float)(c->f->o[k] + x * c->f->u[k] + y * c->f->v[k] + c->side * c->f->n[k] * 1e-4);
+    glm_vec3_sub((float *)c->light, org, dir);
+    float dist = glm_vec3_norm(dir);
+    if (dist <= 1e-4f) return true;
+    glm_vec3_scale(dir, 1.0f / dist, dir);
+    (*c->rays_cast)++;
+    return !ray_occluded(c->rays, org, dir, 0.0f, dist - 1e-4f);
+}
+
+/* Whether a silhouette's projection is a shadow edge inside p: the light's
+ * verdict differs on its two sides somewhere along it (sampled every few
+ * centimetres). A projection lying inside some other shadow, or inside
+ * light, would only cut p into pieces of one class. */
+static bool separates(const cutter *c, const poly *p, const double s0[2], const double s1[2], double t0, double t1)
+{
+    double dx = s1[0] - s0[0], dy = s1[1] - s0[1], len = sqrt(dx * dx + dy * dy) * (t1 - t0);
+    if (len <= 0) return false;
+    double nx = -dy / sqrt(dx * dx + dy * dy), ny = dx / sqrt(dx * dx + dy * dy);
+    double off = fmin(2e-4, 0.01 * len);
+    int n = (int)CORE_CLAMP(len / 0.03, 2.0, 24.0);
+    for (int k = 0; k < n; k++) {
+        double t = t0 + (t1 - t0) * ((double)k + 0.5) / (double)n;
+        double mx = s0[0] + t * dx, my = s0[1] + t * dy;
+        if (lit_at(c, mx + nx * off, my + ny * off) != lit_at(c, mx - nx * off, my - ny * off)) return true;
+    }
+    (void)p;
+    return false;
+}
+
+/* Cuts p along every segment from index q on that crosses it where it
+ * separates light from shadow, depth first, and appends the final pieces. */
+static void split_all(const cutter *c, const poly *p, uint64_t lights, uint32_t q, pieces *out)
+{
+    for (; q < c->ns; q++) {
+        if (out->n >= MAX_PIECES) {
+            (*c->capped)++;
+            break;
+        }
+        poly l, r;
+        double t0, t1;
+        if (split_by_segment(p, c->segs[q][0], c->segs[q][1], c->area, &l, &r, &t0, &t1) &&
+            separates(c, p, c->segs[q][0], c->segs[q][1], t0, t1)) {
+            split_all(c, &l, lights, q + 1, out);
+            split_all(c, &r, lights, q + 1, out);
+            return;
+        }
+    }
+    pieces_add(out, p, lights);
+}
+
+/* ---- the whole scene ------------------------------------------------------------------------------ */
+void shd_mesh_free(shd_mesh *m)
+{
+    if (!m) return;
+    core_free(m->vertices);
+    core_free(m->indices);
+    core_free(m->tri_source);
+    core_free(m->tri_lights);
+    core_free(m->first_piece);
+    memset(m, 0, sizeof *m);
+}
+
+void shd_unshadowed(const scn_scene *s, shd_mesh *out)
+{
+    memset(out, 0, sizeof *out);
+    out->vertex_count = s->vertex_count;
+    out->vertices = core_malloc((s->vertex_count ? s->vertex_count : 1) * sizeof *out->vertices);
+    memcpy(out->vertices, s->vertices, s->vertex_count * sizeof *out->vertices);
+    out->tri_count = s->tri_count;
+    out->indices = core_malloc((size_t)s->tri_count * 3 * sizeof(uint32_t));
+    memcpy(out->indices, s->draw_indices, (size_t)s->tri_count * 3 * sizeof(uint32_t));
+    out->tri_source = core_malloc(s->tri_count * sizeof(uint32_t));
+    memcpy(out->tri_source, s->draw_tri, s->tri_count * sizeof(uint32_t));
+    out->tri_lights = core_malloc(s->tri_count * sizeof(uint64_t));
+    for (uint32_t t = 0; t < s->tri_count; t++) out->tri_lights[t] = ~0ull;
+    out->first_piece = core_malloc((s->tri_count + 1) * sizeof(uint32_t));
+    for (uint32_t t = 0; t <= s->tri_count; t++) out->first_piece[t] = t;
+}
+
+typedef struct out_mesh {
+    scn_vertex *v;
+    size_t vn, vcap;
+    uint32_t *idx;
+    size_t in, icap;
+    uint32_t *src;
+    uint64_t *lights;
+    size_t tn, tcap, lcap;
+} out_mesh;
+
+/* The attributes at barycentric b of object-space triangle (a, b, c): linear,
+ * unnormalised, so that the pieces interpolate exactly as the whole did. */
+static uint32_t lerp_vertex(out_mesh *m, const scn_vertex *tv[3], const double b[3])
+{
+    scn_vertex v;
+    for (int k = 0; k < 3; k++) {
+        v.pos[k] = (float)(b[0] * tv[0]->pos[k] + b[1] * tv[1]->pos[k] + b[2] * tv[2]->pos[k]);
+        v.normal[k] = (float)(b[0] * tv[0]->normal[k] + b[1] * tv[1]->normal[k] + b[2] * tv[2]->normal[k]);
+    }
+    for (int k = 0; k < 2; k++) v.uv[k] = (float)(b[0] * tv[0]->uv[k] + b[1] * tv[1]->uv[k] + b[2] * tv[2]->uv[k]);
+    m->v = core_grow(m->v, sizeof *m->v, m->vn + 1, &m->vcap);
+    m->v[m->vn] = v;
+    return (uint32_t)m->vn++;
+}
+
+static void emit_tri(out_mesh *m, uint32_t a, uint32_t b, uint32_t c, uint32_t src, uint64_t lights)
+{
+    m->idx = core_grow(m->idx, sizeof *m->idx, m->in + 3, &m->icap);
+    m->idx[m->in++] = a;
+    m->idx[m->in++] = b;
+    m->idx[m->in++] = c;
+    size_t cap = m->tcap;
+    m->src = core_grow(m->src, sizeof *m->src, m->tn + 1, &cap);
+    m->lights = core_grow(m->lights, sizeof *m->lights, m->tn + 1, &m->lcap);
+    m->tcap = cap;
+    m->src[m->tn] = src;
+    m->lights[m->tn++] = lights;
+}
+
+/* Points on a receiver's boundary edges, from its own pieces and its
+ * neighbours': shared so both sides split the edge at the same places. */
+typedef struct edge_point {
+    uint64_t edge; /* welded endpoint ids, low first */
+    double t;      /* 0 at the low endpoint */
+} edge_point;
+
+static int cmp_edge_point(const void *a, const void *b)
+{
+    const edge_point *x = a, *y = b;
+    if (x->edge != y->edge) return x->edge < y->edge ? -1 : 1;
+    return x->t < y->t ? -1 : x->t > y->t;
+}
+
+typedef struct receiver {
+    frame2d f;
+    double p2[3][2];           /* its corners in the frame */
+    double area;               /* 0: degenerate */
+    pieces ps;
+} receiver;
+
+typedef struct edge_rec {
+    uint64_t key;              /* welded endpoints */
+    uint32_t slot;             /* triangle * 3 + edge */
+} edge_rec;
+
+static int cmp_edge_rec(const void *a, const void *b)
+{
+    const edge_rec *x = a, *y = b;
+    if (x->key != y->key) return x->key < y->key ? -1 : 1;
+    return x->slot < y->slot ? -1 : x->slot > y->slot;
+}
+
+static uint64_t edge_key(uint32_t a, uint32_t b) { return a < b ? ((uint64_t)a << 32) | b : ((uint64_t)b << 32) | a; }
+
+/* A light's silhouette edges (where it passes from one side of the surface
+ * to the other, or open edges), with a hierarchy over them. */
+typedef struct silhouettes {
+    double (*seg)[2][3];
+    float (*lo)[3], (*hi)[3];
+    uint32_t count;
+    bvh bb;
+} silhouettes;
+
+/* What the classification of every receiver shares (read only). */
+typedef struct shared {
+    const scn_scene *s;
+    const double (*tri)[3][3];
+    receiver *rc;
+    const silhouettes *sil;    /* per light */
+    const int8_t *facing;      /* per light, per triangle: the light's side, 0 in the plane */
+    const ray_world *rays;
+    uint32_t nt, nl;
+} shared;
+
+/* A thread's scratch. */
+typedef struct scratch {
+    uint32_t *cand;
+    size_t cand_cap;
+    double (*segs)[2][2];
+    size_t segs_cap;
+} scratch;
+
+/* Light li on receiver t: cut its pieces along the shadow edges, ask about each. */
+static void classify(const shared *sh, scratch *ws, uint32_t t, uint32_t li, shd_stats *st)
+{
+    const scn_scene *s = sh->s;
+    double L[3] = { s->lights[li].position[0], s->lights[li].position[1], s->lights[li].position[2] };
+    float Lf[3] = { s->lights[li].position[0], s->lights[li].position[1], s->lights[li].position[2] };
+    uint64_t bit = 1ull << li;
+            receiver *r = &sh->rc[t];
+            if (r->area <= 0) return;
+            st->receivers++;
+            double dl = dot3(r->f.n, L) + r->f.d;
+            if (sh->facing[(size_t)li * sh->nt + t] == 0) {
+                st->shadowed++;
+                return; // the light grazes the plane: n.l = 0, it reaches nothing here
+            }
+            // The volume the light reaches the receiver through: its plane and three edge planes.
+            double planes[4][4];
+            double sgn = dl > 0 ? 1.0 : -1.0;
+            for (int k = 0; k < 3; k++) planes[0][k] = sgn * r->f.n[k];
+            planes[0][3] = sgn * r->f.d + PLANE_EPS;
+            for (int e = 0; e < 3; e++) {
+                const double *pa = sh->tri[t][e], *pb = sh->tri[t][(e + 1) % 3], *pc = sh->tri[t][(e + 2) % 3];
+                double da[3] = { pa[0] - L[0], pa[1] - L[1], pa[2] - L[2] }, db[3] = { pb[0] - L[0], pb[1] - L[1], pb[2] - L[2] };
+                double pn[3] = { da[1] * db[2] - da[2] * db[1], da[2] * db[0] - da[0] * db[2], da[0] * db[1] - da[1] * db[0] };
+                double pd = -dot3(pn, L);
+                if (dot3(pn, pc) + pd < 0) {
+                    for (int k = 0; k < 3; k++) pn[k] = -pn[k];
+                    pd = -pd;
+                }
+                double pl = sqrt(dot3(pn, pn));
+                for (int k = 0; k < 3; k++) planes[1 + e][k] = pn[k] / (pl > 0 ? pl : 1);
+                planes[1 + e][3] = pd / (pl > 0 ? pl : 1) + 1e-4;
+            }
+            // The light's silhouette edges in that volume, projected onto the
+            // receiver's plane: the only places a shadow edge can run.
+            const silhouettes *sil = &sh->sil[li];
+            uint32_t nc = 0;
+            if (sil->count) bvh_query(&sil->bb, 0, (const double (*)[4])planes, 4, &ws->cand, &nc, &ws->cand_cap);
+            uint32_t ns = 0;
+            for (uint32_t k = 0; k < nc; k++) {
+                st->occluder_tests++;
+                ws->segs = core_grow(ws->segs, sizeof *ws->segs, ns + 1, &ws->segs_cap);
+                const double (*e)[3] = (const double (*)[3])sil->seg[ws->cand[k]];
+                if (project_segment(&r->f, L, dl, e[0], e[1], ws->segs[ns])) ns++;
+            }
+            // Split the pieces along them, then ask the light about each piece.
+            pieces cur = { 0 };
+            cutter cut = { .rays = sh->rays, .f = &r->f, .light = { Lf[0], Lf[1], Lf[2] }, .side = sgn, .area = r->area,
+                           .segs = (const double (*)[2][2])ws->segs, .ns = ns, .capped = &st->capped,
+                           .rays_cast = &st->rays };
+            for (uint32_t pi = 0; pi < r->ps.n; pi++) split_all(&cut, &r->ps.v[pi].p, r->ps.v[pi].lights, 0, &cur);
+            core_free(r->ps.v);
+            bool any_lit = false, any_dark = false;
+            for (uint32_t pi = 0; pi < cur.n; pi++) {
+                const poly *pp = &cur.v[pi].p;
+                double cx = 0, cy = 0;
+                for (int i = 0; i < pp->n; i++) {
+                    cx += pp->x[i];
+                    cy += pp->y[i];
+                }
+                cx /= pp->n;
+                cy /= pp->n;
+                float org[3], dir[3];
+                for (int k = 0; k < 3; k++) {
+                    double w = r->f.o[k] + cx * r->f.u[k] + cy * r->f.v[k] + sgn * r->f.n[k] * 1e-4;
+                    org[k] = (float)w;
+                }
+                glm_vec3_sub(Lf, org, dir);
+                float dist = glm_vec3_norm(dir);
+                glm_vec3_scale(dir, 1.0f / dist, dir);
+                st->rays++;
+                if (!ray_occluded(sh->rays, org, dir, 0.0f, dist - 1e-4f)) {
+                    cur.v[pi].lights |= bit;
+                    any_lit = true;
+                } else {
+                    any_dark = true;
+                }
+            }
+            r->ps = cur;
+            if (any_lit && any_dark) st->split++;
+            else if (any_lit) st->lit++;
+            else st->shadowed++;
+}
+
+typedef struct job {
+    const shared *sh;
+    uint32_t thread, threads;
+    shd_stats st;
+} job;
+
+static int classify_some(void *arg)
+{
+    job *j = arg;
+    ray_thread_init();
+    scratch ws = { 0 };
+    // Each receiver belongs to one thread, which takes it through every light in order.
+    for (uint32_t t = j->thread; t < j->sh->nt; t += j->threads)
+        for (uint32_t li = 0; li < j->sh->nl; li++) classify(j->sh, &ws, t, li, &j->st);
+    core_free(ws.cand);
+    core_free(ws.segs);
+    return 0;
+}
+
+int shd_compute(const scn_scene *s, const scn_pose *pose, const ray_world *rays, uint32_t threads_wanted, shd_mesh *out,
+                shd_stats *stats)
+{
+    uint64_t t0 = core_time_ns();
+    shd_stats st = { 0 };
+    memset(out, 0, sizeof *out);
+    uint32_t nt = s->tri_count, nl = CORE_MIN(s->light_count, (uint32_t)SHD_MAX_LIGHTS);
+
+    // World-space triangles at the pose, and welded corner ids.
+    double (*tri)[3][3] = core_malloc((nt ? nt : 1) * sizeof *tri);
+    for (uint32_t t = 0; t < nt; t++) {
+        mat4 m;
+        scn_pose_object_matrix(pose, s, s->tri_object[t], (float *)m);
+        for (int c = 0; c < 3; c++) {
+            vec3 w;
+            glm_mat4_mulv3(m, (float *)s->vertices[s->indices[t * 3 + c]].pos, 1.0f, w);
+            for (int k = 0; k < 3; k++) tri[t][c][k] = w[k];
+        }
+    }
+    // Welding by exact rest position: neighbours share edges through it.
+    uint32_t *weld = core_malloc((s->vertex_count ? s->vertex_count : 1) * sizeof *weld);
+    {
+        uint32_t size = 16;
+        while (size < s->vertex_count * 2u) size <<= 1;
+        uint32_t *slot = core_malloc(size * sizeof *slot);
+        memset(slot, 0xff, size * sizeof *slot);
+        for (uint32_t i = 0; i < s->vertex_count; i++) {
+            const float *p = s->vertices[i].pos;
+            uint32_t h = 2166136261u;
+            for (int b = 0; b < 12; b++) h = (h ^ ((const uint8_t *)p)[b]) * 16777619u;
+            h &= size - 1;
+            while (slot[h] != UINT32_MAX && memcmp(s->vertices[slot[h]].pos, p, 12) != 0) h = (h + 1) & (size - 1);
+            if (slot[h] == UINT32_MAX) slot[h] = i;
+            weld[i] = slot[h];
+        }
+        core_free(slot);
+    }
+
+
+    receiver *rc = core_calloc(nt ? nt : 1, sizeof *rc);
+    for (uint32_t t = 0; t < nt; t++) {
+        receiver *r = &rc[t];
+        double e1[3], e2[3], n[3];
+        for (int k = 0; k < 3; k++) {
+            e1[k] = tri[t][1][k] - tri[t][0][k];
+            e2[k] = tri[t][2][k] - tri[t][0][k];
+        }
+        n[0] = e1[1] * e2[2] - e1[2] * e2[1];
+        n[1] = e1[2] * e2[0] - e1[0] * e2[2];
+        n[2] = e1[0] * e2[1] - e1[1] * e2[0];
+        double len = sqrt(dot3(n, n)), l1 = sqrt(dot3(e1, e1));
+        if (len <= 0 || l1 <= 0) continue; // degenerate: no pieces
+        for (int k = 0; k < 3; k++) {
+            r->f.n[k] = n[k] / len;
+            r->f.u[k] = e1[k] / l1;
+            r->f.o[k] = tri[t][0][k];
+        }
+        r->f.v[0] = r->f.n[1] * r->f.u[2] - r->f.n[2] * r->f.u[1];
+        r->f.v[1] = r->f.n[2] * r->f.u[0] - r->f.n[0] * r->f.u[2];
+        r->f.v[2] = r->f.n[0] * r->f.u[1] - r->f.n[1] * r->f.u[0];
+        r->f.d = -dot3(r->f.n, r->f.o);
+        poly whole = { .n = 3 };
+        for (int c = 0; c < 3; c++) {
+            to2d(&r->f, tri[t][c], &r->p2[c][0], &r->p2[c][1]);
+            whole.x[c] = r->p2[c][0];
+            whole.y[c] = r->p2[c][1];
+        }
+        double area = fabs(poly_area(&whole));
+        r->area = area;
+        pieces_add(&r->ps, &whole, nl < 64 ? ~0ull << nl : 0); // lights past the classified ones reach all
+    }
+
+    // Edges, welded: which triangles share each, so that silhouettes can be told.
+    edge_rec *edges = core_malloc((size_t)(nt ? nt : 1) * 3 * sizeof *edges);
+    for (uint32_t t = 0; t < nt; t++)
+        for (int e = 0; e < 3; e++)
+            edges[t * 3 + e] = (edge_rec){ edge_key(weld[s->indices[t * 3 + e]], weld[s->indices[t * 3 + (e + 1) % 3]]),
+                                           t * 3 + (uint32_t)e };
+    qsort(edges, (size_t)nt * 3, sizeof *edges, cmp_edge_rec);
+    uint32_t *edge_first = core_malloc((size_t)(nt ? nt : 1) * 3 * sizeof *edge_first); // per triangle edge: its group
+    uint32_t *group_count = core_malloc((size_t)(nt ? nt : 1) * 3 * sizeof *group_count);
+    for (uint32_t i = 0; i < nt * 3;) {
+        uint32_t j = i;
+        while (j < nt * 3 && edges[j].key == edges[i].key) j++;
+        for (uint32_t k = i; k < j; k++) {
+            edge_first[edges[k].slot] = i;
+            group_count[edges[k].slot] = j - i;
+        }
+        i = j;
+    }
+    int8_t *facing = core_malloc((size_t)(nl ? nl : 1) * (nt ? nt : 1));
+    for (uint32_t li = 0; li < nl; li++) {
+        double L[3] = { s->lights[li].position[0], s->lights[li].position[1], s->lights[li].position[2] };
+        for (uint32_t t = 0; t < nt; t++) {
+            const receiver *r = &rc[t];
+            double dl = dot3(r->f.n, L) + r->f.d;
+            facing[(size_t)li * nt + t] = r->area <= 0 ? 0 : dl > PLANE_EPS ? 1 : dl < -PLANE_EPS ? -1 : 0;
+        }
+    }
+    silhouettes *sil = core_calloc(nl ? nl : 1, sizeof *sil);
+    for (uint32_t li = 0; li < nl; li++) {
+        const int8_t *fa = &facing[(size_t)li * nt];
+        silhouettes *sl = &sil[li];
+        size_t cap = 0;
+        for (uint32_t i = 0; i < nt * 3;) {
+            uint32_t n = group_count[edges[i].slot];
+            uint32_t to = edges[i].slot / 3, e0 = edges[i].slot % 3;
+            bool edge = n != 2, any = false;
+            for (uint32_t k = i; k < i + n; k++) any |= fa[edges[k].slot / 3] != 0;
+            if (n == 2) edge = fa[edges[i].slot / 3] != fa[edges[i + 1].slot / 3];
+            if (edge && any) {
+                sl->seg = core_grow(sl->seg, sizeof *sl->seg, sl->count + 1, &cap);
+                memcpy(sl->seg[sl->count][0], tri[to][e0], sizeof(double) * 3);
+                memcpy(sl->seg[sl->count][1], tri[to][(e0 + 1) % 3], sizeof(double) * 3);
+                sl->count++;
+            }
+            i += n;
+        }
+        sl->lo = core_malloc((sl->count ? sl->count : 1) * sizeof *sl->lo);
+        sl->hi = core_malloc((sl->count ? sl->count : 1) * sizeof *sl->hi);
+        for (uint32_t k = 0; k < sl->count; k++)
+            for (int c = 0; c < 3; c++) {
+                sl->lo[k][c] = (float)fmin(sl->seg[k][0][c], sl->seg[k][1][c]) - 1e-4f;
+                sl->hi[k][c] = (float)fmax(sl->seg[k][0][c], sl->seg[k][1][c]) + 1e-4f;
+            }
+        sl->bb = (bvh){ .lo = (const float (*)[3])sl->lo, .hi = (const float (*)[3])sl->hi };
+        sl->bb.order = core_malloc((sl->count ? sl->count : 1) * sizeof(uint32_t));
+        for (uint32_t k = 0; k < sl->count; k++) sl->bb.order[k] = k;
+        if (sl->count) bvh_build(&sl->bb, 0, sl->count);
+        st.silhouette_edges += sl->count;
+    }
+    shared sh = { .s = s, .tri = (const double (*)[3][3])tri, .rc = rc, .sil = sil, .facing = facing, .rays = rays,
+                  .nt = nt, .nl = nl };
+    uint32_t threads = threads_wanted ? threads_wanted : 1;
+    threads = CORE_CLAMP(threads, 1u, 64u);
+    job jobs[64];
+    thrd_t th[64];
+    for (uint32_t i = 0; i < threads; i++) {
+        jobs[i] = (job){ .sh = &sh, .thread = i, .threads = threads };
+        if (i > 0 && thrd_create(&th[i], classify_some, &jobs[i]) != thrd_success) core_panic("cannot start a thread");
+    }
+    classify_some(&jobs[0]);
+    for (uint32_t i = 0; i < threads; i++) {
+        if (i > 0) thrd_join(th[i], NULL);
+        st.receivers += jobs[i].st.receivers;
+        st.lit += jobs[i].st.lit;
+        st.shadowed += jobs[i].st.shadowed;
+        st.split += jobs[i].st.split;
+        st.occluder_tests += jobs[i].st.occluder_tests;
+        st.rays += jobs[i].st.rays;
+        st.capped += jobs[i].st.capped;
+    }
+    for (uint32_t li = 0; li < nl; li++) {
+        bvh_free(&sil[li].bb);
+        core_free(sil[li].seg);
+        core_free(sil[li].lo);
+        core_free(sil[li].hi);
+    }
+    core_free(sil);
+    core_free(facing);
+    core_free(group_count);
+    core_free(edge_first);
+    core_free(edges);
+
+    // Every piece vertex on a receiver's boundary is registered on its edge.
+    edge_point *ep = NULL;
+    size_t ep_n = 0, ep_cap = 0;
+    for (uint32_t t = 0; t < nt; t++) {
+        receiver *r = &rc[t];
+        for (uint32_t pi = 0; pi < r->ps.n; pi++) {
+            const poly *p = &r->ps.v[pi].p;
+            for (int i = 0; i < p->n; i++)
+                for (int e = 0; e < 3; e++) {
+                    const double *a = r->p2[e], *b = r->p2[(e + 1) % 3];
+                    double dx = b[0] - a[0], dy = b[1] - a[1], l2 = dx * dx + dy * dy;
+                    double tt = ((p->x[i] - a[0]) * dx + (p->y[i] - a[1]) * dy) / l2;
+                    double cr = (p->x[i] - a[0]) * dy - (p->y[i] - a[1]) * dx;
+                    if (tt <= 1e-9 || tt >= 1 - 1e-9 || cr * cr > ON_EDGE_EPS * ON_EDGE_EPS * l2 * l2) continue;
+                    uint32_t va = weld[s->indices[t * 3 + e]], vb = weld[s->indices[t * 3 + (e + 1) % 3]];
+                    ep = core_grow(ep, sizeof *ep, ep_n + 1, &ep_cap);
+                    ep[ep_n++] = (edge_point){ edge_key(va, vb), va < vb ? tt : 1 - tt };
+                }
+        }
+    }
+    qsort(ep, ep_n, sizeof *ep, cmp_edge_point);
+
+    // Emit, in draw order, each piece fan-triangulated with every point that
+    // lies on its edges (its own receiver's pieces, and the registered edges).
+    out_mesh om = { 0 };
+    out->first_piece = core_malloc((nt + 1) * sizeof(uint32_t));
+    double (*extra)[2] = NULL, *px = NULL, *py = NULL;
+    size_t extra_cap = 0, outline_cap = 0;
+    uint32_t *ids = NULL;
+    for (uint32_t k = 0; k < nt; k++) {
+        uint32_t t = s->draw_tri[k];
+        receiver *r = &rc[t];
+        out->first_piece[k] = (uint32_t)om.tn;
+        const scn_vertex *tv[3] = { &s->vertices[s->indices[t * 3]], &s->vertices[s->indices[t * 3 + 1]],
+                                    &s->vertices[s->indices[t * 3 + 2]] };
+        // Candidate points: all piece corners of this receiver, and its edges' registered points.
+        size_t nx = 0;
+        for (uint32_t pi = 0; pi < r->ps.n; pi++)
+            for (int i = 0; i < r->ps.v[pi].p.n; i++) {
+                extra = core_grow(extra, sizeof *extra, nx + 1, &extra_cap);
+                extra[nx][0] = r->ps.v[pi].p.x[i];
+                extra[nx++][1] = r->ps.v[pi].p.y[i];
+            }
+        for (int e = 0; e < 3 && r->ps.n; e++) {
+            uint32_t va = weld[s->indices[t * 3 + e]], vb = weld[s->indices[t * 3 + (e + 1) % 3]];
+            edge_point key = { edge_key(va, vb), -1 };
+            size_t lo = 0, hi = ep_n;
+            while (lo < hi) { // first registered point of this edge
+                size_t mid = (lo + hi) / 2;
+                if (cmp_edge_point(&ep[mid], &key) < 0) lo = mid + 1;
+                else hi = mid;
+            }
+            for (size_t i = lo; i < ep_n && ep[i].edge == key.edge; i++) {
+                double tt = va < vb ? ep[i].t : 1 - ep[i].t;
+                const double *a = r->p2[e], *b = r->p2[(e + 1) % 3];
+                extra = core_grow(extra, sizeof *extra, nx + 1, &extra_cap);
+                extra[nx][0] = a[0] + tt * (b[0] - a[0]);
+                extra[nx++][1] = a[1] + tt * (b[1] - a[1]);
+            }
+        }
+        // Barycentrics of the receiver's 2D frame.
+        const double *A = r->p2[0], *B = r->p2[1], *C = r->p2[2];
+        double det = (B[0] - A[0]) * (C[1] - A[1]) - (C[0] - A[0]) * (B[1] - A[1]);
+        // A piece's outline with every point on its edges: at most its corners and all candidates.
+        size_t need = MAX_POLY + nx;
+        if (need > outline_cap) {
+            outline_cap = need;
+            px = core_realloc(px, outline_cap * sizeof *px);
+            py = core_realloc(py, outline_cap * sizeof *py);
+            ids = core_realloc(ids, outline_cap * sizeof *ids);
+        }
+        for (uint32_t pi = 0; pi < r->ps.n; pi++) {
+            const poly *p = &r->ps.v[pi].p;
+            int m = 0;
+            for (int i = 0; i < p->n; i++) {
+                int j = (i + 1) % p->n;
+                px[m] = p->x[i];
+                py[m++] = p->y[i];
+                // Points strictly inside edge (i, j), in order along it.
+                double dx = p->x[j] - p->x[i], dy = p->y[j] - p->y[i], l2 = dx * dx + dy * dy;
+                if (l2 <= 0) continue;
+                int first = m;
+                for (size_t q = 0; q < nx; q++) {
+                    double tt = ((extra[q][0] - p->x[i]) * dx + (extra[q][1] - p->y[i]) * dy) / l2;
+                    double cr = (extra[q][0] - p->x[i]) * dy - (extra[q][1] - p->y[i]) * dx;
+                    if (tt <= 1e-9 || tt >= 1 - 1e-9 || cr * cr > ON_EDGE_EPS * ON_EDGE_EPS * l2 * l2) continue;
+                    // insertion sort by tt, skipping duplicates
+                    int at = m;
+                    bool dup = false;
+                    for (int z = first; z < m; z++) {
+                        double tz = ((px[z] - p->x[i]) * dx + (py[z] - p->y[i]) * dy) / l2;
+                        if (fabs(tz - tt) < 1e-9) dup = true;
+                        if (tz > tt && at == m) at = z;
+                    }
+                    if (dup) continue;
+                    for (int z = m; z > at; z--) {
+                        px[z] = px[z - 1];
+                        py[z] = py[z - 1];
+                    }
+                    px[at] = extra[q][0];
+                    py[at] = extra[q][1];
+                    m++;
+                }
+            }
+            for (int i = 0; i < m; i++) {
+                double b1 = ((px[i] - A[0]) * (C[1] - A[1]) - (C[0] - A[0]) * (py[i] - A[1])) / det;
+                double b2 = ((B[0] - A[0]) * (py[i] - A[1]) - (px[i] - A[0]) * (B[1] - A[1])) / det;
+                double b[3] = { 1 - b1 - b2, b1, b2 };
+                ids[i] = lerp_vertex(&om, tv, b);
+            }
+            // The piece keeps the receiver's winding (fans of a convex polygon).
+            bool flip = (poly_area(p) > 0) != (det > 0);
+            for (int i = 1; i + 1 < m; i++) {
+                if (flip) emit_tri(&om, ids[0], ids[i + 1], ids[i], t, r->ps.v[pi].lights);
+                else emit_tri(&om, ids[0], ids[i], ids[i + 1], t, r->ps.v[pi].lights);
+            }
+        }
+        core_free(r->ps.v);
+    }
+    out->first_piece[nt] = (uint32_t)om.tn;
+    core_free(px);
+    core_free(py);
+    core_free(ids);
+    core_free(extra);
+    core_free(ep);
+    core_free(rc);
+    core_free(weld);
+    core_free(tri);
+    out->vertices = om.v;
+    out->vertex_count = (uint32_t)om.vn;
+    out->indices = om.idx;
+    out->tri_source = om.src;
+    out->tri_lights = om.lights;
+    out->tri_count = (uint32_t)om.tn;
+    out->pose_version = pose->version;
+    st.ms = (double)(core_time_ns() - t0) * 1e-6;
+    if (stats) *stats = st;
+    return CORE_OK;
+}

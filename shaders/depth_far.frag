@@ -12,6 +12,7 @@ layout(location = 0) in vec3 v_world;
 layout(location = 1) in vec3 v_normal;
 layout(location = 2) in vec2 v_uv;
 layout(location = 3) flat in uint v_material;
+layout(location = 4) flat in uvec2 v_lights;
 layout(location = 0) out vec4 out_color;
 
 void main()

@@ -13,6 +13,7 @@ layout(location = 0) in vec3 v_world;
 layout(location = 1) in vec3 v_normal;
 layout(location = 2) in vec2 v_uv;
 layout(location = 3) flat in uint v_material;
+layout(location = 4) flat in uvec2 v_lights;
 
 layout(location = 0) out vec4 out_color;
 
@@ -20,7 +21,7 @@ void main()
 {
     sh_material m = materials[v_material];
     vec3 V = normalize(passes[draw.pass].eye.xyz - v_world);
-    vec3 color = mirage_shade(m, mirage_albedo(m, v_uv), v_world, v_normal, V);
+    vec3 color = mirage_shade(m, mirage_albedo(m, v_uv), v_world, v_normal, V, v_lights);
     if (draw.mode == SH_MODE_PORTAL_OWN) {
         // Mirrors keep (1 - Ks) of their own colour; glass keeps none.
         color *= uint(m.ke.w) == SH_KIND_MIRROR ? (vec3(1.0) - m.ks.rgb) : vec3(0.0);

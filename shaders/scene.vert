@@ -9,6 +9,7 @@ layout(location = 0) in vec3 in_pos;
 layout(location = 1) in vec3 in_normal;
 layout(location = 2) in vec2 in_uv;
 layout(location = 3) in uint in_material;
+layout(location = 4) in uvec2 in_lights;
 
 layout(set = 0, binding = 0, std430) readonly buffer Passes { sh_pass passes[]; };
 layout(set = 0, binding = 1, std430) readonly buffer Instances { mat4 models[]; };
@@ -19,6 +20,7 @@ layout(location = 0) out vec3 v_world;
 layout(location = 1) out vec3 v_normal;
 layout(location = 2) out vec2 v_uv;
 layout(location = 3) flat out uint v_material;
+layout(location = 4) flat out uvec2 v_lights;
 
 out gl_PerVertex {
     vec4 gl_Position;
@@ -39,4 +41,5 @@ void main()
     v_normal = mat3(model) * in_normal;
     v_uv = in_uv;
     v_material = in_material;
+    v_lights = in_lights;
 }

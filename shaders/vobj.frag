@@ -14,6 +14,7 @@ layout(location = 3) flat in uint v_material;
 layout(location = 4) in vec3 v_to_viewer;
 layout(location = 5) in vec3 v_weight;
 layout(location = 6) in vec3 v_add;
+layout(location = 7) flat in uvec2 v_lights;
 
 layout(location = 0) out vec4 out_color;
 
@@ -24,7 +25,7 @@ void main()
     if (uint(m.ke.w) == SH_KIND_BACKGROUND) {
         color = m.kd.rgb;
     } else {
-        color = mirage_shade(m, mirage_albedo(m, v_uv), v_rpos, v_normal, normalize(v_to_viewer));
+        color = mirage_shade(m, mirage_albedo(m, v_uv), v_rpos, v_normal, normalize(v_to_viewer), v_lights);
     }
     out_color = vec4(v_add + v_weight * color, 1.0);
 }

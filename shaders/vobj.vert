@@ -12,6 +12,7 @@ layout(location = 4) in uint in_material;
 layout(location = 5) in vec3 in_to_viewer;
 layout(location = 6) in vec3 in_weight;
 layout(location = 7) in vec3 in_add;
+layout(location = 8) in uvec2 in_lights;
 
 layout(set = 0, binding = 0, std430) readonly buffer Passes { sh_pass passes[]; };
 
@@ -24,6 +25,7 @@ layout(location = 3) flat out uint v_material;
 layout(location = 4) out vec3 v_to_viewer;
 layout(location = 5) out vec3 v_weight;
 layout(location = 6) out vec3 v_add;
+layout(location = 7) flat out uvec2 v_lights;
 
 void main()
 {
@@ -35,4 +37,5 @@ void main()
     v_to_viewer = in_to_viewer;
     v_weight = in_weight;
     v_add = in_add;
+    v_lights = in_lights;
 }

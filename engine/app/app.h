@@ -36,6 +36,8 @@ const char *app_next_arg(int argc, char **argv, int *i);
 bool app_parse_method(const char *opt, const char *s, rdr_method *out, bool *raytrace);
 /* --shading lit|unlit */
 bool app_parse_shading(const char *opt, const char *s, rdr_shading *out);
+/* on|off */
+bool app_parse_on_off(const char *opt, const char *s, bool *out);
 /* A printf pattern with exactly one integer conversion (%d, %04d, ...). */
 bool app_check_frame_pattern(const char *opt, const char *pattern);
 
@@ -58,6 +60,29 @@ bool app_write_gray_png(const char *path, const uint8_t *gray, uint32_t w, uint3
  * default) and connects them; sync makes every frame wait for current
  * objects (mirage render). Returns NULL with one line on stderr on failure. */
 vob_system *app_vobj_start(rdr_world *w, const scn_scene *s, uint32_t threads, uint32_t spacing, bool sync);
+
+/* ---- shadows (app_shadow.c) ------------------------------------------------------
+ * Keeps a world's lit and shadow polygons current as movers move. sync: each
+ * app_shadows_update classifies at once when the pose changed; background:
+ * on a thread of its own, the render thread never waiting (the world is drawn
+ * unshadowed until the first classification lands). threads: for sync
+ * classification (0: one). Returns NULL with one line on stderr on failure. */
+typedef struct app_shadows app_shadows;
+typedef struct app_shadow_stats {
+    uint32_t classifications;  /* done so far */
+    uint64_t pose_version;     /* of the geometry handed over last */
+    uint32_t triangles;        /* piece triangles */
+    uint32_t split;            /* receivers cut by a shadow edge (per light) */
+    uint32_t capped;           /* receivers whose cutting hit the piece limit */
+    uint64_t rays;             /* rays asked, last classification */
+    double classify_ms, total_ms; /* last classification; total includes the GPU vertex build */
+} app_shadow_stats;
+app_shadows *app_shadows_start(rdr_world *w, const scn_scene *s, uint32_t threads, bool background);
+/* Render thread, every frame, with the frame's pose. */
+void app_shadows_update(app_shadows *a, const scn_pose *pose);
+/* The stats of the classification handed to the world last; false for NULL. */
+bool app_shadows_stats(const app_shadows *a, app_shadow_stats *out);
+void app_shadows_stop(app_shadows *a);
 
 /* Loads the level named on the command line (NULL = default) or prints its
  * one error line; returns NULL on failure. */

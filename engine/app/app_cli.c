@@ -132,6 +132,19 @@ bool app_parse_shading(const char *opt, const char *s, rdr_shading *out)
     return true;
 }
 
+bool app_parse_on_off(const char *opt, const char *s, bool *out)
+{
+    if (!strcmp(s, "on")) {
+        *out = true;
+    } else if (!strcmp(s, "off")) {
+        *out = false;
+    } else {
+        fprintf(stderr, "mirage %s: \"%s\" is not on or off\n", opt, s);
+        return false;
+    }
+    return true;
+}
+
 bool app_check_frame_pattern(const char *opt, const char *pattern)
 {
     int conversions = 0;

@@ -28,8 +28,9 @@ static const char k_render_help[] =
     "                          (default) or the paper's nearest-vertex snapping\n"
     "  --spacing N             pixels between the eye rays of a virtual object (default 2)\n"
     "  --shading lit|unlit     lit: Blinn-Phong, sRGB output (default); unlit: Kd x texel, raw\n"
-    "  --shadows on|off        lit shadows; the raster has none yet, so the default is off\n"
-    "                          and on is for --method raytrace only\n"
+    "  --shadows on|off        lit shadows (default on): the raster splits polygons along\n"
+    "                          shadow edges and classifies them from each light (virtual\n"
+    "                          objects: shadow rays at their hits); raytrace: shadow rays\n"
     "  --depth N               maximum specular events along a path (default: level's, else 3; 0..8)\n"
     "  --aa N                  N x N supersampling (default 1)\n"
     "  --time SECONDS          pose of moving objects at that time (default 0)\n"
@@ -61,7 +62,8 @@ typedef struct render_opts {
 static int parse(int argc, char **argv, render_opts *o)
 {
     *o = (render_opts){ .width = 1280, .height = 720, .aa = 1, .frames = 0, .fps = 30, .spacing = 2,
-                        .set = { .method = RDR_METHOD_VOBJ, .shading = RDR_SHADING_LIT, .depth = 3 } };
+                        .set = { .method = RDR_METHOD_VOBJ, .shading = RDR_SHADING_LIT, .depth = 3 },
+                        .shadows = true };
     o->validation = app_validation_wanted();
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i], *v;
@@ -102,13 +104,7 @@ static int parse(int argc, char **argv, render_opts *o)
         } else if (!strcmp(a, "--shading")) {
             NEXT(); if (!app_parse_shading(a, v, &o->set.shading)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--shadows")) {
-            NEXT();
-            if (!strcmp(v, "on")) o->shadows = true;
-            else if (!strcmp(v, "off")) o->shadows = false;
-            else {
-                fprintf(stderr, "mirage --shadows: \"%s\" is not on or off\n", v);
-                return APP_EXIT_USAGE;
-            }
+            NEXT(); if (!app_parse_on_off(a, v, &o->shadows)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--mask")) {
             NEXT(); o->mask = v;
         } else if (!strcmp(a, "--float")) {
@@ -165,10 +161,7 @@ static int parse(int argc, char **argv, render_opts *o)
         return APP_EXIT_USAGE;
     }
     if (o->frames > 0 && !app_check_frame_pattern("-o", o->out)) return APP_EXIT_USAGE;
-    if (o->shadows && !o->raytrace) {
-        fprintf(stderr, "mirage --shadows: \"on\" is not in this build yet for the raster (--method raytrace has it)\n");
-        return APP_EXIT_USAGE;
-    }
+    o->set.shadows = o->shadows && o->set.shading == RDR_SHADING_LIT;
     if (o->mask && !o->raytrace) {
         fprintf(stderr, "mirage --mask: goes with --method raytrace\n");
         return APP_EXIT_USAGE;
@@ -179,8 +172,8 @@ static int parse(int argc, char **argv, render_opts *o)
 }
 
 /* Returns false (with one logged line) when the file cannot be written. */
-static bool write_stats(const char *path, const render_opts *o, const rdr_stats *st, uint64_t rays,
-                        double total_ms, bool validation, uint32_t vmsgs, const char *device)
+static bool write_stats(const char *path, const render_opts *o, const rdr_stats *st, const app_shadows *shadows,
+                        uint64_t rays, double total_ms, bool validation, uint32_t vmsgs, const char *device)
 {
     FILE *f = fopen(path, "w");
     if (!f) {
@@ -195,7 +188,7 @@ static bool write_stats(const char *path, const render_opts *o, const rdr_stats 
             "  \"triangles_drawn\": %llu,\n  \"draws\": %u,\n  \"chunks_drawn\": %u,\n  \"chunks_culled\": %u,\n"
             "  \"depth_reached\": %u,\n  \"truncated\": %s,\n  \"regen_ms\": %.3f,\n  \"record_ms\": %.3f,\n"
             "  \"draw_ms\": %.3f,\n  \"total_ms\": %.3f,\n  \"validation_layer\": %s,\n"
-            "  \"validation_messages\": %u,\n  \"device\": \"%s\"\n}\n",
+            "  \"validation_messages\": %u,\n  \"device\": \"%s\",\n",
             o->raytrace ? "raytrace" : o->set.method == RDR_METHOD_FLAT ? "flat" : "vobj",
             o->set.shading == RDR_SHADING_UNLIT ? "unlit" : "lit", o->width, o->height, o->set.depth,
             o->aa, st->portals_visible, st->portal_nodes, st->portal_pixels,
@@ -204,6 +197,16 @@ static bool write_stats(const char *path, const render_opts *o, const rdr_stats 
             (unsigned long long)st->triangles_drawn, st->draws, st->chunks_drawn, st->chunks_culled,
             st->depth_reached, st->truncated ? "true" : "false", st->regen_ms, st->record_ms, st->gpu_ms, total_ms,
             validation ? "true" : "false", vmsgs, device);
+    app_shadow_stats ss = { 0 };
+    bool sh = app_shadows_stats(shadows, &ss);
+    fprintf(f,
+            "  \"shadows\": %s,\n  \"shadow_triangles\": %u,\n  \"shadow_split\": %u,\n"
+            "  \"shadow_capped\": %u,\n  \"shadow_rays\": %llu,\n  \"shadow_ms\": %.3f,\n"
+            "  \"world_triangles\": %u\n}\n",
+            o->raytrace ? (o->shadows && o->set.shading == RDR_SHADING_LIT ? "true" : "false")
+                        : (st->shadowed ? "true" : "false"),
+            ss.triangles, ss.split, ss.capped, (unsigned long long)ss.rays, sh ? ss.total_ms : 0.0,
+            st->world_triangles);
     if (fclose(f) != 0) {
         fprintf(stderr, "%s: cannot write stats: %s\n", path, strerror(errno ? errno : EIO));
         return false;
@@ -235,6 +238,7 @@ int app_render_main(int argc, char **argv)
     rdr_offscreen *off = NULL;
     ray_world *rays = NULL;
     vob_system *vsys = NULL;
+    app_shadows *shadows = NULL;
     uint8_t *rgba = NULL, *mask = NULL;
     float *frgb = NULL;
     scn_pose pose;
@@ -256,6 +260,10 @@ int app_render_main(int argc, char **argv)
         // Supersampled frames trace their virtual objects at the same density per output pixel.
         vsys = app_vobj_start(world, s, (uint32_t)o.threads, (uint32_t)(o.spacing * o.aa), true);
         if (!vsys) goto done;
+        if (o.set.shadows) {
+            shadows = app_shadows_start(world, s, (uint32_t)(o.threads > 0 ? o.threads : core_cpu_count()), false);
+            if (!shadows) goto done;
+        }
     }
     rgba = core_malloc((size_t)o.width * o.height * 4);
     if (o.pfm) frgb = core_malloc((size_t)o.width * o.height * 3 * sizeof(float));
@@ -293,7 +301,7 @@ int app_render_main(int argc, char **argv)
                        &ts);
             nrays = ts.rays;
             st.gpu_ms = ts.ms;
-        } else if (rdr_offscreen_render(off, world, &view, &pose, &o.set, rgba, &st)) {
+        } else if (app_shadows_update(shadows, &pose), rdr_offscreen_render(off, world, &view, &pose, &o.set, rgba, &st)) {
             ok = false;
             break;
         } else if (frgb) {
@@ -319,7 +327,7 @@ int app_render_main(int argc, char **argv)
     if (!ok) goto done;
     uint32_t vmsgs = 0;
     bool vlayer = sys && rdr_system_validation(sys, &vmsgs);
-    if (o.stats && !write_stats(o.stats, &o, &st, nrays, (double)(core_time_ns() - t_start) * 1e-6, vlayer,
+    if (o.stats && !write_stats(o.stats, &o, &st, shadows, nrays, (double)(core_time_ns() - t_start) * 1e-6, vlayer,
                                 vmsgs, sys ? rdr_system_device_name(sys) : "Embree (CPU)"))
         goto done;
     rc = APP_EXIT_OK;
@@ -331,6 +339,7 @@ done:
     rdr_offscreen_destroy(off);
     rdr_world_destroy(world);
     vob_system_destroy(vsys);
+    app_shadows_stop(shadows);
     if (!app_validation_clean(sys)) rc = APP_EXIT_FAIL;
     rdr_system_destroy(sys);
     scn_pose_deinit(&pose);

@@ -28,7 +28,8 @@ static const char k_walk_help[] =
     "\n"
     "Controls: W A S D move, mouse looks, Shift runs, Esc frees the mouse (again: quit),\n"
     "click to capture the mouse again, F1 overlay (fps, frame time, portals, depth),\n"
-    "F12 screenshot (PNG), M toggles mirrors (vobj/flat), U toggles unlit, [ ] depth.\n"
+    "F12 screenshot (PNG), M toggles mirrors (vobj/flat), U toggles unlit, H toggles\n"
+    "shadows, [ ] depth.\n"
     "\n"
     "  --size WxH           window size (default 1280x720)\n"
     "  --fullscreen         desktop fullscreen\n"
@@ -36,6 +37,8 @@ static const char k_walk_help[] =
     "  --depth N            mirror recursion depth (default: level's, else 3; 0..8)\n"
     "  --method vobj|flat   mirrors as portals (default) or as ordinary surfaces\n"
     "  --shading lit|unlit  lighting (default lit)\n"
+    "  --shadows on|off     lit shadows (default on): lit and shadow polygons, classified\n"
+    "                       again on a thread of their own whenever a mover moves\n"
     "  --vobj mirage|paper  placement for curved portals and glass (default mirage)\n"
     "  --threads N          virtual-object worker threads (default: all cores but one)\n"
     "  --fov DEG            vertical field of view (default 70)\n"
@@ -68,7 +71,7 @@ static const char k_default_script[] =
 typedef struct walk_opts {
     const char *level, *camera, *script, *shot_dir, *stats;
     uint32_t width, height;
-    bool fullscreen, vsync, validation, depth_given;
+    bool fullscreen, vsync, validation, depth_given, shadows;
     long frames, threads;
     double fov;
     rdr_settings set;
@@ -89,7 +92,7 @@ typedef struct script {
 
 static int parse(int argc, char **argv, walk_opts *o)
 {
-    *o = (walk_opts){ .width = 1280, .height = 720, .vsync = true, .fov = 70,
+    *o = (walk_opts){ .width = 1280, .height = 720, .vsync = true, .fov = 70, .shadows = true,
                       .set = { .method = RDR_METHOD_VOBJ, .shading = RDR_SHADING_LIT, .depth = 3 } };
     o->validation = app_validation_wanted();
     for (int i = 1; i < argc; i++) {
@@ -112,6 +115,8 @@ static int parse(int argc, char **argv, walk_opts *o)
             NEXT(); if (!app_parse_method(a, v, &o->set.method, NULL)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--shading")) {
             NEXT(); if (!app_parse_shading(a, v, &o->set.shading)) return APP_EXIT_USAGE;
+        } else if (!strcmp(a, "--shadows")) {
+            NEXT(); if (!app_parse_on_off(a, v, &o->shadows)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--vobj")) {
             NEXT();
             if (!strcmp(v, "paper")) o->set.vobj = VOB_PAPER;
@@ -270,6 +275,7 @@ static int no_display(const walk_opts *o, scn_scene *s, const scn_view *view, co
     rdr_world *world = NULL;
     rdr_offscreen *off = NULL;
     vob_system *vsys = NULL;
+    app_shadows *shadows = NULL;
     uint8_t *rgba = NULL;
     scn_pose pose;
     scn_pose_init(&pose, s);
@@ -278,13 +284,18 @@ static int no_display(const walk_opts *o, scn_scene *s, const scn_view *view, co
         goto done;
     if (rdr_world_create(sys, s, &world) || rdr_offscreen_create(sys, o->width, o->height, 1, &off)) goto done;
     if (!(vsys = app_vobj_start(world, s, (uint32_t)o->threads, 0, true))) goto done;
+    rdr_settings set = o->set;
+    set.shadows = o->shadows && set.shading == RDR_SHADING_LIT;
+    if (set.shadows && !(shadows = app_shadows_start(world, s, core_cpu_count(), false))) goto done;
+    app_shadows_update(shadows, &pose);
     rgba = core_malloc((size_t)o->width * o->height * 4);
     rdr_stats st;
-    if (rdr_offscreen_render(off, world, view, &pose, &o->set, rgba, &st)) goto done;
+    if (rdr_offscreen_render(off, world, view, &pose, &set, rgba, &st)) goto done;
     if (!app_write_png(out, rgba, o->width, o->height)) goto done;
     rc = APP_EXIT_OK;
 done:
     core_free(rgba);
+    app_shadows_stop(shadows);
     rdr_offscreen_destroy(off);
     rdr_world_destroy(world);
     vob_system_destroy(vsys);
@@ -390,6 +401,7 @@ int app_walk_main(int argc, char **argv)
     rdr_window *rw = NULL;
     ray_world *rays = NULL;
     vob_system *vsys = NULL;
+    app_shadows *shadows = NULL;
     uint8_t *shot = NULL;
     double *frame_ms = NULL;
     scn_pose pose;
@@ -419,6 +431,7 @@ int app_walk_main(int argc, char **argv)
     if (rdr_world_create(sys, s, &world)) goto done;
     // Virtual objects regenerate on worker threads; frames never wait for them.
     if (!(vsys = app_vobj_start(world, s, (uint32_t)o.threads, 0, false))) goto done;
+
     int dw, dh;
     SDL_Vulkan_GetDrawableSize(win, &dw, &dh);
     if (rdr_window_create(sys, make_surface, win, (uint32_t)dw, (uint32_t)dh, o.vsync, &rw)) goto done;
@@ -488,6 +501,7 @@ int app_walk_main(int argc, char **argv)
                 case SDL_SCANCODE_U:
                     o.set.shading = o.set.shading == RDR_SHADING_LIT ? RDR_SHADING_UNLIT : RDR_SHADING_LIT;
                     break;
+                case SDL_SCANCODE_H: o.shadows = !o.shadows; break;
                 case SDL_SCANCODE_LEFTBRACKET: if (o.set.depth > 0) o.set.depth--; break;
                 case SDL_SCANCODE_RIGHTBRACKET: if (o.set.depth < SCN_MAX_DEPTH) o.set.depth++; break;
                 default: break;
@@ -519,7 +533,13 @@ int app_walk_main(int argc, char **argv)
         app_player_move(&player, rays, fwd, right, run, (float)dt);
         app_player_view(&player, (float)o.fov, &view);
 
-        char l0[96], l1[96], l2[96], l3[96], l4[128];
+        o.set.shadows = o.shadows && o.set.shading == RDR_SHADING_LIT;
+        // Lit and shadow polygons are classified on a thread of their own,
+        // started the first time shadows are wanted; until its first
+        // classification lands the world is drawn unshadowed.
+        if (o.set.shadows && !shadows && !(shadows = app_shadows_start(world, s, 1, true))) goto done;
+        if (o.set.shadows) app_shadows_update(shadows, &pose);
+        char l0[96], l1[96], l2[96], l3[96], l4[128], l5[128];
         rdr_overlay ov = { .count = 0 };
         if (overlay_on) {
             snprintf(l0, sizeof l0, "%.1f fps   %.2f ms/frame", fps_smooth, fps_smooth > 0 ? 1000.0 / fps_smooth : 0.0);
@@ -531,7 +551,14 @@ int app_walk_main(int argc, char **argv)
                      (double)player.feet[2], (double)player.yaw_deg);
             snprintf(l4, sizeof l4, "virtual objects: %u windows%s, regeneration latency %u frames %.0f ms",
                      st.vobj_windows, st.vobj_missing ? " (some pending)" : "", st.latency_frames, st.latency_ms);
-            ov = (rdr_overlay){ .lines = { l0, l1, l2, l3, l4 }, .count = 5 };
+            app_shadow_stats ss = { 0 };
+            app_shadows_stats(shadows, &ss);
+            if (!o.set.shadows) snprintf(l5, sizeof l5, "shadows off");
+            else if (!ss.classifications) snprintf(l5, sizeof l5, "shadows: classifying...");
+            else
+                snprintf(l5, sizeof l5, "shadows: %u pieces, classified in %.0f ms%s", ss.triangles, ss.total_ms,
+                         ss.pose_version != pose.version ? " (movers moved: updating)" : "");
+            ov = (rdr_overlay){ .lines = { l0, l1, l2, l3, l4, l5 }, .count = 6 };
         }
         uint32_t ww, wh;
         rdr_window_size(rw, &ww, &wh);
@@ -563,6 +590,8 @@ int app_walk_main(int argc, char **argv)
         }
         uint32_t vm = 0, fw, fh;
         bool vl = rdr_system_validation(sys, &vm);
+        app_shadow_stats shadow_st = { 0 };
+        app_shadows_stats(shadows, &shadow_st);
         rdr_window_size(rw, &fw, &fh);
         if (f) {
             fprintf(f,
@@ -572,12 +601,14 @@ int app_walk_main(int argc, char **argv)
                     "  \"regen_threads\": %u,\n  \"regen_results\": %ld,\n  \"regen_latency_ms\": %.3f,\n"
                     "  \"regen_latency_max_ms\": %.3f,\n  \"regen_latency_frames\": %.3f,\n"
                     "  \"frames_blocked_on_regen\": %ld,\n"
+                    "  \"shadow_classifications\": %u,\n  \"shadow_ms\": %.3f,\n"
                     "  \"validation_layer\": %s,\n  \"validation_messages\": %u,\n  \"device\": \"%s\"\n}\n",
                     frame, total_s, med > 0 ? 1000.0 / med : 0.0, med, p99, fw, fh,
                     (double)player.feet[0], (double)player.feet[1], (double)player.feet[2],
                     (double)player.yaw_deg, shots, st.portals_visible, vob_system_threads(vsys), landed,
                     landed ? latency_sum_ms / (double)landed : 0.0, latency_max_ms,
-                    landed ? latency_sum_frames / (double)landed : 0.0, blocked_frames, vl ? "true" : "false", vm,
+                    landed ? latency_sum_frames / (double)landed : 0.0, blocked_frames,
+                    shadow_st.classifications, shadow_st.total_ms, vl ? "true" : "false", vm,
                     rdr_system_device_name(sys));
             fclose(f);
         } else {
@@ -590,6 +621,7 @@ done:
     core_free(frame_ms);
     core_free(sc.ev);
     ray_world_destroy(rays);
+    app_shadows_stop(shadows);
     rdr_window_destroy(rw);
     rdr_world_destroy(world);
     vob_system_destroy(vsys);

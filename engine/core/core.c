@@ -214,6 +214,12 @@ uint64_t core_time_ns(void)
 
 double core_time_s(void) { return (double)core_time_ns() * 1e-9; }
 
+uint32_t core_cpu_count(void)
+{
+    long n = sysconf(_SC_NPROCESSORS_ONLN);
+    return n > 0 ? (uint32_t)n : 1u;
+}
+
 void core_sleep_ms(unsigned ms)
 {
     struct timespec ts = { .tv_sec = ms / 1000, .tv_nsec = (long)(ms % 1000) * 1000000L };

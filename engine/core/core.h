@@ -105,6 +105,7 @@ void core_path_join(const char *dir, const char *rel, char *out, size_t size);
 
 /* ---- time ------------------------------------------------------------------ */
 uint64_t core_time_ns(void); /* monotonic */
+uint32_t core_cpu_count(void); /* processors online, at least 1 */
 double core_time_s(void);
 void core_sleep_ms(unsigned ms);
 

@@ -33,6 +33,9 @@ typedef struct rdr_settings {
     rdr_shading shading;
     int depth;               /* max specular events, 0..SCN_MAX_DEPTH */
     vob_method vobj;         /* placement for curved portals (VOB_MIRAGE default) */
+    bool shadows;            /* lit: lights reach only the polygons (and virtual vertices) they
+                              * light; the world's geometry must carry its pieces
+                              * (rdr_world_set_geometry) for the world's own shadows */
 } rdr_settings;
 
 typedef struct rdr_stats {
@@ -60,6 +63,11 @@ typedef struct rdr_stats {
     uint32_t latency_frames;
     bool waited;               /* the render thread waited for regeneration (sync mode only) */
     double handoff_ms;         /* time spent handing requests over and taking results (locks) */
+    /* world geometry */
+    uint32_t world_triangles;  /* in the buffers drawn (shadow pieces when shadowed) */
+    bool shadowed;             /* the world carries lit/shadow pieces */
+    uint64_t shadow_pose;      /* the pose version they were classified at */
+    bool geometry_swapped;     /* new world geometry went in this frame */
 } rdr_stats;
 
 /* Where a world's virtual objects come from. */
@@ -97,6 +105,22 @@ int rdr_world_create(rdr_system *sys, const scn_scene *scene, rdr_world **out);
 void rdr_world_destroy(rdr_world *w);
 /* Connects the world to a source of virtual objects (which must outlive it). */
 void rdr_world_set_vobj(rdr_world *w, const rdr_vobj_desc *d);
+
+/* ---- world geometry, with shadows --------------------------------------------
+ * The world's triangles as the GPU draws them: the scene's own (what a world
+ * starts with: every light reaches everything), or its lit and shadow pieces
+ * from shd_compute, each carrying the lights that reach it (PAPER §1.3).
+ * Built on any thread, from a scene that outlives it; handed to a world,
+ * which swaps it in at the start of its next frame (the buffers it replaces
+ * are freed after their fence). */
+typedef struct rdr_geometry rdr_geometry;
+struct shd_mesh;
+/* m NULL: the scene's own triangles. Any thread. */
+rdr_geometry *rdr_geometry_build(const scn_scene *s, const struct shd_mesh *m);
+void rdr_geometry_free(rdr_geometry *g);
+/* Takes g; a pending geometry not yet drawn is dropped for it. */
+void rdr_world_set_geometry(rdr_world *w, rdr_geometry *g);
+bool rdr_world_geometry_pending(const rdr_world *w);
 
 /* ---- offscreen -------------------------------------------------------------
  * Renders width x height, supersampled aa x aa (box filter in linear light)

@@ -71,9 +71,18 @@ static void scissor(rec *r, rdr_rect rc)
                     &(VkRect2D){ { rc.x0, rc.y0 }, { (uint32_t)(rc.x1 - rc.x0), (uint32_t)(rc.y1 - rc.y0) } });
 }
 
+/* Draws the draw-order index range [first, first + count) of the scene: the
+ * pieces of its triangles when the world carries shadow pieces. */
 static void draw_range(rec *r, uint32_t pass, int32_t mover, uint32_t mode, uint32_t first,
                        uint32_t count)
 {
+    const uint32_t *fp = r->w->first_piece;
+    if (fp) {
+        uint32_t a = fp[first / 3], b = fp[(first + count) / 3];
+        first = a * 3;
+        count = (b - a) * 3;
+    }
+    if (!count) return;
     rdr_draw_pc pc = { pass, (uint32_t)(mover + 1), mode, 0 };
     vkCmdPushConstants(r->cmd, r->w->layout, VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT,
                        0, sizeof pc, &pc);
@@ -350,6 +359,7 @@ void rdr__record(rdr_world *w, rdr_slot *slot, gpu_frames *frames, VkCommandBuff
     memset(stats, 0, sizeof *stats);
     rec r = { .w = w, .slot = slot, .cmd = cmd, .t = t, .set = settings, .pose = pose, .stats = stats };
     r.pipes = rdr__pipes(w, t->color_format, settings->shading == RDR_SHADING_UNLIT);
+    rdr__geometry_swap(w, frames, stats);
 
     float *inst = slot->instances.mapped;
     glm_mat4_identity((vec4 *)inst);
@@ -361,6 +371,7 @@ void rdr__record(rdr_world *w, rdr_slot *slot, gpu_frames *frames, VkCommandBuff
     memcpy(fr->background, s->background, 3 * sizeof(float));
     uint32_t nl = CORE_MIN(s->light_count, (uint32_t)SH_MAX_LIGHTS);
     fr->counts[0] = nl;
+    fr->counts[1] = settings->shadows ? 1u : 0u;
     for (uint32_t i = 0; i < nl; i++) {
         memcpy(fr->lights[i].position, s->lights[i].position, 3 * sizeof(float));
         for (int k = 0; k < 3; k++) fr->lights[i].radiance[k] = s->lights[i].color[k] * s->lights[i].intensity;

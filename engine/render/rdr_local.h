@@ -22,14 +22,16 @@ _Static_assert(RDR_TREE_MAX == RDR_MAX_NODES, "tree size");
  * blends (the reference tracer does neither). */
 #define RDR_HDR_FORMAT VK_FORMAT_R16G16B16A16_SFLOAT
 
-/* The GPU vertex: a scene vertex plus its triangle's material. */
+/* The GPU vertex: a scene vertex plus its polygon's material and the lights
+ * that reach it (bit i of the 64-bit mask, low word first). */
 typedef struct rdr_vertex {
     float pos[3];
     float normal[3];
     float uv[2];
     uint32_t material;
+    uint32_t lights[2];
 } rdr_vertex;
-_Static_assert(sizeof(rdr_vertex) == 36, "rdr_vertex layout");
+_Static_assert(sizeof(rdr_vertex) == 44, "rdr_vertex layout");
 
 typedef struct rdr_draw_pc {
     uint32_t pass, instance, mode, pad;
@@ -92,6 +94,12 @@ struct rdr_world {
     rdr_system *sys;
     const scn_scene *scene;
     gpu_buffer vertices, indices, materials;
+    /* the world's triangles as drawn: the scene's, or its shadow pieces */
+    uint32_t *first_piece;     /* draw triangle -> first piece triangle; NULL: identity */
+    uint32_t geometry_tris;
+    uint64_t geometry_pose;
+    bool geometry_shadowed;
+    rdr_geometry *geometry_pending; /* swapped in at the next frame */
     gpu_image textures;        /* stored values, RGBA16 UNORM (unlit) */
     gpu_image textures_linear; /* decoded to linear, RGBA16 UNORM (lit) */
     VkSampler sampler;
@@ -137,6 +145,9 @@ typedef struct rdr_target {
 const rdr_pipes *rdr__pipes(rdr_world *w, VkFormat format, bool unlit);
 int rdr__slot_init(rdr_world *w, rdr_slot *s);
 void rdr__slot_deinit(rdr_world *w, rdr_slot *s);
+
+/* Swaps in a pending geometry (frames: where the replaced buffers wait). */
+void rdr__geometry_swap(rdr_world *w, gpu_frames *frames, rdr_stats *stats);
 
 /* rdr_draw.c: records the whole frame's rendering (begin..end rendering).
  * frames is the target's frames in flight (for retiring replaced buffers). */

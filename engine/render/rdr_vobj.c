@@ -120,7 +120,7 @@ static bool same_view(const vob_request *a, const vob_request *b)
 {
     if (a->portal != b->portal || a->x0 != b->x0 || a->y0 != b->y0 || a->x1 != b->x1 || a->y1 != b->y1 ||
         a->width != b->width || a->height != b->height || a->spacing != b->spacing || a->depth != b->depth ||
-        a->lit != b->lit || a->method != b->method || a->pose_version != b->pose_version)
+        a->lit != b->lit || a->shadows != b->shadows || a->method != b->method || a->pose_version != b->pose_version)
         return false;
     for (int k = 0; k < 3; k++)
         if (fabsf(a->eye[k] - b->eye[k]) > 1e-5f) return false;
@@ -161,6 +161,7 @@ void rdr__vo_request(rdr_world *w, const rdr_target *t, const scn_pose *pose, co
             .spacing = spacing,
             .depth = set->depth - (int)parent->level,
             .lit = set->shading == RDR_SHADING_LIT,
+            .shadows = set->shading == RDR_SHADING_LIT && set->shadows,
             .method = set->vobj,
         };
         memcpy(r.viewproj, parent->viewproj, sizeof r.viewproj);

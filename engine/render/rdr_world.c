@@ -5,6 +5,7 @@
 #include "core.h"
 #include "core_math.h"
 #include "rdr_local.h"
+#include "shd.h"
 
 #include "depth_far_frag.h"
 #include "overlay_frag.h"
@@ -49,48 +50,172 @@ bool rdr_system_validation(const rdr_system *sys, uint32_t *messages)
     return sys->dev->validation;
 }
 
-/* ---- geometry upload ------------------------------------------------------------- */
-typedef struct vkey_map {
-    uint64_t *keys;
-    uint32_t *vals;
-    uint32_t mask;
-} vkey_map;
+/* ---- world geometry ---------------------------------------------------------------- */
+/* GPU vertices are scene (or shadow-piece) vertices split by material and by
+ * the set of lights that reach their polygon, so that both travel as flat
+ * vertex attributes. */
+typedef struct vkey {
+    uint64_t lights;
+    uint32_t vertex, material;
+} vkey;
 
-/* GPU vertices are scene vertices split by material, so that the material
- * travels as a flat vertex attribute. */
-static void build_geometry(const scn_scene *s, rdr_vertex **out_v, uint32_t *out_vn, uint32_t **out_i)
+struct rdr_geometry {
+    rdr_vertex *vertices;
+    uint32_t vertex_count;
+    uint32_t *indices;         /* draw order: the pieces of draw triangle t together */
+    uint32_t tri_count;
+    uint32_t *first_piece;     /* NULL: one piece per scene triangle */
+    uint64_t pose_version;
+};
+
+static uint32_t vkey_hash(const vkey *k)
 {
-    uint32_t nidx = s->tri_count * 3;
+    uint64_t h = (k->lights * 0x9E3779B97F4A7C15ull) ^ (((uint64_t)k->material << 32) | k->vertex);
+    h *= 0xC2B2AE3D27D4EB4Full;
+    return (uint32_t)(h >> 32);
+}
+
+rdr_geometry *rdr_geometry_build(const scn_scene *s, const shd_mesh *m)
+{
+    uint32_t tris = m ? m->tri_count : s->tri_count;
+    uint32_t nidx = tris * 3;
     uint32_t size = 16;
     while (size < nidx * 2u) size <<= 1;
-    vkey_map map = { core_malloc(size * sizeof(uint64_t)), core_malloc(size * sizeof(uint32_t)), size - 1 };
-    memset(map.keys, 0xff, size * sizeof(uint64_t));
-    rdr_vertex *verts = core_malloc(nidx * sizeof *verts);
-    uint32_t *idx = core_malloc(nidx * sizeof *idx);
+    vkey *keys = core_malloc(size * sizeof *keys);
+    uint32_t *vals = core_malloc(size * sizeof *vals);
+    memset(vals, 0xff, size * sizeof *vals);
+    rdr_geometry *g = core_calloc(1, sizeof *g);
+    g->vertices = core_malloc((nidx ? nidx : 1) * sizeof *g->vertices);
+    g->indices = core_malloc((nidx ? nidx : 1) * sizeof *g->indices);
+    g->tri_count = tris;
     uint32_t nv = 0;
     for (uint32_t i = 0; i < nidx; i++) {
-        uint32_t v = s->draw_indices[i];
-        uint32_t mat = s->tri_material[s->draw_tri[i / 3]];
-        uint64_t key = ((uint64_t)mat << 32) | v;
-        uint32_t h = (uint32_t)((key * 0x9E3779B97F4A7C15ull) >> 32) & map.mask;
-        while (map.keys[h] != key && map.keys[h] != UINT64_MAX) h = (h + 1) & map.mask;
-        if (map.keys[h] == UINT64_MAX) {
-            map.keys[h] = key;
-            map.vals[h] = nv;
-            const scn_vertex *sv = &s->vertices[v];
-            rdr_vertex *g = &verts[nv++];
-            memcpy(g->pos, sv->pos, sizeof g->pos);
-            memcpy(g->normal, sv->normal, sizeof g->normal);
-            memcpy(g->uv, sv->uv, sizeof g->uv);
-            g->material = mat;
+        const scn_vertex *sv;
+        vkey key;
+        if (m) {
+            key = (vkey){ m->tri_lights[i / 3], m->indices[i], s->tri_material[m->tri_source[i / 3]] };
+            sv = &m->vertices[key.vertex];
+        } else {
+            key = (vkey){ ~0ull, s->draw_indices[i], s->tri_material[s->draw_tri[i / 3]] };
+            sv = &s->vertices[key.vertex];
         }
-        idx[i] = map.vals[h];
+        uint32_t h = vkey_hash(&key) & (size - 1);
+        while (vals[h] != UINT32_MAX && memcmp(&keys[h], &key, sizeof key) != 0) h = (h + 1) & (size - 1);
+        if (vals[h] == UINT32_MAX) {
+            keys[h] = key;
+            vals[h] = nv;
+            rdr_vertex *v = &g->vertices[nv++];
+            memcpy(v->pos, sv->pos, sizeof v->pos);
+            memcpy(v->normal, sv->normal, sizeof v->normal);
+            memcpy(v->uv, sv->uv, sizeof v->uv);
+            v->material = key.material;
+            v->lights[0] = (uint32_t)key.lights;
+            v->lights[1] = (uint32_t)(key.lights >> 32);
+        }
+        g->indices[i] = vals[h];
     }
-    core_free(map.keys);
-    core_free(map.vals);
-    *out_v = verts;
-    *out_vn = nv;
-    *out_i = idx;
+    core_free(keys);
+    core_free(vals);
+    g->vertex_count = nv;
+    if (m) {
+        g->first_piece = core_malloc((s->tri_count + 1) * sizeof *g->first_piece);
+        memcpy(g->first_piece, m->first_piece, (s->tri_count + 1) * sizeof *g->first_piece);
+        g->pose_version = m->pose_version;
+    }
+    return g;
+}
+
+void rdr_geometry_free(rdr_geometry *g)
+{
+    if (!g) return;
+    core_free(g->vertices);
+    core_free(g->indices);
+    core_free(g->first_piece);
+    core_free(g);
+}
+
+void rdr_world_set_geometry(rdr_world *w, rdr_geometry *g)
+{
+    rdr_geometry_free(w->geometry_pending); // never drawn: a newer one replaces it
+    w->geometry_pending = g;
+}
+
+bool rdr_world_geometry_pending(const rdr_world *w) { return w->geometry_pending != NULL; }
+
+static void destroy_geometry_buffers(gpu_device *dev, void *object)
+{
+    gpu_buffer *b = object;
+    gpu_buffer_destroy(dev, &b[0]);
+    gpu_buffer_destroy(dev, &b[1]);
+    core_free(b);
+}
+
+/* Buffers for g: device-local through a staging upload when nothing is in
+ * flight yet (world creation), host-visible otherwise, so that a swap never
+ * waits on the queue. */
+static int geometry_buffers(gpu_device *dev, const rdr_geometry *g, bool staged, gpu_buffer out[2])
+{
+    VkDeviceSize vb = (VkDeviceSize)(g->vertex_count ? g->vertex_count : 1) * sizeof(rdr_vertex);
+    VkDeviceSize ib = (VkDeviceSize)(g->tri_count ? g->tri_count : 1) * 3 * sizeof(uint32_t);
+    gpu_mem mem = staged ? GPU_MEM_DEVICE : GPU_MEM_HOST;
+    memset(out, 0, 2 * sizeof *out);
+    int err = gpu_buffer_create(dev, vb, VK_BUFFER_USAGE_VERTEX_BUFFER_BIT, mem, &out[0]);
+    if (!err) err = gpu_buffer_create(dev, ib, VK_BUFFER_USAGE_INDEX_BUFFER_BIT, mem, &out[1]);
+    if (!err && staged) {
+        if (g->vertex_count) err = gpu_buffer_upload(dev, &out[0], g->vertices, g->vertex_count * sizeof(rdr_vertex));
+        if (!err && g->tri_count) err = gpu_buffer_upload(dev, &out[1], g->indices, (VkDeviceSize)g->tri_count * 3 * sizeof(uint32_t));
+    } else if (!err) {
+        memcpy(out[0].mapped, g->vertices, g->vertex_count * sizeof(rdr_vertex));
+        memcpy(out[1].mapped, g->indices, (size_t)g->tri_count * 3 * sizeof(uint32_t));
+    }
+    if (err) {
+        gpu_buffer_destroy(dev, &out[0]);
+        gpu_buffer_destroy(dev, &out[1]);
+    }
+    return err;
+}
+
+/* Makes g the world's geometry (takes it). frames: where the replaced
+ * buffers wait for their fence (NULL at creation). */
+static int geometry_install(rdr_world *w, rdr_geometry *g, gpu_frames *frames)
+{
+    gpu_buffer nb[2];
+    int err = geometry_buffers(w->sys->dev, g, frames == NULL, nb);
+    if (err) {
+        rdr_geometry_free(g);
+        return err;
+    }
+    if (w->vertices.buffer) {
+        gpu_buffer *old = core_malloc(2 * sizeof *old);
+        old[0] = w->vertices;
+        old[1] = w->indices;
+        if (frames) gpu_frames_retire(frames, destroy_geometry_buffers, old);
+        else destroy_geometry_buffers(w->sys->dev, old);
+    }
+    w->vertices = nb[0];
+    w->indices = nb[1];
+    core_free(w->first_piece);
+    w->first_piece = g->first_piece;
+    g->first_piece = NULL;
+    w->geometry_tris = g->tri_count;
+    w->geometry_pose = g->pose_version;
+    w->geometry_shadowed = w->first_piece != NULL;
+    rdr_geometry_free(g);
+    return CORE_OK;
+}
+
+void rdr__geometry_swap(rdr_world *w, gpu_frames *frames, rdr_stats *stats)
+{
+    if (w->geometry_pending) {
+        rdr_geometry *g = w->geometry_pending;
+        w->geometry_pending = NULL;
+        uint64_t t0 = core_time_ns();
+        if (geometry_install(w, g, frames) == CORE_OK) stats->geometry_swapped = true;
+        stats->upload_ms += (double)(core_time_ns() - t0) * 1e-6;
+    }
+    stats->world_triangles = w->geometry_tris;
+    stats->shadowed = w->geometry_shadowed;
+    stats->shadow_pose = w->geometry_pose;
 }
 
 /* Curved mirrors and all glass: drawn through virtual objects. */
@@ -148,18 +273,7 @@ int rdr_world_create(rdr_system *sys, const scn_scene *scene, rdr_world **out)
     w->scene = scene;
     w->tree = core_malloc(sizeof *w->tree);
 
-    rdr_vertex *verts;
-    uint32_t nv, *idx;
-    build_geometry(scene, &verts, &nv, &idx);
-    int err = gpu_buffer_create(dev, (VkDeviceSize)nv * sizeof *verts, VK_BUFFER_USAGE_VERTEX_BUFFER_BIT,
-                                GPU_MEM_DEVICE, &w->vertices);
-    if (!err) err = gpu_buffer_upload(dev, &w->vertices, verts, (VkDeviceSize)nv * sizeof *verts);
-    if (!err)
-        err = gpu_buffer_create(dev, (VkDeviceSize)scene->tri_count * 3 * sizeof(uint32_t),
-                                VK_BUFFER_USAGE_INDEX_BUFFER_BIT, GPU_MEM_DEVICE, &w->indices);
-    if (!err) err = gpu_buffer_upload(dev, &w->indices, idx, (VkDeviceSize)scene->tri_count * 3 * sizeof(uint32_t));
-    core_free(verts);
-    core_free(idx);
+    int err = geometry_install(w, rdr_geometry_build(scene, NULL), NULL);
 
     // One material past the level's: the background, for rays that leave it.
     sh_material *mats = core_calloc(scene->material_count + 1, sizeof *mats);
@@ -304,6 +418,8 @@ void rdr_world_destroy(rdr_world *w)
     gpu_buffer_destroy(dev, &w->materials);
     gpu_buffer_destroy(dev, &w->indices);
     gpu_buffer_destroy(dev, &w->vertices);
+    core_free(w->first_piece);
+    rdr_geometry_free(w->geometry_pending);
     core_free(w->mirrors);
     core_free(w->mirror_tris);
     core_free(w->mirror_of_portal);
@@ -360,13 +476,14 @@ static VkPipeline make_pipeline(rdr_world *w, VkFormat format, bool unlit, const
           .module = ps->overlay ? w->fs_overlay : ps->far_shader ? w->fs_far : ps->vobj ? w->fs_vobj : w->fs,
           .pName = "main", .pSpecializationInfo = (ps->overlay || ps->far_shader) ? NULL : &spec },
     };
-    VkVertexInputAttributeDescription scene_attrs[4] = {
+    VkVertexInputAttributeDescription scene_attrs[5] = {
         { 0, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(rdr_vertex, pos) },
         { 1, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(rdr_vertex, normal) },
         { 2, 0, VK_FORMAT_R32G32_SFLOAT, offsetof(rdr_vertex, uv) },
         { 3, 0, VK_FORMAT_R32_UINT, offsetof(rdr_vertex, material) },
+        { 4, 0, VK_FORMAT_R32G32_UINT, offsetof(rdr_vertex, lights) },
     };
-    VkVertexInputAttributeDescription vobj_attrs[8] = {
+    VkVertexInputAttributeDescription vobj_attrs[9] = {
         { 0, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(vob_vertex, vpos) },
         { 1, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(vob_vertex, rpos) },
         { 2, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(vob_vertex, normal) },
@@ -375,6 +492,7 @@ static VkPipeline make_pipeline(rdr_world *w, VkFormat format, bool unlit, const
         { 5, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(vob_vertex, to_viewer) },
         { 6, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(vob_vertex, weight) },
         { 7, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(vob_vertex, add) },
+        { 8, 0, VK_FORMAT_R32G32_UINT, offsetof(vob_vertex, lights) },
     };
     VkVertexInputAttributeDescription overlay_attrs[2] = {
         { 0, 0, VK_FORMAT_R32G32_SFLOAT, 0 },
@@ -386,7 +504,7 @@ static VkPipeline make_pipeline(rdr_world *w, VkFormat format, bool unlit, const
         .pVertexBindingDescriptions = &(VkVertexInputBindingDescription){
             0, ps->overlay ? 12u : ps->vobj ? (uint32_t)sizeof(vob_vertex) : (uint32_t)sizeof(rdr_vertex),
             VK_VERTEX_INPUT_RATE_VERTEX },
-        .vertexAttributeDescriptionCount = ps->overlay ? 2 : ps->vobj ? 8 : 4,
+        .vertexAttributeDescriptionCount = ps->overlay ? 2 : ps->vobj ? 9 : 5,
         .pVertexAttributeDescriptions = ps->overlay ? overlay_attrs : ps->vobj ? vobj_attrs : scene_attrs,
     };
     VkStencilOpState st = {

@@ -31,8 +31,8 @@ typedef struct bvh {
     const float (*lo)[3], (*hi)[3];
 } bvh;
 
-static const bvh *g_sort_bvh;
-static int g_sort_axis;
+static _Thread_local const bvh *g_sort_bvh;
+static _Thread_local int g_sort_axis;
 
 static int cmp_centroid(const void *a, const void *b)
 {
@@ -42,7 +42,7 @@ static int cmp_centroid(const void *a, const void *b)
     return ca < cb ? -1 : ca > cb;
 }
 
-/* Not reentrant (qsort's comparator reads g_sort_*): build on one thread. */
+/* One build at a time per thread (qsort's comparator reads g_sort_*). */
 static uint32_t bvh_build(bvh *b, uint32_t first, uint32_t count)
 {
     uint32_t idx = b->node_count;
@@ -183,8 +183,9 @@ static bool project_segment(const frame2d *f, const double l[3], double dl, cons
     double s = dl > 0 ? 1.0 : -1.0;
     double da = s * (dot3(f->n, a) + f->d), db = s * (dot3(f->n, b) + f->d), top = s * dl;
     double t0 = 0, t1 = 1;
-    // keep PLANE_EPS < dist < top - PLANE_EPS along a + t (b - a)
-    const double lim[2] = { PLANE_EPS, top - PLANE_EPS };
+    // keep -PLANE_EPS < dist < top - PLANE_EPS along a + t (b - a): an edge lying
+    // in the plane (an occluder standing on the receiver) casts its shadow from there
+    const double lim[2] = { -PLANE_EPS, top - PLANE_EPS };
     for (int k = 0; k < 2; k++) {
         double fa = k == 0 ? da - lim[0] : lim[1] - da, fb = k == 0 ? db - lim[0] : lim[1] - db;
         if (fa < 0 && fb < 0) return false;
@@ -214,7 +215,6 @@ static bool split_by_segment(const poly *p, const double s0[2], const double s1[
     b /= nrm;
     c /= nrm;
     double tol = 1e-9 * sqrt(area) + 1e-12;
-    if (p->n >= MAX_POLY - 1) return false; // as finely cut as a piece gets
     bool pos = false, neg = false;
     for (int i = 0; i < p->n; i++) {
         double d = a * p->x[i] + b * p->y[i] + c;
@@ -300,6 +300,23 @@ static void split_all(const cutter *c, const poly *p, uint64_t lights, uint32_t 
         if (out->n >= MAX_PIECES) {
             (*c->capped)++;
             break;
+        }
+        if (p->n >= MAX_POLY - 1) {
+            // A piece as many-sided as a piece gets (it follows a round
+            // shadow): halve it along a diagonal and go on cutting both.
+            poly l = { .n = 0 }, r = { .n = 0 };
+            int h = p->n / 2;
+            for (int i = 0; i <= h; i++) {
+                l.x[l.n] = p->x[i];
+                l.y[l.n++] = p->y[i];
+            }
+            for (int i = h; i <= p->n; i++) {
+                r.x[r.n] = p->x[i % p->n];
+                r.y[r.n++] = p->y[i % p->n];
+            }
+            split_all(c, &l, lights, q, out);
+            split_all(c, &r, lights, q, out);
+            return;
         }
         poly l, r;
         double t0, t1;
@@ -432,6 +449,7 @@ typedef struct shared {
     receiver *rc;
     const silhouettes *sil;    /* per light */
     const int8_t *facing;      /* per light, per triangle: the light's side, 0 in the plane */
+    const bvh *tris;           /* over every triangle's box */
     const ray_world *rays;
     uint32_t nt, nl;
 } shared;
@@ -442,7 +460,76 @@ typedef struct scratch {
     size_t cand_cap;
     double (*segs)[2][2];
     size_t segs_cap;
+    /* where other triangles pierce the current receiver (same for every light) */
+    uint32_t cross_for;        /* receiver + 1, 0 none */
+    double (*cross)[2][2];
+    uint32_t cross_count;
+    size_t cross_cap;
 } scratch;
+
+/* The lines along which other triangles pass through receiver t, in its
+ * frame: an occluder that pierces the receiver (a frame set into a wall, a
+ * post sunk into a floor) casts its shadow from there, and no silhouette
+ * edge in front of the receiver marks it. */
+static void crossings(const shared *sh, scratch *ws, uint32_t t)
+{
+    if (ws->cross_for == t + 1) return;
+    ws->cross_for = t + 1;
+    ws->cross_count = 0;
+    const receiver *r = &sh->rc[t];
+    // The receiver's prism: a thin slab about its plane, walled by its edges.
+    double planes[5][4];
+    for (int k = 0; k < 3; k++) {
+        planes[0][k] = r->f.n[k];
+        planes[1][k] = -r->f.n[k];
+    }
+    planes[0][3] = r->f.d + 1e-4;
+    planes[1][3] = -r->f.d + 1e-4;
+    for (int e = 0; e < 3; e++) {
+        const double *pa = sh->tri[t][e], *pb = sh->tri[t][(e + 1) % 3], *pc = sh->tri[t][(e + 2) % 3];
+        double ed[3] = { pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2] };
+        double pn[3] = { r->f.n[1] * ed[2] - r->f.n[2] * ed[1], r->f.n[2] * ed[0] - r->f.n[0] * ed[2],
+                         r->f.n[0] * ed[1] - r->f.n[1] * ed[0] };
+        double pl = sqrt(dot3(pn, pn));
+        if (pl <= 0) return;
+        for (int k = 0; k < 3; k++) pn[k] /= pl;
+        double pd = -dot3(pn, pa);
+        if (dot3(pn, pc) + pd < 0) {
+            for (int k = 0; k < 3; k++) pn[k] = -pn[k];
+            pd = -pd;
+        }
+        memcpy(planes[2 + e], pn, sizeof pn);
+        planes[2 + e][3] = pd + 1e-4;
+    }
+    uint32_t nc = 0;
+    bvh_query(sh->tris, 0, (const double (*)[4])planes, 5, &ws->cand, &nc, &ws->cand_cap);
+    for (uint32_t k = 0; k < nc; k++) {
+        uint32_t o = ws->cand[k];
+        if (o == t) continue;
+        double d[3];
+        int below = 0, above = 0;
+        for (int c = 0; c < 3; c++) {
+            d[c] = dot3(r->f.n, sh->tri[o][c]) + r->f.d;
+            below += d[c] < -PLANE_EPS;
+            above += d[c] > PLANE_EPS;
+        }
+        if (!below || !above) continue; // touching or beside the plane: its edges do the cutting
+        double q[2][3];
+        int nq = 0;
+        for (int c = 0; c < 3 && nq < 2; c++) {
+            int c2 = (c + 1) % 3;
+            if ((d[c] < 0) == (d[c2] < 0)) continue;
+            double u = d[c] / (d[c] - d[c2]);
+            for (int j = 0; j < 3; j++) q[nq][j] = sh->tri[o][c][j] + u * (sh->tri[o][c2][j] - sh->tri[o][c][j]);
+            nq++;
+        }
+        if (nq < 2) continue;
+        ws->cross = core_grow(ws->cross, sizeof *ws->cross, ws->cross_count + 1, &ws->cross_cap);
+        to2d(&r->f, q[0], &ws->cross[ws->cross_count][0][0], &ws->cross[ws->cross_count][0][1]);
+        to2d(&r->f, q[1], &ws->cross[ws->cross_count][1][0], &ws->cross[ws->cross_count][1][1]);
+        ws->cross_count++;
+    }
+}
 
 /* Light li on receiver t: cut its pieces along the shadow edges, ask about each. */
 static void classify(const shared *sh, scratch *ws, uint32_t t, uint32_t li, shd_stats *st)
@@ -489,6 +576,10 @@ static void classify(const shared *sh, scratch *ws, uint32_t t, uint32_t li, shd
                 const double (*e)[3] = (const double (*)[3])sil->seg[ws->cand[k]];
                 if (project_segment(&r->f, L, dl, e[0], e[1], ws->segs[ns])) ns++;
             }
+            crossings(sh, ws, t);
+            ws->segs = core_grow(ws->segs, sizeof *ws->segs, ns + ws->cross_count + 1, &ws->segs_cap);
+            memcpy(ws->segs[ns], ws->cross, ws->cross_count * sizeof *ws->cross);
+            ns += ws->cross_count;
             // Split the pieces along them, then ask the light about each piece.
             pieces cur = { 0 };
             cutter cut = { .rays = sh->rays, .f = &r->f, .light = { Lf[0], Lf[1], Lf[2] }, .side = sgn, .area = r->area,
@@ -544,6 +635,7 @@ static int classify_some(void *arg)
         for (uint32_t li = 0; li < j->sh->nl; li++) classify(j->sh, &ws, t, li, &j->st);
     core_free(ws.cand);
     core_free(ws.segs);
+    core_free(ws.cross);
     return 0;
 }
 
@@ -678,8 +770,19 @@ int shd_compute(const scn_scene *s, const scn_pose *pose, const ray_world *rays,
         if (sl->count) bvh_build(&sl->bb, 0, sl->count);
         st.silhouette_edges += sl->count;
     }
-    shared sh = { .s = s, .tri = (const double (*)[3][3])tri, .rc = rc, .sil = sil, .facing = facing, .rays = rays,
-                  .nt = nt, .nl = nl };
+    // Every triangle's box, for the lines where triangles pierce a receiver.
+    float (*tlo)[3] = core_malloc((nt ? nt : 1) * sizeof *tlo), (*thi)[3] = core_malloc((nt ? nt : 1) * sizeof *thi);
+    for (uint32_t t = 0; t < nt; t++)
+        for (int k = 0; k < 3; k++) {
+            tlo[t][k] = (float)fmin(tri[t][0][k], fmin(tri[t][1][k], tri[t][2][k])) - 1e-4f;
+            thi[t][k] = (float)fmax(tri[t][0][k], fmax(tri[t][1][k], tri[t][2][k])) + 1e-4f;
+        }
+    bvh tb = { .lo = (const float (*)[3])tlo, .hi = (const float (*)[3])thi };
+    tb.order = core_malloc((nt ? nt : 1) * sizeof(uint32_t));
+    for (uint32_t t = 0; t < nt; t++) tb.order[t] = t;
+    if (nt) bvh_build(&tb, 0, nt);
+    shared sh = { .s = s, .tri = (const double (*)[3][3])tri, .rc = rc, .sil = sil, .facing = facing, .tris = &tb,
+                  .rays = rays, .nt = nt, .nl = nl };
     uint32_t threads = threads_wanted ? threads_wanted : 1;
     threads = CORE_CLAMP(threads, 1u, 64u);
     job jobs[64];
@@ -706,6 +809,9 @@ int shd_compute(const scn_scene *s, const scn_pose *pose, const ray_world *rays,
         core_free(sil[li].hi);
     }
     core_free(sil);
+    bvh_free(&tb);
+    core_free(tlo);
+    core_free(thi);
     core_free(facing);
     core_free(group_count);
     core_free(edge_first);

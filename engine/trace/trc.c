@@ -12,6 +12,8 @@
 
 static _Thread_local uint64_t t_rays; /* rays cast by this thread */
 
+uint64_t trc_thread_rays(void) { return t_rays; }
+
 /* ---- surfaces ------------------------------------------------------------------ */
 bool trc_hit(const trc_ctx *c, const float org[3], const float dir[3], float tmin, float tmax, trc_surface *out)
 {
@@ -94,6 +96,26 @@ static bool light_visible(const trc_ctx *c, const float p[3], const float side_n
     glm_vec3_scale(d, 1.0f / dist, d);
     t_rays++;
     return !ray_occluded(c->rays, org, d, 0.0f, dist - TRC_EPS);
+}
+
+uint64_t trc_reaches(const trc_ctx *c, const trc_surface *s, const float to_viewer[3])
+{
+    if (!c->lit || !c->shadows) return ~0ull;
+    const scn_scene *sc = c->scene;
+    vec3 N, side;
+    glm_vec3_copy((float *)s->ns, N);
+    if (glm_vec3_dot(N, (float *)to_viewer) < 0) glm_vec3_negate(N);
+    glm_vec3_copy((float *)s->ng, side);
+    if (glm_vec3_dot(side, (float *)to_viewer) < 0) glm_vec3_negate(side);
+    uint64_t mask = ~0ull;
+    uint32_t nl = CORE_MIN(sc->light_count, 64u);
+    for (uint32_t i = 0; i < nl; i++) {
+        vec3 Lv;
+        glm_vec3_sub((float *)sc->lights[i].position, (float *)s->pos, Lv);
+        if (glm_vec3_dot(N, Lv) <= 0) continue;
+        if (!light_visible(c, s->pos, side, sc->lights[i].position)) mask &= ~(1ull << i);
+    }
+    return mask;
 }
 
 void trc_shade(const trc_ctx *c, const trc_surface *s, const float to_viewer[3], float out[3])
@@ -409,10 +431,7 @@ int trc_render(const trc_ctx *c, const scn_view *v, const trc_image_desc *d, trc
 {
     uint64_t t0 = core_time_ns();
     uint32_t threads = d->threads;
-    if (!threads) {
-        long n = sysconf(_SC_NPROCESSORS_ONLN);
-        threads = n > 0 ? (uint32_t)n : 1;
-    }
+    if (!threads) threads = core_cpu_count();
     threads = CORE_CLAMP(threads, 1u, 64u);
     render_job jobs[64];
     thrd_t th[64];

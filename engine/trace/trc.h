@@ -59,6 +59,14 @@ void trc_texture(const scn_scene *s, int layer, float u, float v, bool srgb, flo
  * surface): the full diffuse model for diffuse materials, and a portal's own
  * shading (no highlight) for mirrors and glass. */
 void trc_shade(const trc_ctx *c, const trc_surface *s, const float to_viewer[3], float out[3]);
+/* The lights that reach a surface seen from `to_viewer`, as trc_shade's
+ * shadow rays decide: bit i for light i (the first 64). Every bit is set
+ * when the context is unlit or has no shadows, and for lights behind the
+ * surface (which shade nothing there either). */
+/* Rays cast on the calling thread so far (trc_hit and shadow rays), for counts
+ * taken as a difference. */
+uint64_t trc_thread_rays(void);
+uint64_t trc_reaches(const trc_ctx *c, const trc_surface *s, const float to_viewer[3]);
 
 /* ---- specular events ---------------------------------------------------------- */
 typedef struct trc_bounce {

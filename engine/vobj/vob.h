@@ -73,6 +73,7 @@ typedef struct vob_request {
     uint32_t spacing;             /* pixels between grid rays (>= 1) */
     int32_t depth;                /* specular events allowed, the portal's own included */
     bool lit;                     /* lit weights (Fresnel) or unlit (Tf only) */
+    bool shadows;                 /* lit only: shadow rays decide which lights reach each hit */
     vob_method method;
     vob_layer layer;
 } vob_request;
@@ -93,7 +94,7 @@ typedef enum vob_status {
 typedef struct vob_hit {
     uint8_t status;
     uint8_t events;               /* specular events along the path */
-    uint16_t pad;
+    uint16_t rays;                /* ray casts it took: eye, bounces, shadow and Fresnel branches */
     uint32_t tri;                 /* the receiver triangle (loaded order) */
     uint32_t material;
     uint32_t signature;           /* hash of the path's sequence of portals and events */
@@ -106,6 +107,7 @@ typedef struct vob_hit {
     float to_viewer[3];           /* unit, from the receiver back along the last segment */
     float weight[3];              /* what the receiver's shading is multiplied by */
     float add[3];                 /* the own colours of the mirrors passed (linear) */
+    uint64_t lights;              /* bit i: light i reaches the receiver point (all set without shadows) */
 } vob_hit;
 
 #define VOB_TILE_RAYS ((VOB_TILE + 1) * (VOB_TILE + 1))
@@ -137,6 +139,7 @@ struct vob_vertex {
     float to_viewer[3];
     float weight[3];
     float add[3];
+    uint32_t lights[2];           /* vob_hit.lights, low word first */
 };
 
 typedef struct vob_result {

@@ -6,6 +6,7 @@
  * is torn when its corners differ in status (portal missed, surface, sky),
  * in the path they took (signature), in the receiving object or material,
  * when their path lengths jump, when the receiver's normal turns sharply,
+ * when a different set of lights reaches them (a shadow edge),
  * or when the receiver-space winding of its two triangles disagrees (a fold
  * of a concave mirror, where one receiver point has several images). A torn
  * cell becomes four quadrants, each carrying the ray of its own corner (or
@@ -61,6 +62,8 @@ static void vertex_of(const vob_request *r, const vob_hit *h, const float dir[3]
     memcpy(out->to_viewer, h->to_viewer, sizeof out->to_viewer);
     memcpy(out->weight, h->weight, sizeof out->weight);
     memcpy(out->add, h->add, sizeof out->add);
+    out->lights[0] = (uint32_t)h->lights;
+    out->lights[1] = (uint32_t)(h->lights >> 32);
 }
 
 static bool vertex_ok(const vob_vertex *v)
@@ -83,6 +86,7 @@ static bool same_sheet(const vob_scene_info *si, const vob_hit *a, const vob_hit
 {
     if (a->status != b->status || a->signature != b->signature) return false;
     if (a->status == VOB_BACKGROUND) return true;
+    if (a->lights != b->lights) return false; // a shadow edge runs through: refined to the pixel
     if (a->material != b->material || si->tri_object[a->tri] != si->tri_object[b->tri]) return false;
     float lo = fminf(a->length, b->length), hi = fmaxf(a->length, b->length);
     if (hi - lo > DEPTH_JUMP * lo) return false;

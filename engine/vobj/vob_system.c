@@ -136,10 +136,7 @@ int vob_system_create(const scn_scene *s, const vob_system_desc *d, vob_system *
         v->queue[i].matrix = core_calloc(s->mover_count ? s->mover_count : 1, sizeof(float) * 16);
     v->results = core_queue_create(v->queue_cap * 2 + 2);
     uint32_t n = d ? d->threads : 0;
-    if (!n) {
-        long cores = sysconf(_SC_NPROCESSORS_ONLN);
-        n = cores > 1 ? (uint32_t)cores - 1 : 1;
-    }
+    if (!n) n = core_cpu_count() > 1 ? core_cpu_count() - 1 : 1;
     v->thread_count = CORE_MIN(n, 64u);
     v->threads = core_calloc(v->thread_count, sizeof *v->threads);
     for (uint32_t i = 0; i < v->thread_count; i++)

@@ -69,6 +69,8 @@ static void trace(const vob_ctx *c, const trc_ctx *tc, const vob_request *r, con
                   float tnear, vob_hit *out)
 {
     memset(out, 0, sizeof *out);
+    uint64_t rays0 = trc_thread_rays();
+    out->lights = ~0ull;
     memcpy(out->dir, dir0, sizeof out->dir);
     out->weight[0] = out->weight[1] = out->weight[2] = 1.0f;
     const scn_scene *s = c->scene;
@@ -79,6 +81,7 @@ static void trace(const vob_ctx *c, const trc_ctx *tc, const vob_request *r, con
     for (;;) {
         if (!trc_hit(tc, r->eye, dir0, t0, TRC_FAR, &cur)) {
             out->status = VOB_OUTSIDE;
+            out->rays = (uint16_t)CORE_MIN(trc_thread_rays() - rays0, 65535u);
             return;
         }
         if (cur.t < tnear && s->materials[cur.material].kind == SCN_MAT_DIFFUSE) {
@@ -89,6 +92,7 @@ static void trace(const vob_ctx *c, const trc_ctx *tc, const vob_request *r, con
     }
     if (c->tri_portal[cur.tri] != r->portal + 1) {
         out->status = VOB_OUTSIDE;
+        out->rays = (uint16_t)CORE_MIN(trc_thread_rays() - rays0, 65535u);
         return;
     }
     float length = cur.t, d[3];
@@ -104,6 +108,8 @@ static void trace(const vob_ctx *c, const trc_ctx *tc, const vob_request *r, con
                 for (int k = 0; k < 3; k++) out->weight[k] *= m->kind == SCN_MAT_MIRROR ? 1.0f - m->ks[k] : 0.0f;
             }
             out->status = VOB_SURFACE;
+            float tv[3] = { -d[0], -d[1], -d[2] };
+            out->lights = trc_reaches(tc, &cur, tv);
             out->tri = cur.tri;
             out->material = cur.material;
             memcpy(out->pos, cur.pos, sizeof out->pos);
@@ -158,6 +164,7 @@ static void trace(const vob_ctx *c, const trc_ctx *tc, const vob_request *r, con
         length += cur.t;
     }
     out->events = (uint8_t)events;
+    out->rays = (uint16_t)CORE_MIN(trc_thread_rays() - rays0, 65535u);
     out->signature = sig;
     out->length = length;
     for (int k = 0; k < 3; k++) out->to_viewer[k] = -d[k];
@@ -197,7 +204,7 @@ static void viewproj_inverse(const vob_request *r, mat4 inv)
 
 static trc_ctx trace_ctx(const vob_ctx *c, const vob_request *r)
 {
-    return (trc_ctx){ .scene = c->scene, .rays = c->rays, .pose = c->pose, .lit = r->lit, .shadows = false,
+    return (trc_ctx){ .scene = c->scene, .rays = c->rays, .pose = c->pose, .lit = r->lit, .shadows = r->lit && r->shadows,
                       .max_depth = r->depth };
 }
 
@@ -209,7 +216,7 @@ void vob_trace_ray(const vob_ctx *c, const vob_request *r, float px, float py, v
     primary(r, inv, px, py, dir, &tmin, &tnear);
     trc_ctx tc = trace_ctx(c, r);
     trace(c, &tc, r, dir, tmin, tnear, out);
-    if (rays) *rays += 1 + out->events;
+    if (rays) *rays += out->rays;
 }
 
 void vob_trace_tile(const vob_ctx *c, const vob_request *r, uint32_t index, vob_tile *out)
@@ -237,7 +244,7 @@ void vob_trace_tile(const vob_ctx *c, const vob_request *r, uint32_t index, vob_
             float dir[3], tmin, tnear;
             primary(r, inv, px, py, dir, &tmin, &tnear);
             trace(c, &tc, r, dir, tmin, tnear, h);
-            out->rays += 1 + h->events;
+            out->rays += h->rays;
         }
     if (r->method == VOB_MIRAGE) vob__tile_mesh(c, r, (float *)inv, out);
 }
@@ -250,7 +257,7 @@ void vob__trace_at(const vob_ctx *c, const vob_request *r, const float inv[16], 
     float dir[3], tmin, tnear;
     primary(r, (vec4 *)inv, px, py, dir, &tmin, &tnear);
     trace(c, &tc, r, dir, tmin, tnear, out);
-    *rays += 1 + out->events;
+    *rays += out->rays;
 }
 
 void vob__direction(const vob_request *r, const float inv[16], float px, float py, float dir[3])

@@ -54,7 +54,7 @@ struct sh_light {
 struct sh_frame {
     SH_VEC4(ambient);     /* rgb */
     SH_VEC4(background);  /* rgb, linear (lit) or as stored (unlit) */
-    SH_UVEC4(counts);     /* x = light count */
+    SH_UVEC4(counts);     /* x = light count, y = 1: shadows (polygon light masks apply) */
     sh_light lights[SH_MAX_LIGHTS];
 };
 

@@ -22,8 +22,17 @@ vec3 mirage_albedo(sh_material m, vec2 uv)
     return kd;
 }
 
-// The colour a surface shows by itself towards V (unit, from the surface).
-vec3 mirage_shade(sh_material m, vec3 kd, vec3 P, vec3 normal, vec3 V)
+// Whether light i reaches the surface: bit i of the mask its polygon or
+// virtual vertex carries (the paper's lit/shadow classification, engine/shadow).
+float mirage_reaches(uvec2 lights, uint i)
+{
+    if (frame.counts.y == 0u) return 1.0;
+    return float(bitfieldExtract(lights[i >> 5u], int(i & 31u), 1));
+}
+
+// The colour a surface shows by itself towards V (unit, from the surface);
+// lights not in the mask leave it ambient only, as in their shadow.
+vec3 mirage_shade(sh_material m, vec3 kd, vec3 P, vec3 normal, vec3 V, uvec2 lights)
 {
     if (UNLIT != 0) return kd;
     uint kind = uint(m.ke.w);
@@ -36,7 +45,7 @@ vec3 mirage_shade(sh_material m, vec3 kd, vec3 P, vec3 normal, vec3 V)
         vec3 Lv = frame.lights[i].position.xyz - P;
         float inv = inversesqrt(max(dot(Lv, Lv), 1e-8));
         float ndl = max(dot(N, Lv) * inv, 0.0);
-        diffuse += frame.lights[i].radiance.rgb * (ndl * inv * inv);
+        diffuse += frame.lights[i].radiance.rgb * (ndl * inv * inv * mirage_reaches(lights, i));
     }
     if (highlight) {
         for (uint i = 0; i < LIGHTS; i++) {
@@ -46,7 +55,7 @@ vec3 mirage_shade(sh_material m, vec3 kd, vec3 P, vec3 normal, vec3 V)
             float ndl = dot(N, L);
             vec3 H = normalize(L + V);
             float sp = ndl > 0.0 ? pow(max(dot(N, H), 0.0), m.ks.w) : 0.0;
-            specular += frame.lights[i].radiance.rgb * (sp * inv * inv);
+            specular += frame.lights[i].radiance.rgb * (sp * inv * inv * mirage_reaches(lights, i));
         }
     }
     return frame.ambient.rgb * kd + m.ke.rgb + kd * diffuse + m.ks.rgb * specular * float(highlight);

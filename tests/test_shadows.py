@@ -1,0 +1,169 @@
+#!/usr/bin/env python3
+"""The paper's shadow method against traced shadows (PAPER §1.3, DESIGN §6).
+
+Every shipped level's named cameras are rendered lit at 480x270 four ways:
+the raster (lit and shadow polygons from engine/shadow; virtual objects take
+shadow rays at their hits) and the Embree reference (shadow rays), each with
+--shadows on and off, on the frames before their rounding to 8 bits. A
+pixel is in shadow where switching shadows on darkens it by more than
+SHADOW_STEP in some channel; the same rule on both sides gives two shadow
+masks, and their edges (pixels whose 4-neighbours differ) are compared:
+
+  edges    of the raster's shadow-edge pixels, the share that lie within
+           2 px of a traced one, and the other way round (the issue's
+           criterion: raster shadow edges within 2 px of the traced ones)
+  wrong    pixels whose shadow class differs from the reference's and that
+           lie farther than 2 px from any traced shadow edge, as a share of
+           the frame (a wall all lit that should be half dark shows here)
+  flip     mean FLIP of the shadowed raster frame against the shadowed
+           reference (reported; the accuracy suite holds the FLIP targets
+           on frames without shadows)
+
+Thresholds, stated here and justified in the README:
+  edges  >= 0.97 both ways, on cameras with at least 200 edge pixels
+  wrong  <= 0.002
+Results go to shadows.json beside the build's accuracy.json.
+
+Needs numpy (and flip-evaluator for the FLIP column): from MIRAGE_SOURCE/.venv
+when the running Python lacks them; without numpy the test skips locally and
+fails in CI.
+"""
+import json
+import os
+import subprocess
+import sys
+import tempfile
+
+SRC = os.environ.get("MIRAGE_SOURCE", os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+BIN = os.environ.get("MIRAGE_BIN", os.path.join(SRC, "build", "engine", "app", "mirage"))
+LEVELS = ["gallery", "cornell-sphere", "funhouse", "atrium"]
+SIZE = "480x270"
+SHADOW_STEP = 0.02   # sRGB-encoded units: a light blocked moves a pixel more than this
+REACH = 2            # pixels
+EDGES_MIN = 0.97
+WRONG_MAX = 0.002
+MIN_EDGE_PIXELS = 200
+
+
+def in_ci():
+    return os.environ.get("CI", "") not in ("", "0")
+
+
+def ensure_numpy():
+    try:
+        import numpy  # noqa: F401
+        import flip_evaluator  # noqa: F401
+        return True
+    except ImportError:
+        venv = os.path.join(SRC, ".venv")
+        python = os.path.join(venv, "bin", "python3")
+        if os.path.exists(python) and os.path.realpath(sys.prefix) != os.path.realpath(venv):
+            os.execv(python, [python] + sys.argv)
+        return False
+
+
+def render(args):
+    p = subprocess.run([BIN, "render"] + args, capture_output=True, text=True, timeout=900)
+    if p.returncode != 0:
+        raise RuntimeError("mirage render %s -> exit %d\n%s" % (" ".join(args), p.returncode, p.stderr[-2000:]))
+
+
+def main():
+    if not ensure_numpy():
+        if in_ci():
+            print("1..1\nnot ok 1 - numpy and flip-evaluator are missing (CI: a failure; ./dev.sh test makes .venv)")
+            return 1
+        print("1..0 # SKIP numpy not installed (./dev.sh test makes .venv)")
+        return 0
+    import numpy as np
+    import flip_evaluator as flip
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import mirage_png
+
+    def pfm(path):
+        w, h, vals = mirage_png.read_pfm(path)
+        return np.asarray(vals, dtype=np.float32).reshape(h, w, 3)
+
+    def shadow_mask(on, off):
+        return (off - on).max(axis=2) > SHADOW_STEP
+
+    def edges(m):
+        e = np.zeros_like(m)
+        e[:, 1:] |= m[:, 1:] != m[:, :-1]
+        e[:, :-1] |= m[:, 1:] != m[:, :-1]
+        e[1:, :] |= m[1:, :] != m[:-1, :]
+        e[:-1, :] |= m[1:, :] != m[:-1, :]
+        return e
+
+    def dilate(m, r):
+        out = m.copy()
+        h, w = m.shape
+        for dy in range(-r, r + 1):
+            for dx in range(-r, r + 1):
+                src = m[max(0, -dy):h - max(0, dy), max(0, -dx):w - max(0, dx)]
+                out[max(0, dy):h - max(0, -dy), max(0, dx):w - max(0, -dx)] |= src
+        return out
+
+    cases = []
+    for lvl in LEVELS:
+        with open(os.path.join(SRC, "levels", lvl, lvl + ".json")) as f:
+            doc = json.load(f)
+        for cam in sorted(doc.get("cameras", {})):
+            cases.append((lvl, cam))
+    print("1..%d" % len(cases))
+    results, failures = [], 0
+    with tempfile.TemporaryDirectory() as tmp:
+        for n, (lvl, cam) in enumerate(cases, 1):
+            name = "%s %s" % (lvl, cam)
+            try:
+                frames = {}
+                for method in ("raster", "raytrace"):
+                    for sh in ("on", "off"):
+                        path = os.path.join(tmp, "%s_%s.pfm" % (method, sh))
+                        args = [lvl, "--camera", cam, "--size", SIZE, "--shading", "lit", "--shadows", sh,
+                                "-o", os.path.join(tmp, "x.png"), "--float", path]
+                        if method == "raytrace":
+                            args += ["--method", "raytrace"]
+                        render(args)
+                        frames[method, sh] = pfm(path)
+                sr = shadow_mask(frames["raster", "on"], frames["raster", "off"])
+                st = shadow_mask(frames["raytrace", "on"], frames["raytrace", "off"])
+                er, et = edges(sr), edges(st)
+                near_t, near_r = dilate(et, REACH), dilate(er, REACH)
+                nr, nt = int(er.sum()), int(et.sum())
+                r_ok = float((er & near_t).sum()) / nr if nr else 1.0
+                t_ok = float((et & near_r).sum()) / nt if nt else 1.0
+                wrong = float(((sr != st) & ~near_t).mean())
+                _, fl, _ = flip.evaluate(frames["raytrace", "on"], frames["raster", "on"], "LDR", applyMagma=False)
+                row = {"level": lvl, "camera": cam, "shadow_pixels": int(st.sum()), "edge_pixels": nt,
+                       "raster_edges_near": r_ok, "traced_edges_near": t_ok, "wrong": wrong, "flip": float(fl)}
+                results.append(row)
+                bad = []
+                if min(nr, nt) >= MIN_EDGE_PIXELS and min(r_ok, t_ok) < EDGES_MIN:
+                    bad.append("edges within %d px %.3f / %.3f < %.2f" % (REACH, r_ok, t_ok, EDGES_MIN))
+                if wrong > WRONG_MAX:
+                    bad.append("wrong %.4f > %.3f" % (wrong, WRONG_MAX))
+                line = "edges %.3f / %.3f (%d px), wrong %.4f, flip %.4f" % (r_ok, t_ok, nt, wrong, fl)
+                if bad:
+                    failures += 1
+                    print("not ok %d - %s: %s" % (n, name, "; ".join(bad)))
+                    print("# " + line)
+                else:
+                    print("ok %d - %s: %s" % (n, name, line))
+            except Exception as e:  # one camera's failure must not hide the others
+                failures += 1
+                print("not ok %d - %s" % (n, name))
+                for l in str(e).splitlines():
+                    print("# " + l)
+            sys.stdout.flush()
+    out = os.environ.get("MIRAGE_SHADOWS_JSON", os.path.join(os.path.dirname(BIN), "..", "..", "shadows.json"))
+    try:
+        with open(out, "w") as f:
+            json.dump({"size": SIZE, "cases": results}, f, indent=1)
+    except OSError as e:
+        print("# cannot write %s: %s" % (out, e))
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

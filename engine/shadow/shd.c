@@ -263,7 +263,7 @@ static bool lit_at(const cutter *c, double x, double y)
 {
     float org[3], dir[3];
     for (int k = 0; k < 3; k++)
-        org[k] = (float)(c->f->o[k] + x * c->f->u[k] + y * c->f->v[k] + c->side * c->f->n[k] * 1e-4);
+        org[k] = (float)(c->f->o[k] + x * c->f->u[k] + y * c->f->v[k] + c->side * c->f->n[k] * 2e-5);
     glm_vec3_sub((float *)c->light, org, dir);
     float dist = glm_vec3_norm(dir);
     if (dist <= 1e-4f) return true;
@@ -281,7 +281,10 @@ static bool separates(const cutter *c, const poly *p, const double s0[2], const 
     double dx = s1[0] - s0[0], dy = s1[1] - s0[1], len = sqrt(dx * dx + dy * dy) * (t1 - t0);
     if (len <= 0) return false;
     double nx = -dy / sqrt(dx * dx + dy * dy), ny = dx / sqrt(dx * dx + dy * dy);
-    double off = fmin(2e-4, 0.01 * len);
+    // A millimetre each side (less on a short segment): far enough that the
+    // shadow rays' start just off the surface, which shifts a boundary cast
+    // by a near occluder, cannot put both samples on one side.
+    double off = fmin(1e-3, 0.05 * len);
     int n = (int)CORE_CLAMP(len / 0.03, 2.0, 24.0);
     for (int k = 0; k < n; k++) {
         double t = t0 + (t1 - t0) * ((double)k + 0.5) / (double)n;

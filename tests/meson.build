@@ -71,3 +71,6 @@ test('headers', sh, args: [files('headers.sh')], protocol: 'tap', suite: 'unit',
 # Accuracy against the Embree reference (mean FLIP; flip-evaluator in .venv).
 test('accuracy', python3, args: [files('test_accuracy.py')], protocol: 'tap', suite: 'accuracy',
   env: test_env, timeout: 1800, is_parallel: false)
+
+test('shadows', python3, args: [files('test_shadows.py')], protocol: 'tap', suite: 'accuracy',
+  env: test_env, timeout: 1800, is_parallel: false)

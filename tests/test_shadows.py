@@ -38,7 +38,8 @@ SRC = os.environ.get("MIRAGE_SOURCE", os.path.join(os.path.dirname(os.path.abspa
 BIN = os.environ.get("MIRAGE_BIN", os.path.join(SRC, "build", "engine", "app", "mirage"))
 LEVELS = ["gallery", "cornell-sphere", "funhouse", "atrium"]
 SIZE = "480x270"
-SHADOW_STEP = 0.02   # sRGB-encoded units: a light blocked moves a pixel more than this
+SHADOW_STEP = 0.01   # sRGB-encoded units: a light blocked moves a pixel more than this,
+SHADOW_SHARE = 0.05  # and more than this share of its unshadowed value
 REACH = 2            # pixels
 EDGES_MIN = 0.97
 WRONG_MAX = 0.002
@@ -85,7 +86,8 @@ def main():
         return np.asarray(vals, dtype=np.float32).reshape(h, w, 3)
 
     def shadow_mask(on, off):
-        return (off - on).max(axis=2) > SHADOW_STEP
+        d = (off - on).max(axis=2)
+        return (d > SHADOW_STEP) & (d > SHADOW_SHARE * off.max(axis=2))
 
     def edges(m):
         e = np.zeros_like(m)

@@ -136,18 +136,49 @@ static cell_kind classify(const vob_scene_info *si, const vob_hit *const q[4], f
     return minified(si, q, s) ? CELL_MINIFIED : CELL_SMOOTH;
 }
 
-/* Two triangles whose vertices are the four rays. */
-static void emit_smooth(const vob_request *r, const vob_hit *const q[4], mesh *m)
+/* Where the fine cells of a refined coarse cell reach a little past it:
+ * pixel centres on its border belong to the fine mesh, never to the coarse
+ * one drawn beneath it (which rounding would otherwise give some of them). */
+typedef struct grow {
+    float x0, y0, x1, y1;      /* the coarse cell's border, in pixels */
+} grow;
+
+#define GROW_PX (1.0f / 64.0f)
+
+/* A vertex's screen position pushed out across the border g it lies on. */
+static bool grown(const grow *g, float *x, float *y)
 {
+    if (!g) return false;
+    bool moved = false;
+    if (*x == g->x0) *x -= GROW_PX, moved = true;
+    else if (*x == g->x1) *x += GROW_PX, moved = true;
+    if (*y == g->y0) *y -= GROW_PX, moved = true;
+    else if (*y == g->y1) *y += GROW_PX, moved = true;
+    return moved;
+}
+
+/* Two triangles whose vertices are the four rays (at x, y .. x + s, y + s). */
+static void emit_smooth(const vob_request *r, const float inv[16], const vob_hit *const q[4], float x, float y,
+                        float s, const grow *g, mesh *m)
+{
+    const float px[4] = { x, x + s, x + s, x }, py[4] = { y, y, y + s, y + s };
     vob_vertex v[4];
-    for (int k = 0; k < 4; k++) vertex_of(r, q[k], q[k]->dir, &v[k]);
+    for (int k = 0; k < 4; k++) {
+        float gx = px[k], gy = py[k], d[3];
+        if (grown(g, &gx, &gy)) {
+            vob__direction(r, inv, gx, gy, d);
+            vertex_of(r, q[k], d, &v[k]);
+        } else {
+            vertex_of(r, q[k], q[k]->dir, &v[k]);
+        }
+    }
     emit_tri(m, &v[0], &v[1], &v[2]);
     emit_tri(m, &v[0], &v[2], &v[3]);
 }
 
 /* Four quadrants, each of one ray: its corner's, or the nearest that met the portal. */
 static void emit_quadrants(const vob_request *r, const float inv[16], const vob_hit *const q[4], float x, float y,
-                           float s, mesh *m)
+                           float s, const grow *g, mesh *m)
 {
     const float px[4] = { x, x + s, x + s, x }, py[4] = { y, y, y + s, y + s };
     float cx = x + s * 0.5f, cy = y + s * 0.5f;
@@ -163,6 +194,7 @@ static void emit_quadrants(const vob_request *r, const float inv[16], const vob_
         vob_vertex v[4];
         for (int e = 0; e < 4; e++) {
             float d[3];
+            grown(g, &qx[e], &qy[e]);
             vob__direction(r, inv, qx[e], qy[e], d);
             vertex_of(r, own, d, &v[e]);
         }
@@ -172,10 +204,10 @@ static void emit_quadrants(const vob_request *r, const float inv[16], const vob_
 }
 
 static void emit_cell(const vob_request *r, const float inv[16], const vob_hit *const q[4], cell_kind kind, float x,
-                      float y, float s, mesh *m)
+                      float y, float s, const grow *g, mesh *m)
 {
-    if (kind == CELL_TORN) emit_quadrants(r, inv, q, x, y, s, m);
-    else if (kind != CELL_EMPTY) emit_smooth(r, q, m);
+    if (kind == CELL_TORN) emit_quadrants(r, inv, q, x, y, s, g, m);
+    else if (kind != CELL_EMPTY) emit_smooth(r, inv, q, x, y, s, g, m);
 }
 
 void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16], vob_tile *t)
@@ -199,7 +231,7 @@ void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16],
             bool refine = sub && (kind == CELL_TORN || kind == CELL_MINIFIED);
             // A layer added on top (glass's reflection) must not hold a refined
             // cell twice: there the coarse version is left out.
-            if (!(refine && r->layer == VOB_LAYER_REFLECTION)) emit_cell(r, inv, q, kind, x, y, (float)s, &coarse);
+            if (!(refine && r->layer == VOB_LAYER_REFLECTION)) emit_cell(r, inv, q, kind, x, y, (float)s, NULL, &coarse);
             if (!refine) continue;
             for (uint32_t b = 0; b <= s; b++)
                 for (uint32_t a = 0; a <= s; a++) {
@@ -210,11 +242,16 @@ void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16],
                         vob__trace_at(c, r, inv, x + (float)a, y + (float)b, h, &t->rays);
                     }
                 }
+            // Over the coarse cell (main layer), the fine one reaches just past
+            // its border; an added layer has no coarse cell beneath and must
+            // not cover a border pixel twice.
+            grow g = { x, y, x + (float)s, y + (float)s };
+            const grow *gp = r->layer == VOB_LAYER_REFLECTION ? NULL : &g;
             for (uint32_t b = 0; b < s; b++)
                 for (uint32_t a = 0; a < s; a++) {
                     const vob_hit *sq[4] = { &sub[b * (s + 1) + a], &sub[b * (s + 1) + a + 1],
                                              &sub[(b + 1) * (s + 1) + a + 1], &sub[(b + 1) * (s + 1) + a] };
-                    emit_cell(r, inv, sq, classify(&si, sq, 1.0f), x + (float)a, y + (float)b, 1.0f, &fine);
+                    emit_cell(r, inv, sq, classify(&si, sq, 1.0f), x + (float)a, y + (float)b, 1.0f, gp, &fine);
                 }
         }
     core_free(sub);

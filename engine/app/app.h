@@ -74,6 +74,7 @@ typedef struct app_shadow_stats {
     uint32_t triangles;        /* piece triangles */
     uint32_t split;            /* receivers cut by a shadow edge (per light) */
     uint32_t capped;           /* receivers whose cutting hit the piece limit */
+    uint32_t reclassified;     /* triangles classified again, last time */
     uint64_t rays;             /* rays asked, last classification */
     double classify_ms, total_ms; /* last classification; total includes the GPU vertex build */
 } app_shadow_stats;

@@ -1,7 +1,8 @@
 /* app_shadow: keeps a world's lit and shadow polygons current (PAPER §1.3).
  *
  * Lights are static; what changes a shadow is a mover. So the world's
- * geometry is classified once, and again whenever the movers' pose changes:
+ * geometry is classified once, and again whenever the movers' pose changes
+ * (only the triangles a moved mover can touch: shd_update):
  *  - sync (mirage render): at once, before the frame is drawn, so frames are
  *    deterministic;
  *  - background (the walkthrough): on a thread of its own with its own ray
@@ -23,6 +24,7 @@ struct app_shadows {
     rdr_world *world;
     const scn_scene *scene;
     ray_world *rays;
+    shd_state *state;            /* pieces kept between classifications (one thread at a time) */
     uint32_t threads;
     bool background;
     uint64_t done_version;       /* the pose last classified (sync), or last posted (background) */
@@ -52,12 +54,13 @@ static rdr_geometry *classify(app_shadows *a, ray_world *rays, const scn_pose *p
     ray_world_set_pose(rays, pose);
     shd_mesh m;
     shd_stats ss;
-    if (shd_compute(a->scene, pose, rays, a->threads, &m, &ss) != CORE_OK) return NULL;
+    if (shd_update(a->state, pose, rays, a->threads, &m, &ss) != CORE_OK) return NULL;
     rdr_geometry *g = rdr_geometry_build(a->scene, &m);
     st->triangles = m.tri_count;
     shd_mesh_free(&m);
     st->split = ss.split;
     st->capped = ss.capped;
+    st->reclassified = ss.reclassified;
     st->rays = ss.rays;
     st->classify_ms = ss.ms;
     st->total_ms = (double)(core_time_ns() - t0) * 1e-6;
@@ -106,12 +109,14 @@ app_shadows *app_shadows_start(rdr_world *w, const scn_scene *s, uint32_t thread
         core_free(a);
         return NULL;
     }
+    a->state = shd_state_create(s);
     if (background) {
         scn_pose_init(&a->posted, s);
         if (mtx_init(&a->lock, mtx_plain) != thrd_success || cnd_init(&a->wake) != thrd_success ||
             thrd_create(&a->thread, worker, a) != thrd_success) {
             fprintf(stderr, "%s: cannot start the shadow thread\n", s->path);
             ray_world_destroy(a->rays);
+            shd_state_destroy(a->state);
             scn_pose_deinit(&a->posted);
             core_free(a);
             return NULL;
@@ -169,5 +174,6 @@ void app_shadows_stop(app_shadows *a)
         scn_pose_deinit(&a->posted);
     }
     ray_world_destroy(a->rays);
+    shd_state_destroy(a->state);
     core_free(a);
 }

@@ -556,8 +556,8 @@ int app_walk_main(int argc, char **argv)
             if (!o.set.shadows) snprintf(l5, sizeof l5, "shadows off");
             else if (!ss.classifications) snprintf(l5, sizeof l5, "shadows: classifying...");
             else
-                snprintf(l5, sizeof l5, "shadows: %u pieces, classified in %.0f ms%s", ss.triangles, ss.total_ms,
-                         ss.pose_version != pose.version ? " (movers moved: updating)" : "");
+                snprintf(l5, sizeof l5, "shadows: %u pieces; last update %u triangles in %.0f ms%s", ss.triangles,
+                         ss.reclassified, ss.total_ms, ss.pose_version != pose.version ? " (movers moved: updating)" : "");
             ov = (rdr_overlay){ .lines = { l0, l1, l2, l3, l4, l5 }, .count = 6 };
         }
         uint32_t ww, wh;

@@ -420,6 +420,7 @@ typedef struct receiver {
     double p2[3][2];           /* its corners in the frame */
     double area;               /* 0: degenerate */
     pieces ps;
+    uint32_t full_pieces;      /* pieces after its last classification for every light */
 } receiver;
 
 typedef struct edge_rec {
@@ -445,6 +446,12 @@ typedef struct silhouettes {
     bvh bb;
 } silhouettes;
 
+/* A receiver to classify for some lights (bit i: light i). */
+typedef struct redo_item {
+    uint32_t t;
+    uint64_t lights;
+} redo_item;
+
 /* What the classification of every receiver shares (read only). */
 typedef struct shared {
     const scn_scene *s;
@@ -455,6 +462,8 @@ typedef struct shared {
     const bvh *tris;           /* over every triangle's box */
     const ray_world *rays;
     uint32_t nt, nl;
+    const struct redo_item *todo; /* the receivers to classify, and for which lights */
+    uint32_t todo_count;
 } shared;
 
 /* A thread's scratch. */
@@ -534,6 +543,31 @@ static void crossings(const shared *sh, scratch *ws, uint32_t t)
     }
 }
 
+/* The volume through which light L reaches a receiver (corners tri): the
+ * receiver's plane, facing the light, and the three planes through L and its
+ * edges, each keeping dot(n, x) + d >= 0 (slightly widened). Returns the
+ * light's side of the receiver's plane (+-1). */
+static double light_volume(const receiver *r, const double tri[3][3], const double L[3], double planes[4][4])
+{
+    double sgn = dot3(r->f.n, L) + r->f.d > 0 ? 1.0 : -1.0;
+    for (int k = 0; k < 3; k++) planes[0][k] = sgn * r->f.n[k];
+    planes[0][3] = sgn * r->f.d + PLANE_EPS;
+    for (int e = 0; e < 3; e++) {
+        const double *pa = tri[e], *pb = tri[(e + 1) % 3], *pc = tri[(e + 2) % 3];
+        double da[3] = { pa[0] - L[0], pa[1] - L[1], pa[2] - L[2] }, db[3] = { pb[0] - L[0], pb[1] - L[1], pb[2] - L[2] };
+        double pn[3] = { da[1] * db[2] - da[2] * db[1], da[2] * db[0] - da[0] * db[2], da[0] * db[1] - da[1] * db[0] };
+        double pd = -dot3(pn, L);
+        if (dot3(pn, pc) + pd < 0) {
+            for (int k = 0; k < 3; k++) pn[k] = -pn[k];
+            pd = -pd;
+        }
+        double pl = sqrt(dot3(pn, pn));
+        for (int k = 0; k < 3; k++) planes[1 + e][k] = pn[k] / (pl > 0 ? pl : 1);
+        planes[1 + e][3] = pd / (pl > 0 ? pl : 1) + 1e-4;
+    }
+    return sgn;
+}
+
 /* Light li on receiver t: cut its pieces along the shadow edges, ask about each. */
 static void classify(const shared *sh, scratch *ws, uint32_t t, uint32_t li, shd_stats *st)
 {
@@ -541,86 +575,74 @@ static void classify(const shared *sh, scratch *ws, uint32_t t, uint32_t li, shd
     double L[3] = { s->lights[li].position[0], s->lights[li].position[1], s->lights[li].position[2] };
     float Lf[3] = { s->lights[li].position[0], s->lights[li].position[1], s->lights[li].position[2] };
     uint64_t bit = 1ull << li;
-            receiver *r = &sh->rc[t];
-            if (r->area <= 0) return;
-            st->receivers++;
-            double dl = dot3(r->f.n, L) + r->f.d;
-            if (sh->facing[(size_t)li * sh->nt + t] == 0) {
-                st->shadowed++;
-                return; // the light grazes the plane: n.l = 0, it reaches nothing here
-            }
-            // The volume the light reaches the receiver through: its plane and three edge planes.
-            double planes[4][4];
-            double sgn = dl > 0 ? 1.0 : -1.0;
-            for (int k = 0; k < 3; k++) planes[0][k] = sgn * r->f.n[k];
-            planes[0][3] = sgn * r->f.d + PLANE_EPS;
-            for (int e = 0; e < 3; e++) {
-                const double *pa = sh->tri[t][e], *pb = sh->tri[t][(e + 1) % 3], *pc = sh->tri[t][(e + 2) % 3];
-                double da[3] = { pa[0] - L[0], pa[1] - L[1], pa[2] - L[2] }, db[3] = { pb[0] - L[0], pb[1] - L[1], pb[2] - L[2] };
-                double pn[3] = { da[1] * db[2] - da[2] * db[1], da[2] * db[0] - da[0] * db[2], da[0] * db[1] - da[1] * db[0] };
-                double pd = -dot3(pn, L);
-                if (dot3(pn, pc) + pd < 0) {
-                    for (int k = 0; k < 3; k++) pn[k] = -pn[k];
-                    pd = -pd;
-                }
-                double pl = sqrt(dot3(pn, pn));
-                for (int k = 0; k < 3; k++) planes[1 + e][k] = pn[k] / (pl > 0 ? pl : 1);
-                planes[1 + e][3] = pd / (pl > 0 ? pl : 1) + 1e-4;
-            }
-            // The light's silhouette edges in that volume, projected onto the
-            // receiver's plane: the only places a shadow edge can run.
-            const silhouettes *sil = &sh->sil[li];
-            uint32_t nc = 0;
-            if (sil->count) bvh_query(&sil->bb, 0, (const double (*)[4])planes, 4, &ws->cand, &nc, &ws->cand_cap);
-            uint32_t ns = 0;
-            for (uint32_t k = 0; k < nc; k++) {
-                st->occluder_tests++;
-                ws->segs = core_grow(ws->segs, sizeof *ws->segs, ns + 1, &ws->segs_cap);
-                const double (*e)[3] = (const double (*)[3])sil->seg[ws->cand[k]];
-                if (project_segment(&r->f, L, dl, e[0], e[1], ws->segs[ns])) ns++;
-            }
-            crossings(sh, ws, t);
-            ws->segs = core_grow(ws->segs, sizeof *ws->segs, ns + ws->cross_count + 1, &ws->segs_cap);
-            memcpy(ws->segs[ns], ws->cross, ws->cross_count * sizeof *ws->cross);
-            ns += ws->cross_count;
-            // Split the pieces along them, then ask the light about each piece.
-            pieces cur = { 0 };
-            cutter cut = { .rays = sh->rays, .f = &r->f, .light = { Lf[0], Lf[1], Lf[2] }, .side = sgn, .area = r->area,
-                           .segs = (const double (*)[2][2])ws->segs, .ns = ns, .capped = &st->capped,
-                           .rays_cast = &st->rays };
-            for (uint32_t pi = 0; pi < r->ps.n; pi++) split_all(&cut, &r->ps.v[pi].p, r->ps.v[pi].lights, 0, &cur);
-            core_free(r->ps.v);
-            bool any_lit = false, any_dark = false;
-            for (uint32_t pi = 0; pi < cur.n; pi++) {
-                const poly *pp = &cur.v[pi].p;
-                double cx = 0, cy = 0;
-                for (int i = 0; i < pp->n; i++) {
-                    cx += pp->x[i];
-                    cy += pp->y[i];
-                }
-                cx /= pp->n;
-                cy /= pp->n;
-                float org[3], dir[3];
-                for (int k = 0; k < 3; k++) {
-                    double w = r->f.o[k] + cx * r->f.u[k] + cy * r->f.v[k] + sgn * r->f.n[k] * 1e-4;
-                    org[k] = (float)w;
-                }
-                glm_vec3_sub(Lf, org, dir);
-                float dist = glm_vec3_norm(dir);
-                glm_vec3_scale(dir, 1.0f / dist, dir);
-                st->rays++;
-                if (!ray_occluded(sh->rays, org, dir, 0.0f, dist - 1e-4f)) {
-                    cur.v[pi].lights |= bit;
-                    any_lit = true;
-                } else {
-                    any_dark = true;
-                }
-            }
-            r->ps = cur;
-            if (any_lit && any_dark) st->split++;
-            else if (any_lit) st->lit++;
-            else st->shadowed++;
+    receiver *r = &sh->rc[t];
+    if (r->area <= 0) return;
+    st->receivers++;
+    for (uint32_t pi = 0; pi < r->ps.n; pi++) r->ps.v[pi].lights &= ~bit; // classified afresh for this light
+    double dl = dot3(r->f.n, L) + r->f.d;
+    if (sh->facing[(size_t)li * sh->nt + t] == 0) {
+        st->shadowed++;
+        return; // the light grazes the plane: n.l = 0, it reaches nothing here
+    }
+    // The volume the light reaches the receiver through.
+    double planes[4][4];
+    double sgn = light_volume(r, sh->tri[t], L, planes);
+    // The light's silhouette edges in that volume, projected onto the
+    // receiver's plane: the only places a shadow edge can run.
+    const silhouettes *sil = &sh->sil[li];
+    uint32_t nc = 0;
+    if (sil->count) bvh_query(&sil->bb, 0, (const double (*)[4])planes, 4, &ws->cand, &nc, &ws->cand_cap);
+    uint32_t ns = 0;
+    for (uint32_t k = 0; k < nc; k++) {
+        st->occluder_tests++;
+        ws->segs = core_grow(ws->segs, sizeof *ws->segs, ns + 1, &ws->segs_cap);
+        const double (*e)[3] = (const double (*)[3])sil->seg[ws->cand[k]];
+        if (project_segment(&r->f, L, dl, e[0], e[1], ws->segs[ns])) ns++;
+    }
+    crossings(sh, ws, t);
+    ws->segs = core_grow(ws->segs, sizeof *ws->segs, ns + ws->cross_count + 1, &ws->segs_cap);
+    memcpy(ws->segs[ns], ws->cross, ws->cross_count * sizeof *ws->cross);
+    ns += ws->cross_count;
+    // Split the pieces along them, then ask the light about each piece.
+    pieces cur = { 0 };
+    cutter cut = { .rays = sh->rays, .f = &r->f, .light = { Lf[0], Lf[1], Lf[2] }, .side = sgn, .area = r->area,
+                   .segs = (const double (*)[2][2])ws->segs, .ns = ns, .capped = &st->capped,
+                   .rays_cast = &st->rays };
+    for (uint32_t pi = 0; pi < r->ps.n; pi++) split_all(&cut, &r->ps.v[pi].p, r->ps.v[pi].lights, 0, &cur);
+    core_free(r->ps.v);
+    bool any_lit = false, any_dark = false;
+    for (uint32_t pi = 0; pi < cur.n; pi++) {
+        const poly *pp = &cur.v[pi].p;
+        double cx = 0, cy = 0;
+        for (int i = 0; i < pp->n; i++) {
+            cx += pp->x[i];
+            cy += pp->y[i];
+        }
+        cx /= pp->n;
+        cy /= pp->n;
+        float org[3], dir[3];
+        for (int k = 0; k < 3; k++) {
+            double w = r->f.o[k] + cx * r->f.u[k] + cy * r->f.v[k] + sgn * r->f.n[k] * 1e-4;
+            org[k] = (float)w;
+        }
+        glm_vec3_sub(Lf, org, dir);
+        float dist = glm_vec3_norm(dir);
+        glm_vec3_scale(dir, 1.0f / dist, dir);
+        st->rays++;
+        if (!ray_occluded(sh->rays, org, dir, 0.0f, dist - 1e-4f)) {
+            cur.v[pi].lights |= bit;
+            any_lit = true;
+        } else {
+            any_dark = true;
+        }
+    }
+    r->ps = cur;
+    if (any_lit && any_dark) st->split++;
+    else if (any_lit) st->lit++;
+    else st->shadowed++;
 }
+
+static uint64_t all_lights(uint32_t nl) { return nl >= 64 ? ~0ull : (1ull << nl) - 1; }
 
 typedef struct job {
     const shared *sh;
@@ -634,35 +656,40 @@ static int classify_some(void *arg)
     ray_thread_init();
     scratch ws = { 0 };
     // Each receiver belongs to one thread, which takes it through every light in order.
-    for (uint32_t t = j->thread; t < j->sh->nt; t += j->threads)
-        for (uint32_t li = 0; li < j->sh->nl; li++) classify(j->sh, &ws, t, li, &j->st);
+    for (uint32_t k = j->thread; k < j->sh->todo_count; k += j->threads) {
+        const redo_item *td = &j->sh->todo[k];
+        for (uint32_t li = 0; li < j->sh->nl; li++)
+            if (td->lights >> li & 1) classify(j->sh, &ws, td->t, li, &j->st);
+        receiver *r = &j->sh->rc[td->t];
+        if (td->lights == all_lights(j->sh->nl)) r->full_pieces = r->ps.n;
+    }
     core_free(ws.cand);
     core_free(ws.segs);
     core_free(ws.cross);
     return 0;
 }
 
-int shd_compute(const scn_scene *s, const scn_pose *pose, const ray_world *rays, uint32_t threads_wanted, shd_mesh *out,
-                shd_stats *stats)
-{
-    uint64_t t0 = core_time_ns();
-    shd_stats st = { 0 };
-    memset(out, 0, sizeof *out);
-    uint32_t nt = s->tri_count, nl = CORE_MIN(s->light_count, (uint32_t)SHD_MAX_LIGHTS);
+/* ---- state kept between classifications ------------------------------------------------------- */
+struct shd_state {
+    const scn_scene *s;
+    uint32_t nt, nl;
+    uint32_t *weld;            /* per vertex: the first vertex at its rest position */
+    edge_rec *edges;           /* every triangle edge, welded, sorted: neighbours together */
+    uint32_t *group_count;     /* per triangle edge: triangles sharing it */
+    receiver *rc;              /* per triangle: its frame and pieces at the pose classified last */
+    float (*matrix)[16];       /* the movers' matrices then */
+    float (*mover_lo)[3], (*mover_hi)[3]; /* and their world boxes */
+    bool valid;                /* classified at least once */
+};
 
-    // World-space triangles at the pose, and welded corner ids.
-    double (*tri)[3][3] = core_malloc((nt ? nt : 1) * sizeof *tri);
-    for (uint32_t t = 0; t < nt; t++) {
-        mat4 m;
-        scn_pose_object_matrix(pose, s, s->tri_object[t], (float *)m);
-        for (int c = 0; c < 3; c++) {
-            vec3 w;
-            glm_mat4_mulv3(m, (float *)s->vertices[s->indices[t * 3 + c]].pos, 1.0f, w);
-            for (int k = 0; k < 3; k++) tri[t][c][k] = w[k];
-        }
-    }
+shd_state *shd_state_create(const scn_scene *s)
+{
+    shd_state *st = core_calloc(1, sizeof *st);
+    st->s = s;
+    uint32_t nt = st->nt = s->tri_count;
+    st->nl = CORE_MIN(s->light_count, (uint32_t)SHD_MAX_LIGHTS);
     // Welding by exact rest position: neighbours share edges through it.
-    uint32_t *weld = core_malloc((s->vertex_count ? s->vertex_count : 1) * sizeof *weld);
+    uint32_t *weld = st->weld = core_malloc((s->vertex_count ? s->vertex_count : 1) * sizeof *weld);
     {
         uint32_t size = 16;
         while (size < s->vertex_count * 2u) size <<= 1;
@@ -679,59 +706,173 @@ int shd_compute(const scn_scene *s, const scn_pose *pose, const ray_world *rays,
         }
         core_free(slot);
     }
-
-
-    receiver *rc = core_calloc(nt ? nt : 1, sizeof *rc);
-    for (uint32_t t = 0; t < nt; t++) {
-        receiver *r = &rc[t];
-        double e1[3], e2[3], n[3];
-        for (int k = 0; k < 3; k++) {
-            e1[k] = tri[t][1][k] - tri[t][0][k];
-            e2[k] = tri[t][2][k] - tri[t][0][k];
-        }
-        n[0] = e1[1] * e2[2] - e1[2] * e2[1];
-        n[1] = e1[2] * e2[0] - e1[0] * e2[2];
-        n[2] = e1[0] * e2[1] - e1[1] * e2[0];
-        double len = sqrt(dot3(n, n)), l1 = sqrt(dot3(e1, e1));
-        if (len <= 0 || l1 <= 0) continue; // degenerate: no pieces
-        for (int k = 0; k < 3; k++) {
-            r->f.n[k] = n[k] / len;
-            r->f.u[k] = e1[k] / l1;
-            r->f.o[k] = tri[t][0][k];
-        }
-        r->f.v[0] = r->f.n[1] * r->f.u[2] - r->f.n[2] * r->f.u[1];
-        r->f.v[1] = r->f.n[2] * r->f.u[0] - r->f.n[0] * r->f.u[2];
-        r->f.v[2] = r->f.n[0] * r->f.u[1] - r->f.n[1] * r->f.u[0];
-        r->f.d = -dot3(r->f.n, r->f.o);
-        poly whole = { .n = 3 };
-        for (int c = 0; c < 3; c++) {
-            to2d(&r->f, tri[t][c], &r->p2[c][0], &r->p2[c][1]);
-            whole.x[c] = r->p2[c][0];
-            whole.y[c] = r->p2[c][1];
-        }
-        double area = fabs(poly_area(&whole));
-        r->area = area;
-        pieces_add(&r->ps, &whole, nl < 64 ? ~0ull << nl : 0); // lights past the classified ones reach all
-    }
-
     // Edges, welded: which triangles share each, so that silhouettes can be told.
-    edge_rec *edges = core_malloc((size_t)(nt ? nt : 1) * 3 * sizeof *edges);
+    edge_rec *edges = st->edges = core_malloc((size_t)(nt ? nt : 1) * 3 * sizeof *edges);
     for (uint32_t t = 0; t < nt; t++)
         for (int e = 0; e < 3; e++)
             edges[t * 3 + e] = (edge_rec){ edge_key(weld[s->indices[t * 3 + e]], weld[s->indices[t * 3 + (e + 1) % 3]]),
                                            t * 3 + (uint32_t)e };
     qsort(edges, (size_t)nt * 3, sizeof *edges, cmp_edge_rec);
-    uint32_t *edge_first = core_malloc((size_t)(nt ? nt : 1) * 3 * sizeof *edge_first); // per triangle edge: its group
-    uint32_t *group_count = core_malloc((size_t)(nt ? nt : 1) * 3 * sizeof *group_count);
+    uint32_t *group_count = st->group_count = core_malloc((size_t)(nt ? nt : 1) * 3 * sizeof *group_count);
     for (uint32_t i = 0; i < nt * 3;) {
         uint32_t j = i;
         while (j < nt * 3 && edges[j].key == edges[i].key) j++;
-        for (uint32_t k = i; k < j; k++) {
-            edge_first[edges[k].slot] = i;
-            group_count[edges[k].slot] = j - i;
-        }
+        for (uint32_t k = i; k < j; k++) group_count[edges[k].slot] = j - i;
         i = j;
     }
+    st->rc = core_calloc(nt ? nt : 1, sizeof *st->rc);
+    uint32_t nm = s->mover_count ? s->mover_count : 1;
+    st->matrix = core_calloc(nm, sizeof *st->matrix);
+    st->mover_lo = core_calloc(nm, sizeof *st->mover_lo);
+    st->mover_hi = core_calloc(nm, sizeof *st->mover_hi);
+    return st;
+}
+
+void shd_state_destroy(shd_state *st)
+{
+    if (!st) return;
+    for (uint32_t t = 0; t < st->nt; t++) core_free(st->rc[t].ps.v);
+    core_free(st->rc);
+    core_free(st->weld);
+    core_free(st->edges);
+    core_free(st->group_count);
+    core_free(st->matrix);
+    core_free(st->mover_lo);
+    core_free(st->mover_hi);
+    core_free(st);
+}
+
+/* Receiver t afresh at its posed corners: its frame, and one whole piece. */
+static void receiver_reset(receiver *r, const double tri[3][3], uint32_t nl)
+{
+    core_free(r->ps.v);
+    memset(r, 0, sizeof *r);
+    double e1[3], e2[3], n[3];
+    for (int k = 0; k < 3; k++) {
+        e1[k] = tri[1][k] - tri[0][k];
+        e2[k] = tri[2][k] - tri[0][k];
+    }
+    n[0] = e1[1] * e2[2] - e1[2] * e2[1];
+    n[1] = e1[2] * e2[0] - e1[0] * e2[2];
+    n[2] = e1[0] * e2[1] - e1[1] * e2[0];
+    double len = sqrt(dot3(n, n)), l1 = sqrt(dot3(e1, e1));
+    if (len <= 0 || l1 <= 0) return; // degenerate: no pieces
+    for (int k = 0; k < 3; k++) {
+        r->f.n[k] = n[k] / len;
+        r->f.u[k] = e1[k] / l1;
+        r->f.o[k] = tri[0][k];
+    }
+    r->f.v[0] = r->f.n[1] * r->f.u[2] - r->f.n[2] * r->f.u[1];
+    r->f.v[1] = r->f.n[2] * r->f.u[0] - r->f.n[0] * r->f.u[2];
+    r->f.v[2] = r->f.n[0] * r->f.u[1] - r->f.n[1] * r->f.u[0];
+    r->f.d = -dot3(r->f.n, r->f.o);
+    poly whole = { .n = 3 };
+    for (int c = 0; c < 3; c++) {
+        to2d(&r->f, tri[c], &r->p2[c][0], &r->p2[c][1]);
+        whole.x[c] = r->p2[c][0];
+        whole.y[c] = r->p2[c][1];
+    }
+    r->area = fabs(poly_area(&whole));
+    pieces_add(&r->ps, &whole, nl < 64 ? ~0ull << nl : 0); // lights past the classified ones reach all
+}
+
+static bool boxes_overlap(const float alo[3], const float ahi[3], const float blo[3], const float bhi[3])
+{
+    for (int k = 0; k < 3; k++)
+        if (ahi[k] < blo[k] || bhi[k] < alo[k]) return false;
+    return true;
+}
+
+int shd_update(shd_state *state, const scn_pose *pose, const ray_world *rays, uint32_t threads_wanted, shd_mesh *out,
+               shd_stats *stats)
+{
+    uint64_t t0 = core_time_ns();
+    shd_stats st = { 0 };
+    memset(out, 0, sizeof *out);
+    const scn_scene *s = state->s;
+    uint32_t nt = state->nt, nl = state->nl, nm = s->mover_count;
+
+    // World-space triangles at the pose, and the movers' boxes.
+    double (*tri)[3][3] = core_malloc((nt ? nt : 1) * sizeof *tri);
+    float (*mlo)[3] = core_malloc((nm ? nm : 1) * sizeof *mlo), (*mhi)[3] = core_malloc((nm ? nm : 1) * sizeof *mhi);
+    for (uint32_t m = 0; m < nm; m++)
+        for (int k = 0; k < 3; k++) {
+            mlo[m][k] = INFINITY;
+            mhi[m][k] = -INFINITY;
+        }
+    for (uint32_t t = 0; t < nt; t++) {
+        mat4 m;
+        scn_pose_object_matrix(pose, s, s->tri_object[t], (float *)m);
+        int32_t mover = s->objects[s->tri_object[t]].mover;
+        for (int c = 0; c < 3; c++) {
+            vec3 w;
+            glm_mat4_mulv3(m, (float *)s->vertices[s->indices[t * 3 + c]].pos, 1.0f, w);
+            for (int k = 0; k < 3; k++) {
+                tri[t][c][k] = w[k];
+                if (mover >= 0) {
+                    mlo[mover][k] = fminf(mlo[mover][k], w[k] - 1e-3f);
+                    mhi[mover][k] = fmaxf(mhi[mover][k], w[k] + 1e-3f);
+                }
+            }
+        }
+    }
+    // What to classify again: everything the first time; after that the
+    // triangles of movers that moved, and every receiver one of them may
+    // shade or have shaded -- its box, before or after, meets the volume
+    // between the receiver and a light. The rest keep their pieces.
+    bool *moved = core_calloc(nm ? nm : 1, sizeof *moved);
+    uint32_t nmoved = 0;
+    for (uint32_t m = 0; m < nm; m++) {
+        moved[m] = !state->valid || memcmp(state->matrix[m], pose->matrix[m], sizeof state->matrix[m]) != 0;
+        nmoved += moved[m];
+    }
+    redo_item *todo = core_malloc((nt ? nt : 1) * sizeof *todo);
+    uint32_t ntodo = 0;
+    receiver *rc = state->rc;
+    const uint64_t all = all_lights(nl);
+    for (uint32_t t = 0; t < nt; t++) {
+        int32_t mover = s->objects[s->tri_object[t]].mover;
+        uint64_t redo = (!state->valid || (mover >= 0 && moved[mover])) ? all : 0;
+        for (uint32_t m = 0; m < nm && redo != all && rc[t].area > 0; m++) {
+            if (!moved[m]) continue;
+            float lo[3], hi[3];
+            for (int k = 0; k < 3; k++) {
+                lo[k] = fminf(mlo[m][k], state->mover_lo[m][k]);
+                hi[k] = fmaxf(mhi[m][k], state->mover_hi[m][k]);
+            }
+            // A mover that pierces the receiver cuts it for every light.
+            float tl[3], th[3];
+            for (int k = 0; k < 3; k++) {
+                tl[k] = (float)fmin(tri[t][0][k], fmin(tri[t][1][k], tri[t][2][k])) - 1e-4f;
+                th[k] = (float)fmax(tri[t][0][k], fmax(tri[t][1][k], tri[t][2][k])) + 1e-4f;
+            }
+            if (boxes_overlap(tl, th, lo, hi)) {
+                redo = all;
+                break;
+            }
+            for (uint32_t li = 0; li < nl; li++) {
+                if (redo >> li & 1) continue;
+                double L[3] = { s->lights[li].position[0], s->lights[li].position[1], s->lights[li].position[2] };
+                double planes[4][4];
+                light_volume(&rc[t], (const double (*)[3])tri[t], L, planes);
+                if (!box_outside(lo, hi, (const double (*)[4])planes, 4)) redo |= 1ull << li;
+            }
+        }
+        if (!redo) continue;
+        // Classified again for some lights only, a receiver keeps its other
+        // cuts (its pieces stay whole for the other lights); once old cuts
+        // have doubled its pieces, it starts afresh.
+        if (redo == all || rc[t].ps.n > 2 * rc[t].full_pieces + 8) {
+            redo = all;
+            receiver_reset(&rc[t], (const double (*)[3])tri[t], nl);
+        }
+        todo[ntodo++] = (redo_item){ t, redo };
+    }
+    st.reclassified = ntodo;
+    const uint32_t *weld = state->weld;
+    const edge_rec *edges = state->edges;
+    const uint32_t *group_count = state->group_count;
+
     int8_t *facing = core_malloc((size_t)(nl ? nl : 1) * (nt ? nt : 1));
     for (uint32_t li = 0; li < nl; li++) {
         double L[3] = { s->lights[li].position[0], s->lights[li].position[1], s->lights[li].position[2] };
@@ -785,7 +926,7 @@ int shd_compute(const scn_scene *s, const scn_pose *pose, const ray_world *rays,
     for (uint32_t t = 0; t < nt; t++) tb.order[t] = t;
     if (nt) bvh_build(&tb, 0, nt);
     shared sh = { .s = s, .tri = (const double (*)[3][3])tri, .rc = rc, .sil = sil, .facing = facing, .tris = &tb,
-                  .rays = rays, .nt = nt, .nl = nl };
+                  .rays = rays, .nt = nt, .nl = nl, .todo = todo, .todo_count = ntodo };
     uint32_t threads = threads_wanted ? threads_wanted : 1;
     threads = CORE_CLAMP(threads, 1u, 64u);
     job jobs[64];
@@ -816,9 +957,7 @@ int shd_compute(const scn_scene *s, const scn_pose *pose, const ray_world *rays,
     core_free(tlo);
     core_free(thi);
     core_free(facing);
-    core_free(group_count);
-    core_free(edge_first);
-    core_free(edges);
+    core_free(todo);
 
     // Every piece vertex on a receiver's boundary is registered on its edge.
     edge_point *ep = NULL;
@@ -937,7 +1076,6 @@ int shd_compute(const scn_scene *s, const scn_pose *pose, const ray_world *rays,
                 else emit_tri(&om, ids[0], ids[i], ids[i + 1], t, r->ps.v[pi].lights);
             }
         }
-        core_free(r->ps.v);
     }
     out->first_piece[nt] = (uint32_t)om.tn;
     core_free(px);
@@ -945,9 +1083,15 @@ int shd_compute(const scn_scene *s, const scn_pose *pose, const ray_world *rays,
     core_free(ids);
     core_free(extra);
     core_free(ep);
-    core_free(rc);
-    core_free(weld);
     core_free(tri);
+    for (uint32_t m = 0; m < nm; m++) memcpy(state->matrix[m], pose->matrix[m], sizeof state->matrix[m]);
+    memcpy(state->mover_lo, mlo, (nm ? nm : 1) * sizeof *mlo);
+    memcpy(state->mover_hi, mhi, (nm ? nm : 1) * sizeof *mhi);
+    state->valid = true;
+    core_free(mlo);
+    core_free(mhi);
+    core_free(moved);
+    (void)nmoved;
     out->vertices = om.v;
     out->vertex_count = (uint32_t)om.vn;
     out->indices = om.idx;
@@ -958,4 +1102,13 @@ int shd_compute(const scn_scene *s, const scn_pose *pose, const ray_world *rays,
     st.ms = (double)(core_time_ns() - t0) * 1e-6;
     if (stats) *stats = st;
     return CORE_OK;
+}
+
+int shd_compute(const scn_scene *s, const scn_pose *pose, const ray_world *rays, uint32_t threads, shd_mesh *out,
+                shd_stats *stats)
+{
+    shd_state *st = shd_state_create(s);
+    int rc = shd_update(st, pose, rays, threads, out, stats);
+    shd_state_destroy(st);
+    return rc;
 }

@@ -59,6 +59,7 @@ typedef struct shd_stats {
     uint64_t occluder_tests;     /* silhouette edges projected onto receivers */
     uint64_t rays;               /* pieces asked about */
     uint32_t capped;             /* receivers whose cutting hit the piece limit */
+    uint32_t reclassified;       /* triangles classified this time (shd_update: those a mover touched) */
     double ms;
 } shd_stats;
 
@@ -66,6 +67,19 @@ typedef struct shd_stats {
  * is a ray world posed alike. Returns 0; out owns its arrays (shd_mesh_free). */
 int shd_compute(const scn_scene *s, const scn_pose *pose, const ray_world *rays, uint32_t threads, shd_mesh *out,
                 shd_stats *stats);
+
+/* The same, kept up to date as movers move: a state remembers every
+ * triangle's pieces and the pose they were found at, and shd_update
+ * classifies again only the triangles of movers that moved and the
+ * receivers whose volume towards some light a moved mover's box meets,
+ * before or after (PAPER §1.3: shadows are regenerated with the movers).
+ * The mesh it gives is always whole. One thread uses a state at a time;
+ * the scene must outlive it. */
+typedef struct shd_state shd_state;
+shd_state *shd_state_create(const scn_scene *s);
+int shd_update(shd_state *st, const scn_pose *pose, const ray_world *rays, uint32_t threads, shd_mesh *out,
+               shd_stats *stats);
+void shd_state_destroy(shd_state *st);
 void shd_mesh_free(shd_mesh *m);
 
 /* The mesh of a scene without shadows: every triangle one piece, reached by

@@ -27,6 +27,8 @@ test_ray = executable('test_ray', 'test_ray.c', '../engine/app/app_move.c',
 test('ray', test_ray, protocol: 'tap', suite: 'embree', env: test_env, timeout: 120)
 test_trace = executable('test_trace', 'test_trace.c', dependencies: [trace_dep])
 test('trace', test_trace, protocol: 'tap', suite: 'embree', env: test_env, timeout: 120)
+test_shadow = executable('test_shadow', 'test_shadow.c', dependencies: [shadow_dep])
+test('shadow', test_shadow, protocol: 'tap', suite: 'embree', env: test_env, timeout: 120)
 
 # SPIR-V of every shader passes spirv-val.
 spirv_val = find_program('spirv-val', required: false)

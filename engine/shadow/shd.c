@@ -669,6 +669,57 @@ static int classify_some(void *arg)
     return 0;
 }
 
+/* The weights of a piece corner (x, y) of receiver t over its three
+ * corners. Watertight across neighbours: a receiver corner gets exactly its
+ * own vertex, and a point on an edge gets weights on that edge's two
+ * vertices alone, from the parameter registered for it along the welded
+ * edge (low id to high), so that both triangles sharing the edge compute
+ * bit for bit the same position there. Other points: barycentrics. */
+static void corner_weights(const receiver *r, const scn_scene *s, const uint32_t *weld, uint32_t t,
+                           const edge_point *ep, size_t ep_n, double x, double y, double det, double b[3])
+{
+    for (int c = 0; c < 3; c++)
+        if (x == r->p2[c][0] && y == r->p2[c][1]) {
+            b[0] = b[1] = b[2] = 0.0;
+            b[c] = 1.0;
+            return;
+        }
+    for (int e = 0; e < 3; e++) {
+        const double *a = r->p2[e], *bb = r->p2[(e + 1) % 3];
+        double dx = bb[0] - a[0], dy = bb[1] - a[1], l2 = dx * dx + dy * dy;
+        double tt = ((x - a[0]) * dx + (y - a[1]) * dy) / l2;
+        double cr = (x - a[0]) * dy - (y - a[1]) * dx;
+        if (tt <= 1e-9 || tt >= 1 - 1e-9 || cr * cr > ON_EDGE_EPS * ON_EDGE_EPS * l2 * l2) continue;
+        uint32_t va = weld[s->indices[t * 3 + e]], vb = weld[s->indices[t * 3 + (e + 1) % 3]];
+        double u = va < vb ? tt : 1 - tt; // from the lower welded id
+        // The registered parameter nearest u: the one both sides use.
+        edge_point key = { edge_key(va, vb), -1 };
+        size_t lo = 0, hi = ep_n;
+        while (lo < hi) {
+            size_t mid = (lo + hi) / 2;
+            if (cmp_edge_point(&ep[mid], &key) < 0) lo = mid + 1;
+            else hi = mid;
+        }
+        double best = u, bd = 1e-7;
+        for (size_t i = lo; i < ep_n && ep[i].edge == key.edge; i++)
+            if (fabs(ep[i].t - u) < bd) {
+                bd = fabs(ep[i].t - u);
+                best = ep[i].t;
+            }
+        int cl = va < vb ? e : (e + 1) % 3, ch = va < vb ? (e + 1) % 3 : e;
+        b[0] = b[1] = b[2] = 0.0;
+        b[cl] = 1.0 - best;
+        b[ch] = best;
+        return;
+    }
+    const double *A = r->p2[0], *B = r->p2[1], *C = r->p2[2];
+    double b1 = ((x - A[0]) * (C[1] - A[1]) - (C[0] - A[0]) * (y - A[1])) / det;
+    double b2 = ((B[0] - A[0]) * (y - A[1]) - (x - A[0]) * (B[1] - A[1])) / det;
+    b[0] = 1 - b1 - b2;
+    b[1] = b1;
+    b[2] = b2;
+}
+
 /* ---- state kept between classifications ------------------------------------------------------- */
 struct shd_state {
     const scn_scene *s;
@@ -1064,9 +1115,8 @@ int shd_update(shd_state *state, const scn_pose *pose, const ray_world *rays, ui
                 }
             }
             for (int i = 0; i < m; i++) {
-                double b1 = ((px[i] - A[0]) * (C[1] - A[1]) - (C[0] - A[0]) * (py[i] - A[1])) / det;
-                double b2 = ((B[0] - A[0]) * (py[i] - A[1]) - (px[i] - A[0]) * (B[1] - A[1])) / det;
-                double b[3] = { 1 - b1 - b2, b1, b2 };
+                double b[3];
+                corner_weights(r, s, weld, t, ep, ep_n, px[i], py[i], det, b);
                 ids[i] = lerp_vertex(&om, tv, b);
             }
             // The piece keeps the receiver's winding (fans of a convex polygon).

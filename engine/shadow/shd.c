@@ -133,7 +133,7 @@ static void clip_half(const poly *p, double a, double b, double c, poly *out)
             out->x[out->n] = p->x[i];
             out->y[out->n++] = p->y[i];
         }
-        if (((di >= 0) != (dj >= 0)) && out->n < MAX_POLY) {
+        if (((di > 0 && dj < 0) || (di < 0 && dj > 0)) && out->n < MAX_POLY) {
             double t = di / (di - dj);
             out->x[out->n] = p->x[i] + t * (p->x[j] - p->x[i]);
             out->y[out->n++] = p->y[i] + t * (p->y[j] - p->y[i]);
@@ -273,9 +273,10 @@ static bool lit_at(const cutter *c, double x, double y)
 }
 
 /* Whether a silhouette's projection is a shadow edge inside p: the light's
- * verdict differs on its two sides somewhere along it (sampled every few
- * centimetres). A projection lying inside some other shadow, or inside
- * light, would only cut p into pieces of one class. */
+ * verdict differs on its two sides somewhere along it (sampled every 2 cm,
+ * at most 256 times: a shadow edge showing along less than that, through a
+ * gap between other shadows, can be missed). A projection lying inside some
+ * other shadow, or inside light, would only cut p into pieces of one class. */
 static bool separates(const cutter *c, const poly *p, const double s0[2], const double s1[2], double t0, double t1)
 {
     double dx = s1[0] - s0[0], dy = s1[1] - s0[1], len = sqrt(dx * dx + dy * dy) * (t1 - t0);
@@ -285,7 +286,7 @@ static bool separates(const cutter *c, const poly *p, const double s0[2], const 
     // shadow rays' start just off the surface, which shifts a boundary cast
     // by a near occluder, cannot put both samples on one side.
     double off = fmin(1e-3, 0.05 * len);
-    int n = (int)CORE_CLAMP(len / 0.03, 2.0, 24.0);
+    int n = (int)CORE_CLAMP(len / 0.02, 2.0, 256.0);
     for (int k = 0; k < n; k++) {
         double t = t0 + (t1 - t0) * ((double)k + 0.5) / (double)n;
         double mx = s0[0] + t * dx, my = s0[1] + t * dy;
@@ -601,7 +602,7 @@ static void classify(const shared *sh, scratch *ws, uint32_t t, uint32_t li, shd
     }
     crossings(sh, ws, t);
     ws->segs = core_grow(ws->segs, sizeof *ws->segs, ns + ws->cross_count + 1, &ws->segs_cap);
-    memcpy(ws->segs[ns], ws->cross, ws->cross_count * sizeof *ws->cross);
+    if (ws->cross_count) memcpy(ws->segs[ns], ws->cross, ws->cross_count * sizeof *ws->cross);
     ns += ws->cross_count;
     // Split the pieces along them, then ask the light about each piece.
     pieces cur = { 0 };
@@ -1039,6 +1040,7 @@ int shd_update(shd_state *state, const scn_pose *pose, const ray_world *rays, ui
     double (*extra)[2] = NULL, *px = NULL, *py = NULL;
     size_t extra_cap = 0, outline_cap = 0;
     uint32_t *ids = NULL;
+    bool *corner = NULL;
     for (uint32_t k = 0; k < nt; k++) {
         uint32_t t = s->draw_tri[k];
         receiver *r = &rc[t];
@@ -1079,13 +1081,15 @@ int shd_update(shd_state *state, const scn_pose *pose, const ray_world *rays, ui
             outline_cap = need;
             px = core_realloc(px, outline_cap * sizeof *px);
             py = core_realloc(py, outline_cap * sizeof *py);
-            ids = core_realloc(ids, outline_cap * sizeof *ids);
+            ids = core_realloc(ids, (outline_cap + 1) * sizeof *ids);
+            corner = core_realloc(corner, outline_cap * sizeof *corner);
         }
         for (uint32_t pi = 0; pi < r->ps.n; pi++) {
             const poly *p = &r->ps.v[pi].p;
             int m = 0;
             for (int i = 0; i < p->n; i++) {
                 int j = (i + 1) % p->n;
+                corner[m] = true;
                 px[m] = p->x[i];
                 py[m++] = p->y[i];
                 // Points strictly inside edge (i, j), in order along it.
@@ -1108,9 +1112,11 @@ int shd_update(shd_state *state, const scn_pose *pose, const ray_world *rays, ui
                     for (int z = m; z > at; z--) {
                         px[z] = px[z - 1];
                         py[z] = py[z - 1];
+                        corner[z] = corner[z - 1];
                     }
                     px[at] = extra[q][0];
                     py[at] = extra[q][1];
+                    corner[at] = false;
                     m++;
                 }
             }
@@ -1119,11 +1125,43 @@ int shd_update(shd_state *state, const scn_pose *pose, const ray_world *rays, ui
                 corner_weights(r, s, weld, t, ep, ep_n, px[i], py[i], det, b);
                 ids[i] = lerp_vertex(&om, tv, b);
             }
+            // A fan from a corner none of whose fan triangles is flat (points
+            // added on the edges beside a corner would make slivers that
+            // hide T-junctions); failing that, a fan from the centre.
+            double ext = fabs(poly_area(p)) * 1e-10;
+            int apex = -1;
+            for (int c = 0; c < m && apex < 0; c++) {
+                if (!corner[c]) continue;
+                bool flat = false;
+                for (int f = 1; f + 1 < m && !flat; f++) {
+                    int i = (c + f) % m, j = (c + f + 1) % m;
+                    double ar = (px[i] - px[c]) * (py[j] - py[c]) - (px[j] - px[c]) * (py[i] - py[c]);
+                    flat = fabs(ar) <= ext;
+                }
+                if (!flat) apex = c;
+            }
             // The piece keeps the receiver's winding (fans of a convex polygon).
             bool flip = (poly_area(p) > 0) != (det > 0);
-            for (int i = 1; i + 1 < m; i++) {
-                if (flip) emit_tri(&om, ids[0], ids[i + 1], ids[i], t, r->ps.v[pi].lights);
-                else emit_tri(&om, ids[0], ids[i], ids[i + 1], t, r->ps.v[pi].lights);
+            uint64_t lights = r->ps.v[pi].lights;
+            if (apex >= 0) {
+                for (int f = 1; f + 1 < m; f++) {
+                    uint32_t a = ids[apex], i = ids[(apex + f) % m], j = ids[(apex + f + 1) % m];
+                    if (flip) emit_tri(&om, a, j, i, t, lights);
+                    else emit_tri(&om, a, i, j, t, lights);
+                }
+            } else {
+                double cx = 0, cy = 0, b[3];
+                for (int i = 0; i < p->n; i++) {
+                    cx += p->x[i] / p->n;
+                    cy += p->y[i] / p->n;
+                }
+                corner_weights(r, s, weld, t, ep, ep_n, cx, cy, det, b);
+                uint32_t a = lerp_vertex(&om, tv, b);
+                for (int i = 0; i < m; i++) {
+                    uint32_t u = ids[i], v = ids[(i + 1) % m];
+                    if (flip) emit_tri(&om, a, v, u, t, lights);
+                    else emit_tri(&om, a, u, v, t, lights);
+                }
             }
         }
     }
@@ -1131,6 +1169,7 @@ int shd_update(shd_state *state, const scn_pose *pose, const ray_world *rays, ui
     core_free(px);
     core_free(py);
     core_free(ids);
+    core_free(corner);
     core_free(extra);
     core_free(ep);
     core_free(tri);

@@ -45,7 +45,7 @@ gpu_tests = {
   'stability': files('test_stability.c'),
 }
 foreach name, src : gpu_tests
-  exe = executable('test_' + name, src, dependencies: [render_dep, level_dep, ray_dep, stb_dep, cglm_dep])
+  exe = executable('test_' + name, src, dependencies: [render_dep, level_dep, ray_dep, trace_dep, stb_dep, cglm_dep])
   test(name, exe, protocol: 'tap', suite: 'gpu', env: test_env, timeout: 600)
 endforeach
 

@@ -15,6 +15,7 @@
 
 #include "gpu_util.h"
 #include "lvl.h"
+#include "trc.h"
 
 #define FW 320
 #define FH 240
@@ -190,6 +191,47 @@ T_TEST(planar_mirror_equals_the_explicitly_reflected_room)
     gpu_ctx_end(&cb);
     scn_destroy(a);
     scn_destroy(b);
+    gpu_assert_no_validation_messages();
+}
+
+/* The reference tracer sees the same mirror: its unlit image of the mirror
+ * room, poses as above, matches the raster's exact reflection within the
+ * same stated tolerance. */
+T_TEST(reference_tracer_sees_a_planar_mirror_as_the_raster_does)
+{
+    scn_scene *a = single_mirror_scene(false);
+    gpu_ctx ca;
+    gpu_ctx_begin(&ca, a, FW, FH, 1);
+    ray_world *rays = NULL;
+    char err[256];
+    T_ASSERT_EQ(ray_world_create(a, 0, &rays, err, sizeof err), CORE_OK);
+    ray_thread_init();
+    trc_ctx tc = { .scene = a, .rays = rays, .pose = &ca.pose, .lit = false, .max_depth = 1 };
+    double worst_mean = 0, worst_frac = 0;
+    for (size_t i = 0; i < CORE_COUNTOF(k_poses); i++) {
+        scn_view v = local_view(k_poses[i], k_poses[i] + 3, 60);
+        img ia = gpu_ctx_render(&ca, &v, k_unlit, NULL);
+        img it = { FW, FH, core_malloc((size_t)FW * FH * 4) };
+        trc_image_stats ts;
+        T_ASSERT_EQ(trc_render(&tc, &v, &(trc_image_desc){ .width = FW, .height = FH, .rgba = it.px }, &ts), CORE_OK);
+        T_ASSERT(img_distinct_colours(&it, 8) >= (i == 7 ? 2u : 6u));
+        // Stated tolerance: at most 0.2 % of pixels off by more than one level
+        // (edges), and a mean under half a level. The test's colours put many
+        // values exactly half-way between two levels (Kd 0.3 is 76.5), which
+        // the GPU's conversion and the tracer's rounding may resolve apart.
+        img_diff d = img_compare(&ia, &it, 1);
+        if (d.mean_abs > worst_mean) worst_mean = d.mean_abs;
+        if (d.frac_over > worst_frac) worst_frac = d.frac_over;
+        T_ASSERT_LE(d.frac_over, 0.002);
+        T_ASSERT_LE(d.mean_abs, 0.5);
+        img_free(&ia);
+        img_free(&it);
+    }
+    printf("# tracer vs raster mirror: worst mean |diff| %.4f levels, worst %.4f %% pixels over 1\n", worst_mean,
+           worst_frac * 100);
+    ray_world_destroy(rays);
+    gpu_ctx_end(&ca);
+    scn_destroy(a);
     gpu_assert_no_validation_messages();
 }
 

@@ -448,7 +448,7 @@ int app_walk_main(int argc, char **argv)
     if (!captured) core_log(CORE_LOG_WARN, "walk", "cannot capture the mouse: %s", SDL_GetError());
     bool overlay_on = false, running = true, want_shot = false;
     static bool held[SDL_NUM_SCANCODES];
-    long blocked_frames = 0, landed = 0;
+    long blocked_frames = 0, landed = 0, hidden_skips = 0;
     double latency_sum_ms = 0, latency_sum_frames = 0, latency_max_ms = 0;
     int shots = 0;
     long frame = 0;
@@ -549,8 +549,9 @@ int app_walk_main(int argc, char **argv)
                      o.set.shading == RDR_SHADING_UNLIT ? "unlit" : "lit", (unsigned long long)st.triangles_drawn);
             snprintf(l3, sizeof l3, "at %.2f %.2f %.2f  yaw %.0f", (double)player.feet[0], (double)player.feet[1],
                      (double)player.feet[2], (double)player.yaw_deg);
-            snprintf(l4, sizeof l4, "virtual objects: %u windows%s, regeneration latency %u frames %.0f ms",
-                     st.vobj_windows, st.vobj_missing ? " (some pending)" : "", st.latency_frames, st.latency_ms);
+            snprintf(l4, sizeof l4, "virtual objects: %u windows%s, %u hidden, regeneration latency %u frames %.0f ms",
+                     st.vobj_windows, st.vobj_missing ? " (some pending)" : "", st.vobj_hidden, st.latency_frames,
+                     st.latency_ms);
             app_shadow_stats ss = { 0 };
             app_shadows_stats(shadows, &ss);
             if (!o.set.shadows) snprintf(l5, sizeof l5, "shadows off");
@@ -565,6 +566,7 @@ int app_walk_main(int argc, char **argv)
         if (want_shot) shot = core_realloc(shot, (size_t)ww * wh * 4);
         if (rdr_window_frame(rw, world, &view, &pose, &o.set, &ov, want_shot ? shot : NULL, &st)) goto done;
         if (st.waited) blocked_frames++;
+        hidden_skips += st.vobj_hidden;
         if (st.results) {
             landed++;
             latency_sum_ms += st.latency_ms;
@@ -600,14 +602,14 @@ int app_walk_main(int argc, char **argv)
                     "  \"yaw_deg\": %.3f,\n  \"screenshots\": %d,\n  \"portals_visible\": %u,\n"
                     "  \"regen_threads\": %u,\n  \"regen_results\": %ld,\n  \"regen_latency_ms\": %.3f,\n"
                     "  \"regen_latency_max_ms\": %.3f,\n  \"regen_latency_frames\": %.3f,\n"
-                    "  \"frames_blocked_on_regen\": %ld,\n"
+                    "  \"frames_blocked_on_regen\": %ld,\n  \"regen_hidden_skips\": %ld,\n"
                     "  \"shadow_classifications\": %u,\n  \"shadow_ms\": %.3f,\n"
                     "  \"validation_layer\": %s,\n  \"validation_messages\": %u,\n  \"device\": \"%s\"\n}\n",
                     frame, total_s, med > 0 ? 1000.0 / med : 0.0, med, p99, fw, fh,
                     (double)player.feet[0], (double)player.feet[1], (double)player.feet[2],
                     (double)player.yaw_deg, shots, st.portals_visible, vob_system_threads(vsys), landed,
                     landed ? latency_sum_ms / (double)landed : 0.0, latency_max_ms,
-                    landed ? latency_sum_frames / (double)landed : 0.0, blocked_frames,
+                    landed ? latency_sum_frames / (double)landed : 0.0, blocked_frames, hidden_skips,
                     shadow_st.classifications, shadow_st.total_ms, vl ? "true" : "false", vm,
                     rdr_system_device_name(sys));
             fclose(f);

@@ -56,6 +56,7 @@ typedef struct rdr_stats {
     uint64_t rays;             /* ray casts of the results that landed this frame */
     uint32_t results;          /* results that landed this frame */
     uint32_t requests;         /* requests submitted this frame */
+    uint32_t vobj_hidden;      /* stale windows not regenerated: their portal is hidden */
     uint32_t torn_cells, cells;/* of the results that landed */
     double regen_ms;           /* trace + assembly of the results that landed */
     double upload_ms;          /* CPU time copying them into GPU buffers */

@@ -239,6 +239,7 @@ static void record_node(rec *r, uint32_t ni)
         draw_portal(r, ni, portal, SH_MODE_SHADE);
         if (count) vkCmdEndQuery(r->cmd, r->slot->queries, ci);
         r->slot->query_level1[ci] = c->level == 1;
+        r->slot->query_window[ci] = c->kind == RDR_NODE_VOBJ ? c->key : 0;
         if (ci + 1 > r->queries) r->queries = ci + 1;
 
         vkCmdSetStencilReference(r->cmd, VK_STENCIL_FACE_FRONT_AND_BACK, c->level);
@@ -457,6 +458,7 @@ void rdr__record(rdr_world *w, rdr_slot *slot, gpu_frames *frames, VkCommandBuff
     vkCmdBindVertexBuffers(cmd, 0, 1, &w->vertices.buffer, (VkDeviceSize[]){ 0 });
     vkCmdBindIndexBuffer(cmd, w->indices.buffer, 0, VK_INDEX_TYPE_UINT32);
     memset(slot->query_level1, 0, sizeof slot->query_level1);
+    memset(slot->query_window, 0, sizeof slot->query_window);
     // A node draws all its chunks before it recurses: one scratch array will do.
     r.order = core_malloc(sizeof *r.order * (s->chunk_count ? s->chunk_count : 1));
     record_node(&r, 0);
@@ -481,7 +483,12 @@ void rdr__slot_collect(rdr_world *w, rdr_slot *slot, rdr_stats *stats)
                                          VK_QUERY_RESULT_64_BIT);
     if (res != VK_SUCCESS) return; // not available: leave the count at 0
     uint64_t px = 0;
-    for (uint32_t i = 1; i < slot->query_count; i++)
+    for (uint32_t i = 1; i < slot->query_count; i++) {
         if (slot->query_level1[i]) px += results[i];
+        // A curved window that marked no pixel (its portal hidden behind
+        // something nearer) needs no new virtual object while it stays so.
+        rdr_vo_entry *e = slot->query_window[i] ? rdr__vo_find(w, slot->query_window[i]) : NULL;
+        if (e) e->hidden = results[i] == 0;
+    }
     stats->portal_pixels = (uint32_t)(px / (slot->aa2 ? slot->aa2 : 1));
 }

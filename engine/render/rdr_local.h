@@ -70,6 +70,7 @@ typedef struct rdr_slot {
     VkQueryPool queries;   /* occlusion, one per node */
     uint32_t query_count;  /* used last time this slot was recorded */
     uint32_t query_level1[RDR_MAX_NODES]; /* which queries count as level-1 windows */
+    uint64_t query_window[RDR_MAX_NODES]; /* a curved-portal window's key, or 0 */
     bool queries_pending;
     uint32_t aa2;          /* samples per pixel of that frame */
     const rdr_world *world;
@@ -88,6 +89,7 @@ typedef struct rdr_vo_entry {
         uint64_t submit_ns, submit_frame;
     } layer[2];
     uint64_t last_used;          /* frame serial */
+    bool hidden;                 /* its window marked no pixel in the last frame measured */
 } rdr_vo_entry;
 
 struct rdr_world {

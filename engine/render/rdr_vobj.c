@@ -6,7 +6,10 @@
  * whose virtual object is missing or stale (its view moved, the movers moved,
  * the settings changed) gets a request, one in flight per window and layer.
  * The previous virtual object stays on screen until its successor lands: a
- * stale mirror beats an empty one. Nothing here waits, except in sync mode
+ * stale mirror beats an empty one. A window whose portal marked no pixel in
+ * the last frame measured (occlusion queries: hidden behind something
+ * nearer) is not regenerated while it stays hidden; off-screen portals make
+ * no window at all. Nothing here waits, except in sync mode
  * (mirage render), which drains the workers so frames are deterministic.
  */
 #include <math.h>
@@ -170,6 +173,12 @@ void rdr__vo_request(rdr_world *w, const rdr_target *t, const scn_pose *pose, co
             r.layer = (vob_layer)L;
             if (e->layer[L].inflight) continue; // one at a time per window and layer
             if (e->layer[L].valid && same_view(&e->layer[L].req, &r)) continue;
+            // Hidden windows keep what they have (frames that wait for every
+            // object, mirage render's, have no measurement to go by).
+            if (e->layer[L].valid && e->hidden && !w->vo.sync) {
+                st->vobj_hidden++;
+                continue;
+            }
             r.id = ++w->vo_next_id;
             uint64_t th = core_time_ns();
             int rc = vob_system_submit(w->vo.system, &r, pose);

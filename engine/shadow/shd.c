@@ -160,6 +160,64 @@ static void pieces_add(pieces *ps, const poly *p, uint64_t lights)
     ps->n++;
 }
 
+/* Two convex pieces with the same lights that share an edge become one when
+ * their union is convex: a cut runs along a whole line through a piece, so
+ * past the shadow edge that caused it, it only splits like from like. Fewer
+ * pieces draw faster and change nothing of the shading. */
+static bool merge_two(const poly *a, const poly *b, poly *out)
+{
+    for (int i = 0; i < a->n; i++) {
+        int i1 = (i + 1) % a->n;
+        for (int j = 0; j < b->n; j++) {
+            int j1 = (j + 1) % b->n;
+            // a's edge i -> i1 is b's edge j1 -> j (opposite ways round).
+            if (a->x[i] != b->x[j1] || a->y[i] != b->y[j1] || a->x[i1] != b->x[j] || a->y[i1] != b->y[j]) continue;
+            if (a->n + b->n - 2 > MAX_POLY - 2) return false;
+            poly m = { .n = 0 };
+            for (int k = 0; k < a->n - 1; k++) { // a from i1 round to i
+                m.x[m.n] = a->x[(i1 + k) % a->n];
+                m.y[m.n++] = a->y[(i1 + k) % a->n];
+            }
+            for (int k = 0; k < b->n - 1; k++) { // b from j1 (= a's i) round to j (= a's i1), i1 left out
+                m.x[m.n] = b->x[(j1 + k) % b->n];
+                m.y[m.n++] = b->y[(j1 + k) % b->n];
+            }
+            // Convex: every turn the same way (straight ones dropped).
+            double sgn = poly_area(a) > 0 ? 1.0 : -1.0, scale = fabs(poly_area(a)) + fabs(poly_area(b));
+            poly c = { .n = 0 };
+            for (int k = 0; k < m.n; k++) {
+                int kp = (k + m.n - 1) % m.n, kn = (k + 1) % m.n;
+                double cr = (m.x[k] - m.x[kp]) * (m.y[kn] - m.y[k]) - (m.y[k] - m.y[kp]) * (m.x[kn] - m.x[k]);
+                if (cr * sgn < -1e-12 * scale) return false;
+                if (fabs(cr) <= 1e-12 * scale) continue;
+                c.x[c.n] = m.x[k];
+                c.y[c.n++] = m.y[k];
+            }
+            if (c.n < 3) return false;
+            *out = c;
+            return true;
+        }
+    }
+    return false;
+}
+
+static void merge_pieces(pieces *ps)
+{
+    if (ps->n < 2 || ps->n > 256) return; // quadratic: the many-piece receivers keep theirs
+    for (bool again = true; again;) {
+        again = false;
+        for (uint32_t i = 0; i < ps->n; i++)
+            for (uint32_t j = i + 1; j < ps->n; j++) {
+                poly m;
+                if (ps->v[i].lights != ps->v[j].lights || !merge_two(&ps->v[i].p, &ps->v[j].p, &m)) continue;
+                ps->v[i].p = m;
+                ps->v[j] = ps->v[--ps->n];
+                again = true;
+                j = i; // i changed: try every other piece with it again
+            }
+    }
+}
+
 /* ---- one receiver, one light ------------------------------------------------------------------ */
 typedef struct frame2d {
     double o[3], u[3], v[3], n[3], d; /* plane n.x + d = 0, 2D basis u, v at o */
@@ -569,6 +627,33 @@ static double light_volume(const receiver *r, const double tri[3][3], const doub
     return sgn;
 }
 
+/* Whether one occluder triangle hides all of receiver t from the light: the
+ * rays from its three corners meet the same triangle first. The points of
+ * the receiver's plane whose ray to the light meets a triangle (between the
+ * plane and the light) form a convex set, the triangle's projection; it
+ * holds the three corners, so it holds the receiver. Most receivers are in
+ * rooms a light does not see, and this settles them with three rays. */
+static bool wholly_shadowed(const shared *sh, const receiver *r, uint32_t t, const float L[3], double side,
+                            shd_stats *st)
+{
+    uint32_t first = UINT32_MAX;
+    for (int c = 0; c < 3; c++) {
+        float org[3], dir[3];
+        for (int k = 0; k < 3; k++) org[k] = (float)(sh->tri[t][c][k] + side * r->f.n[k] * 1e-4);
+        glm_vec3_sub((float *)L, org, dir);
+        float dist = glm_vec3_norm(dir);
+        if (dist <= 1e-3f) return false;
+        glm_vec3_scale(dir, 1.0f / dist, dir);
+        ray_hit h;
+        st->rays++;
+        // A hit right at the corner may be a neighbour grazed: let the cutting decide.
+        if (!ray_cast(sh->rays, org, dir, 0.0f, dist - 1e-4f, &h) || h.t < 1e-3f) return false;
+        if (first == UINT32_MAX) first = h.tri;
+        else if (h.tri != first) return false;
+    }
+    return true;
+}
+
 /* Light li on receiver t: cut its pieces along the shadow edges, ask about each. */
 static void classify(const shared *sh, scratch *ws, uint32_t t, uint32_t li, shd_stats *st)
 {
@@ -584,6 +669,10 @@ static void classify(const shared *sh, scratch *ws, uint32_t t, uint32_t li, shd
     if (sh->facing[(size_t)li * sh->nt + t] == 0) {
         st->shadowed++;
         return; // the light grazes the plane: n.l = 0, it reaches nothing here
+    }
+    if (wholly_shadowed(sh, r, t, Lf, dl > 0 ? 1.0 : -1.0, st)) {
+        st->shadowed++;
+        return;
     }
     // The volume the light reaches the receiver through.
     double planes[4][4];
@@ -662,6 +751,7 @@ static int classify_some(void *arg)
         for (uint32_t li = 0; li < j->sh->nl; li++)
             if (td->lights >> li & 1) classify(j->sh, &ws, td->t, li, &j->st);
         receiver *r = &j->sh->rc[td->t];
+        merge_pieces(&r->ps);
         if (td->lights == all_lights(j->sh->nl)) r->full_pieces = r->ps.n;
     }
     core_free(ws.cand);

@@ -136,49 +136,18 @@ static cell_kind classify(const vob_scene_info *si, const vob_hit *const q[4], f
     return minified(si, q, s) ? CELL_MINIFIED : CELL_SMOOTH;
 }
 
-/* Where the fine cells of a refined coarse cell reach a little past it:
- * pixel centres on its border belong to the fine mesh, never to the coarse
- * one drawn beneath it (which rounding would otherwise give some of them). */
-typedef struct grow {
-    float x0, y0, x1, y1;      /* the coarse cell's border, in pixels */
-} grow;
-
-#define GROW_PX (1.0f / 64.0f)
-
-/* A vertex's screen position pushed out across the border g it lies on. */
-static bool grown(const grow *g, float *x, float *y)
+/* Two triangles whose vertices are the four rays. */
+static void emit_smooth(const vob_request *r, const vob_hit *const q[4], mesh *m)
 {
-    if (!g) return false;
-    bool moved = false;
-    if (*x == g->x0) *x -= GROW_PX, moved = true;
-    else if (*x == g->x1) *x += GROW_PX, moved = true;
-    if (*y == g->y0) *y -= GROW_PX, moved = true;
-    else if (*y == g->y1) *y += GROW_PX, moved = true;
-    return moved;
-}
-
-/* Two triangles whose vertices are the four rays (at x, y .. x + s, y + s). */
-static void emit_smooth(const vob_request *r, const float inv[16], const vob_hit *const q[4], float x, float y,
-                        float s, const grow *g, mesh *m)
-{
-    const float px[4] = { x, x + s, x + s, x }, py[4] = { y, y, y + s, y + s };
     vob_vertex v[4];
-    for (int k = 0; k < 4; k++) {
-        float gx = px[k], gy = py[k], d[3];
-        if (grown(g, &gx, &gy)) {
-            vob__direction(r, inv, gx, gy, d);
-            vertex_of(r, q[k], d, &v[k]);
-        } else {
-            vertex_of(r, q[k], q[k]->dir, &v[k]);
-        }
-    }
+    for (int k = 0; k < 4; k++) vertex_of(r, q[k], q[k]->dir, &v[k]);
     emit_tri(m, &v[0], &v[1], &v[2]);
     emit_tri(m, &v[0], &v[2], &v[3]);
 }
 
 /* Four quadrants, each of one ray: its corner's, or the nearest that met the portal. */
 static void emit_quadrants(const vob_request *r, const float inv[16], const vob_hit *const q[4], float x, float y,
-                           float s, const grow *g, mesh *m)
+                           float s, mesh *m)
 {
     const float px[4] = { x, x + s, x + s, x }, py[4] = { y, y, y + s, y + s };
     float cx = x + s * 0.5f, cy = y + s * 0.5f;
@@ -194,7 +163,6 @@ static void emit_quadrants(const vob_request *r, const float inv[16], const vob_
         vob_vertex v[4];
         for (int e = 0; e < 4; e++) {
             float d[3];
-            grown(g, &qx[e], &qy[e]);
             vob__direction(r, inv, qx[e], qy[e], d);
             vertex_of(r, own, d, &v[e]);
         }
@@ -204,10 +172,42 @@ static void emit_quadrants(const vob_request *r, const float inv[16], const vob_
 }
 
 static void emit_cell(const vob_request *r, const float inv[16], const vob_hit *const q[4], cell_kind kind, float x,
-                      float y, float s, const grow *g, mesh *m)
+                      float y, float s, mesh *m)
 {
-    if (kind == CELL_TORN) emit_quadrants(r, inv, q, x, y, s, g, m);
-    else if (kind != CELL_EMPTY) emit_smooth(r, inv, q, x, y, s, g, m);
+    if (kind == CELL_TORN) emit_quadrants(r, inv, q, x, y, s, m);
+    else if (kind != CELL_EMPTY) emit_smooth(r, q, m);
+}
+
+#define SKIRT_PX (1.0f / 64.0f)
+
+/* A refined cell's border, from corner a to corner b (pixel coordinates, a
+ * border of one fine cell), given a skirt just outside it (ox, oy: the
+ * outward axis): a sliver each side of the half-way point, carrying the
+ * nearer corner's ray. A pixel centre on the border is one of the corners,
+ * so whichever of the fine cell and its skirt covers it shows that corner's
+ * ray exactly, and the coarse cell beneath never shows there -- rounding in
+ * the rasteriser's edge rules would otherwise hand some border pixels to it,
+ * with the quadrant colours of a torn cell. */
+static void emit_skirt(const vob_request *r, const float inv[16], const vob_hit *ha, const vob_hit *hb, float ax,
+                       float ay, float bx, float by, float ox, float oy, mesh *m)
+{
+    float mx = (ax + bx) * 0.5f, my = (ay + by) * 0.5f;
+    const float end[2][2] = { { ax, ay }, { bx, by } };
+    const vob_hit *h[2] = { ha, hb };
+    for (int e = 0; e < 2; e++) {
+        const vob_hit *own = h[e]->status == VOB_OUTSIDE ? h[1 - e] : h[e];
+        if (own->status == VOB_OUTSIDE) continue;
+        float px[4] = { end[e][0], mx, mx + ox * SKIRT_PX, end[e][0] + ox * SKIRT_PX };
+        float py[4] = { end[e][1], my, my + oy * SKIRT_PX, end[e][1] + oy * SKIRT_PX };
+        vob_vertex v[4];
+        for (int k = 0; k < 4; k++) {
+            float d[3];
+            vob__direction(r, inv, px[k], py[k], d);
+            vertex_of(r, own, d, &v[k]);
+        }
+        emit_tri(m, &v[0], &v[1], &v[2]);
+        emit_tri(m, &v[0], &v[2], &v[3]);
+    }
 }
 
 void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16], vob_tile *t)
@@ -231,7 +231,7 @@ void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16],
             bool refine = sub && (kind == CELL_TORN || kind == CELL_MINIFIED);
             // A layer added on top (glass's reflection) must not hold a refined
             // cell twice: there the coarse version is left out.
-            if (!(refine && r->layer == VOB_LAYER_REFLECTION)) emit_cell(r, inv, q, kind, x, y, (float)s, NULL, &coarse);
+            if (!(refine && r->layer == VOB_LAYER_REFLECTION)) emit_cell(r, inv, q, kind, x, y, (float)s, &coarse);
             if (!refine) continue;
             for (uint32_t b = 0; b <= s; b++)
                 for (uint32_t a = 0; a <= s; a++) {
@@ -242,16 +242,20 @@ void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16],
                         vob__trace_at(c, r, inv, x + (float)a, y + (float)b, h, &t->rays);
                     }
                 }
-            // Over the coarse cell (main layer), the fine one reaches just past
-            // its border; an added layer has no coarse cell beneath and must
-            // not cover a border pixel twice.
-            grow g = { x, y, x + (float)s, y + (float)s };
-            const grow *gp = r->layer == VOB_LAYER_REFLECTION ? NULL : &g;
             for (uint32_t b = 0; b < s; b++)
                 for (uint32_t a = 0; a < s; a++) {
                     const vob_hit *sq[4] = { &sub[b * (s + 1) + a], &sub[b * (s + 1) + a + 1],
                                              &sub[(b + 1) * (s + 1) + a + 1], &sub[(b + 1) * (s + 1) + a] };
-                    emit_cell(r, inv, sq, classify(&si, sq, 1.0f), x + (float)a, y + (float)b, 1.0f, gp, &fine);
+                    float fx = x + (float)a, fy = y + (float)b;
+                    emit_cell(r, inv, sq, classify(&si, sq, 1.0f), fx, fy, 1.0f, &fine);
+                    // The main layer's refined cell lies over its coarse one:
+                    // skirts round its border (an added layer has no coarse
+                    // cell beneath, and must not cover a pixel twice).
+                    if (r->layer == VOB_LAYER_REFLECTION) continue;
+                    if (a == 0) emit_skirt(r, inv, sq[0], sq[3], fx, fy, fx, fy + 1, -1, 0, &fine);
+                    if (a + 1 == s) emit_skirt(r, inv, sq[1], sq[2], fx + 1, fy, fx + 1, fy + 1, 1, 0, &fine);
+                    if (b == 0) emit_skirt(r, inv, sq[0], sq[1], fx, fy, fx + 1, fy, 0, -1, &fine);
+                    if (b + 1 == s) emit_skirt(r, inv, sq[3], sq[2], fx, fy + 1, fx + 1, fy + 1, 0, 1, &fine);
                 }
         }
     core_free(sub);

@@ -123,12 +123,15 @@ bench)
     export VK_ICD_FILENAMES=${VK_ICD_FILENAMES:-/usr/share/vulkan/icd.d/lvp_icd.x86_64.json}
     build/tools/mirage-bench-frames gallery --json bench/frames.json
     build/tools/mirage-bench-frames gallery --shading unlit --json bench/frames_unlit.json
-    for shading in lit unlit; do
+    for run in "lit --shadows on" "lit --shadows off" "unlit --shadows off"; do
+        set -- $run
+        name=$1_$3
         xvfb-run -a -s "-screen 0 1280x800x24" build/engine/app/mirage walk gallery --frames 600 \
-            --script tests/data/walk/tour.script --shading $shading --no-vsync \
-            --stats bench/window_$shading.json >/dev/null
-        python3 -c "import json,sys; s=json.load(open(sys.argv[1])); print('window %s 1280x720: %.1f fps (median %.1f ms, p99 %.1f ms, %d frames)' % (sys.argv[2], s['fps'], s['median_ms'], s['p99_ms'], s['frames']))" bench/window_$shading.json $shading
+            --script tests/data/walk/tour.script --shading $1 --shadows $3 --no-vsync \
+            --stats bench/window_$name.json >/dev/null
+        python3 -c "import json,sys; s=json.load(open(sys.argv[1])); print('window %s 1280x720: %.1f fps (median %.1f ms, p99 %.1f ms, %d frames)' % (sys.argv[2], s['fps'], s['median_ms'], s['p99_ms'], s['frames']))" bench/window_$name.json "$1, shadows $3"
     done
+    build/tools/mirage-bench-shadows --json bench/shadows.json
     build/tools/mirage-bench-vobj --json bench/vobj.json
     tools/bench_regen.sh bench/regen.json
     charts

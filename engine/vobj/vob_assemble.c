@@ -182,23 +182,39 @@ static void emit_cell(const vob_request *r, const float inv[16], const vob_hit *
 
 /* A refined cell's border, from corner a to corner b (pixel coordinates, a
  * border of one fine cell), given a skirt just outside it (ox, oy: the
- * outward axis): a sliver each side of the half-way point, carrying the
- * nearer corner's ray. A pixel centre on the border is one of the corners,
- * so whichever of the fine cell and its skirt covers it shows that corner's
- * ray exactly, and the coarse cell beneath never shows there -- rounding in
- * the rasteriser's edge rules would otherwise hand some border pixels to it,
- * with the quadrant colours of a torn cell. */
-static void emit_skirt(const vob_request *r, const float inv[16], const vob_hit *ha, const vob_hit *hb, float ax,
-                       float ay, float bx, float by, float ox, float oy, mesh *m)
+ * outward axis). A pixel centre on the border is one of the corners, so
+ * whichever of the fine cell and its skirt covers it shows that corner's ray
+ * exactly, and the coarse cell beneath never shows there -- rounding in the
+ * rasteriser's edge rules would otherwise hand some border pixels to it,
+ * with the quadrant colours of a torn cell. Corners on one sheet share one
+ * quad; across a tear each corner gets the sliver on its side of the
+ * half-way point, carrying its own ray (or its neighbour's where it missed
+ * the portal). */
+static void emit_skirt(const vob_scene_info *si, const vob_request *r, const float inv[16], const vob_hit *ha,
+                       const vob_hit *hb, float ax, float ay, float bx, float by, float ox, float oy, mesh *m)
 {
+    const float dx = ox * SKIRT_PX, dy = oy * SKIRT_PX;
+    if (ha->status != VOB_OUTSIDE && same_sheet(si, ha, hb)) {
+        const float px[4] = { ax, bx, bx + dx, ax + dx }, py[4] = { ay, by, by + dy, ay + dy };
+        const vob_hit *own[4] = { ha, hb, hb, ha };
+        vob_vertex v[4];
+        for (int k = 0; k < 4; k++) {
+            float d[3];
+            vob__direction(r, inv, px[k], py[k], d);
+            vertex_of(r, own[k], d, &v[k]);
+        }
+        emit_tri(m, &v[0], &v[1], &v[2]);
+        emit_tri(m, &v[0], &v[2], &v[3]);
+        return;
+    }
     float mx = (ax + bx) * 0.5f, my = (ay + by) * 0.5f;
     const float end[2][2] = { { ax, ay }, { bx, by } };
     const vob_hit *h[2] = { ha, hb };
     for (int e = 0; e < 2; e++) {
         const vob_hit *own = h[e]->status == VOB_OUTSIDE ? h[1 - e] : h[e];
         if (own->status == VOB_OUTSIDE) continue;
-        float px[4] = { end[e][0], mx, mx + ox * SKIRT_PX, end[e][0] + ox * SKIRT_PX };
-        float py[4] = { end[e][1], my, my + oy * SKIRT_PX, end[e][1] + oy * SKIRT_PX };
+        float px[4] = { end[e][0], mx, mx + dx, end[e][0] + dx };
+        float py[4] = { end[e][1], my, my + dy, end[e][1] + dy };
         vob_vertex v[4];
         for (int k = 0; k < 4; k++) {
             float d[3];
@@ -217,18 +233,27 @@ void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16],
     mesh coarse = { 0 }, fine = { 0 };
     // A torn cell again at one ray per pixel: (s + 1)^2 rays, its corners reused.
     vob_hit *sub = s > 1 ? core_malloc((size_t)(s + 1) * (s + 1) * sizeof *sub) : NULL;
+    const uint32_t w = VOB_TILE + 1;
+    cell_kind kinds[VOB_TILE][VOB_TILE];
+    bool refined[VOB_TILE][VOB_TILE];
     for (uint32_t j = 0; j + 1 < t->nj; j++)
         for (uint32_t i = 0; i + 1 < t->ni; i++) {
-            const uint32_t w = VOB_TILE + 1;
+            const vob_hit *q[4] = { &t->hits[j * w + i], &t->hits[j * w + i + 1], &t->hits[(j + 1) * w + i + 1],
+                                    &t->hits[(j + 1) * w + i] };
+            kinds[j][i] = classify(&si, q, (float)s);
+            refined[j][i] = sub && (kinds[j][i] == CELL_TORN || kinds[j][i] == CELL_MINIFIED);
+        }
+    for (uint32_t j = 0; j + 1 < t->nj; j++)
+        for (uint32_t i = 0; i + 1 < t->ni; i++) {
             const vob_hit *q[4] = { &t->hits[j * w + i], &t->hits[j * w + i + 1], &t->hits[(j + 1) * w + i + 1],
                                     &t->hits[(j + 1) * w + i] };
             float x = (float)r->x0 + 0.5f + (float)((t->i0 + i) * s);
             float y = (float)r->y0 + 0.5f + (float)((t->j0 + j) * s);
-            cell_kind kind = classify(&si, q, (float)s);
+            cell_kind kind = kinds[j][i];
             if (kind == CELL_EMPTY) continue; // wholly outside the portal
             t->cells++;
             if (kind == CELL_TORN) t->torn_cells++;
-            bool refine = sub && (kind == CELL_TORN || kind == CELL_MINIFIED);
+            bool refine = refined[j][i];
             // A layer added on top (glass's reflection) must not hold a refined
             // cell twice: there the coarse version is left out.
             if (!(refine && r->layer == VOB_LAYER_REFLECTION)) emit_cell(r, inv, q, kind, x, y, (float)s, &coarse);
@@ -250,12 +275,19 @@ void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16],
                     emit_cell(r, inv, sq, classify(&si, sq, 1.0f), fx, fy, 1.0f, &fine);
                     // The main layer's refined cell lies over its coarse one:
                     // skirts round its border (an added layer has no coarse
-                    // cell beneath, and must not cover a pixel twice).
+                    // cell beneath, and must not cover a pixel twice). A side
+                    // shared with another refined cell of the tile needs none:
+                    // the two fine meshes meet there vertex for vertex, so the
+                    // rasteriser gives each border pixel to one of them.
                     if (r->layer == VOB_LAYER_REFLECTION) continue;
-                    if (a == 0) emit_skirt(r, inv, sq[0], sq[3], fx, fy, fx, fy + 1, -1, 0, &fine);
-                    if (a + 1 == s) emit_skirt(r, inv, sq[1], sq[2], fx + 1, fy, fx + 1, fy + 1, 1, 0, &fine);
-                    if (b == 0) emit_skirt(r, inv, sq[0], sq[1], fx, fy, fx + 1, fy, 0, -1, &fine);
-                    if (b + 1 == s) emit_skirt(r, inv, sq[3], sq[2], fx, fy + 1, fx + 1, fy + 1, 0, 1, &fine);
+                    if (a == 0 && !(i > 0 && refined[j][i - 1]))
+                        emit_skirt(&si, r, inv, sq[0], sq[3], fx, fy, fx, fy + 1, -1, 0, &fine);
+                    if (a + 1 == s && !(i + 2 < t->ni && refined[j][i + 1]))
+                        emit_skirt(&si, r, inv, sq[1], sq[2], fx + 1, fy, fx + 1, fy + 1, 1, 0, &fine);
+                    if (b == 0 && !(j > 0 && refined[j - 1][i]))
+                        emit_skirt(&si, r, inv, sq[0], sq[1], fx, fy, fx + 1, fy, 0, -1, &fine);
+                    if (b + 1 == s && !(j + 2 < t->nj && refined[j + 1][i]))
+                        emit_skirt(&si, r, inv, sq[3], sq[2], fx, fy + 1, fx + 1, fy + 1, 0, 1, &fine);
                 }
         }
     core_free(sub);

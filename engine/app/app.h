@@ -65,8 +65,10 @@ vob_system *app_vobj_start(rdr_world *w, const scn_scene *s, uint32_t threads, u
  * Keeps a world's lit and shadow polygons current as movers move. sync: each
  * app_shadows_update classifies at once when the pose changed; background:
  * on a thread of its own, the render thread never waiting (the world is drawn
- * unshadowed until the first classification lands). threads: for sync
- * classification (0: one). Returns NULL with one line on stderr on failure. */
+ * unshadowed until the first classification lands; later updates run on one
+ * thread at background priority). threads: for sync classification and the
+ * first background one (0: one). Returns NULL with one line on stderr on
+ * failure. */
 typedef struct app_shadows app_shadows;
 typedef struct app_shadow_stats {
     uint32_t classifications;  /* done so far */

@@ -9,7 +9,9 @@
  *    world. The render thread posts the latest pose and picks up a finished
  *    geometry with try-locks only, so it never waits; until the first
  *    classification lands the world is drawn without shadows, and after a
- *    mover moves its old shadows stay until the new ones land.
+ *    mover moves its old shadows stay until the new ones land. After the
+ *    first classification the thread runs at background priority
+ *    (core_thread_background): frames come first, shadows catch up.
  */
 #include <stdio.h>
 #include <string.h>
@@ -48,13 +50,14 @@ static void pose_copy(scn_pose *dst, const scn_pose *src)
 }
 
 /* Classifies the scene at pose: a geometry for the world, or NULL. */
-static rdr_geometry *classify(app_shadows *a, ray_world *rays, const scn_pose *pose, app_shadow_stats *st)
+static rdr_geometry *classify(app_shadows *a, ray_world *rays, const scn_pose *pose, uint32_t threads,
+                              app_shadow_stats *st)
 {
     uint64_t t0 = core_time_ns();
     ray_world_set_pose(rays, pose);
     shd_mesh m;
     shd_stats ss;
-    if (shd_update(a->state, pose, rays, a->threads, &m, &ss) != CORE_OK) return NULL;
+    if (shd_update(a->state, pose, rays, threads, &m, &ss) != CORE_OK) return NULL;
     rdr_geometry *g = rdr_geometry_build(a->scene, &m);
     st->triangles = m.tri_count;
     shd_mesh_free(&m);
@@ -83,12 +86,17 @@ static int worker(void *arg)
         a->posted_new = false;
         app_shadow_stats st = a->ready_stats;
         mtx_unlock(&a->lock);
-        rdr_geometry *g = classify(a, a->rays, &pose, &st);
+        // The first classification on every thread asked for, updates on this one.
+        rdr_geometry *g = classify(a, a->rays, &pose, st.classifications ? 1 : a->threads, &st);
         mtx_lock(&a->lock);
         if (g) {
             rdr_geometry_free(a->ready); // superseded before the render thread took it
             a->ready = g;
             a->ready_stats = st;
+            // The first shadows come as fast as they can; updates after a
+            // mover moved take the CPU time frames leave (on a machine whose
+            // cores also rasterise, frames would otherwise share them).
+            if (st.classifications == 1) core_thread_background();
         }
     }
     mtx_unlock(&a->lock);
@@ -131,7 +139,7 @@ void app_shadows_update(app_shadows *a, const scn_pose *pose)
     if (!a) return;
     if (!a->background) {
         if (a->stats.classifications && pose->version == a->done_version) return;
-        rdr_geometry *g = classify(a, a->rays, pose, &a->stats);
+        rdr_geometry *g = classify(a, a->rays, pose, a->threads, &a->stats);
         if (g) rdr_world_set_geometry(a->world, g);
         a->done_version = pose->version;
         return;

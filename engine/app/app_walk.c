@@ -537,7 +537,7 @@ int app_walk_main(int argc, char **argv)
         // Lit and shadow polygons are classified on a thread of their own,
         // started the first time shadows are wanted; until its first
         // classification lands the world is drawn unshadowed.
-        if (o.set.shadows && !shadows && !(shadows = app_shadows_start(world, s, 1, true))) goto done;
+        if (o.set.shadows && !shadows && !(shadows = app_shadows_start(world, s, core_cpu_count(), true))) goto done;
         if (o.set.shadows) app_shadows_update(shadows, &pose);
         char l0[96], l1[96], l2[96], l3[96], l4[128], l5[128];
         rdr_overlay ov = { .count = 0 };

@@ -5,9 +5,13 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/resource.h>
 #include <threads.h>
 #include <time.h>
 #include <unistd.h>
+#ifdef __linux__
+#include <sys/syscall.h>
+#endif
 
 /* ---- errors ---------------------------------------------------------------- */
 const char *core_strerror(int err)
@@ -225,6 +229,14 @@ void core_sleep_ms(unsigned ms)
     struct timespec ts = { .tv_sec = ms / 1000, .tv_nsec = (long)(ms % 1000) * 1000000L };
     while (nanosleep(&ts, &ts) != 0 && errno == EINTR) {
     }
+}
+
+void core_thread_background(void)
+{
+#ifdef __linux__
+    // Linux keeps a nice value per thread: the thread id names this one alone.
+    (void)setpriority(PRIO_PROCESS, (id_t)syscall(SYS_gettid), 19);
+#endif
 }
 
 /* ---- progress bar ------------------------------------------------------------- */

@@ -108,6 +108,10 @@ uint64_t core_time_ns(void); /* monotonic */
 uint32_t core_cpu_count(void); /* processors online, at least 1 */
 double core_time_s(void);
 void core_sleep_ms(unsigned ms);
+/* Marks the calling thread as background work (regeneration, shadows): the
+ * scheduler gives it the CPU time frames leave. On Linux the thread alone
+ * gets nice 19; elsewhere, and where the system refuses, nothing changes. */
+void core_thread_background(void);
 
 /* ---- progress bar -----------------------------------------------------------
  * Shown on stderr only when it is a terminal and the job has run for over a

@@ -4,7 +4,7 @@ and a side gallery, built to exercise glass (a thick pane, a solid sphere, a
 water surface) and mirror <-> glass chains.
 
 Writes atrium.json, atrium.obj, atrium.mtl, textures/*.png (procedural,
-encoded here with zlib + struct) and README.md.
+encoded by tools/levelkit.py) and README.md.
 
 Standard library only; no randomness except a fixed-seed LCG and a fixed
 integer hash, so two runs produce byte-identical files.
@@ -17,163 +17,24 @@ Conventions: metres, right-handed, y up, floor at y = 0; the atrium's
 ceiling (the underside of its roof) at 4.5, the gallery's at 3.0. Every
 solid is a closed mesh wound counter-clockwise seen from outside; every
 triangle is oriented against an explicit outward direction, so the winding
-cannot depend on the order corners were listed in. The helpers (vectors,
-PNG writer, noise, OBJ builder, box/lathe/sphere, mirrors, furniture) are
-copied from tools/gen_gallery.py, which this tool does not import.
+cannot depend on the order corners were listed in. Vectors, the PNG
+writer, noise, the OBJ builder and box/lathe/sphere come from
+tools/levelkit.py; the mirrors and furniture follow tools/gen_gallery.py.
 """
 import json
 import math
 import os
-import struct
 import sys
-import zlib
+from levelkit import (Mesh, Solids, BOX_FACES, FBM, IDENT, LCG, PNoise, add, cam, cross, dot, fmt,
+                      ihash, mat_apply, mul, norm, place, r4, rot_y, sub, write_png)
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TITLE = 'Atrium'
 TOOL = 'tools/gen_atrium.py'
 
 # --------------------------------------------------------------------------
-# small vector helpers
+# procedural textures
 # --------------------------------------------------------------------------
-
-
-def add(a, b):
-    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
-
-
-def sub(a, b):
-    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
-
-
-def mul(a, s):
-    return (a[0] * s, a[1] * s, a[2] * s)
-
-
-def dot(a, b):
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-def cross(a, b):
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def norm(a):
-    ln = math.sqrt(dot(a, a))
-    return (a[0] / ln, a[1] / ln, a[2] / ln)
-
-
-IDENT = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))   # rows
-
-
-def mat_apply(m, p):
-    return (dot(m[0], p), dot(m[1], p), dot(m[2], p))
-
-
-def mat_mul(a, b):
-    cols = [(b[0][j], b[1][j], b[2][j]) for j in range(3)]
-    return tuple(tuple(dot(a[i], cols[j]) for j in range(3)) for i in range(3))
-
-
-def rot_y(deg):
-    """Right-handed rotation about +y: local +z turns towards +x for deg > 0."""
-    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
-    return ((c, 0.0, s), (0.0, 1.0, 0.0), (-s, 0.0, c))
-
-
-def rot_x(deg):
-    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
-    return ((1.0, 0.0, 0.0), (0.0, c, -s), (0.0, s, c))
-
-
-def rot_z(deg):
-    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
-    return ((c, -s, 0.0), (s, c, 0.0), (0.0, 0.0, 1.0))
-
-
-class LCG:
-    """Numerical Recipes LCG; fixed seed -> fixed details."""
-
-    def __init__(self, seed):
-        self.s = seed & 0xffffffff
-
-    def next(self):
-        self.s = (1664525 * self.s + 1013904223) & 0xffffffff
-        return self.s / 4294967296.0
-
-    def uniform(self, a, b):
-        return a + (b - a) * self.next()
-
-
-# --------------------------------------------------------------------------
-# PNG writer and procedural textures
-# --------------------------------------------------------------------------
-
-
-def write_png(path, w, h, pix):
-    """pix: list of h rows (top row first), each a list of w (r, g, b)
-    floats in 0..1 (stored values: the engine sRGB-decodes map_Kd in lit
-    mode)."""
-    raw = bytearray()
-    for row in pix:
-        raw.append(0)
-        for r, g, b in row:
-            raw.append(max(0, min(255, int(r * 255.0 + 0.5))))
-            raw.append(max(0, min(255, int(g * 255.0 + 0.5))))
-            raw.append(max(0, min(255, int(b * 255.0 + 0.5))))
-
-    def chunk(tag, data):
-        return (struct.pack('>I', len(data)) + tag + data +
-                struct.pack('>I', zlib.crc32(tag + data) & 0xffffffff))
-
-    png = (b'\x89PNG\r\n\x1a\n' +
-           chunk(b'IHDR', struct.pack('>IIBBBBB', w, h, 8, 2, 0, 0, 0)) +
-           chunk(b'IDAT', zlib.compress(bytes(raw), 9)) +
-           chunk(b'IEND', b''))
-    with open(path, 'wb') as f:
-        f.write(png)
-
-
-def ihash(ix, iy, seed):
-    h = (ix * 374761393 + iy * 668265263 + seed * 982451653 + 0x9e3779b9) & 0xffffffff
-    h = ((h ^ (h >> 13)) * 1274126177) & 0xffffffff
-    h = ((h ^ (h >> 16)) * 2246822519) & 0xffffffff
-    h ^= h >> 15
-    return h / 4294967296.0
-
-
-class PNoise:
-    """Periodic value noise on a pu x pv lattice over the unit square."""
-
-    def __init__(self, pu, pv, seed):
-        self.pu, self.pv = pu, pv
-        self.t = [[ihash(i, j, seed) for i in range(pu)] for j in range(pv)]
-
-    def at(self, u, v):
-        x = (u % 1.0) * self.pu
-        y = (v % 1.0) * self.pv
-        ix, iy = int(x), int(y)
-        fx, fy = x - ix, y - iy
-        fx = fx * fx * (3 - 2 * fx)
-        fy = fy * fy * (3 - 2 * fy)
-        ix0, iy0 = ix % self.pu, iy % self.pv
-        ix1, iy1 = (ix + 1) % self.pu, (iy + 1) % self.pv
-        r0, r1 = self.t[iy0], self.t[iy1]
-        a = r0[ix0] + (r0[ix1] - r0[ix0]) * fx
-        b = r1[ix0] + (r1[ix1] - r1[ix0]) * fx
-        return a + (b - a) * fy
-
-
-class FBM:
-    def __init__(self, pu, pv, octaves, seed):
-        self.o = [PNoise(pu << k, pv << k, seed + 17 * k) for k in range(octaves)]
-
-    def at(self, u, v):
-        s, amp, tot = 0.0, 1.0, 0.0
-        for n in self.o:
-            s += n.at(u, v) * amp
-            tot += amp
-            amp *= 0.5
-        return s / tot
 
 
 def hsv(h, s, v):
@@ -582,248 +443,15 @@ material('water', (0.55, 0.72, 0.78), None, None, illum=7, ni=1.33, tf=(0.8, 0.9
 # --------------------------------------------------------------------------
 
 
-def fmt(x):
-    s = '%.5f' % x
-    if '.' in s:
-        s = s.rstrip('0').rstrip('.')
-    if s in ('-0', ''):
-        s = '0'
-    return s
-
-
-class Mesh:
-    def __init__(self):
-        self.v, self.vt, self.vn = {}, {}, {}
-        self.vl, self.vtl, self.vnl = [], [], []
-        self.groups = []          # [name, [(mat, [face])]]
-        self.names = set()
-        self.tris = 0
-        self.group_tris = {}
-
-    def _idx(self, table, lst, key):
-        i = table.get(key)
-        if i is None:
-            lst.append(key)
-            i = len(lst)
-            table[key] = i
-        return i
-
-    def group(self, name):
-        assert name not in self.names, 'duplicate group ' + name
-        self.names.add(name)
-        self.groups.append([name, []])
-        self.group_tris[name] = 0
-
-    def tri(self, mat, pts, out, uvs=None, nrms=None):
-        """Adds one triangle, wound counter-clockwise seen from the side
-        `out` points to."""
-        assert mat in MATERIALS, mat
-        keys = [tuple(fmt(c) for c in p) for p in pts]
-        q = [tuple(float(c) for c in k) for k in keys]
-        n = cross(sub(q[1], q[0]), sub(q[2], q[0]))
-        area2 = math.sqrt(dot(n, n))
-        if area2 < 1e-9:
-            raise ValueError('degenerate triangle %r' % (pts,))
-        order = [0, 1, 2]
-        if dot(n, out) < 0:
-            order = [0, 2, 1]
-        face = []
-        for k in order:
-            vi = self._idx(self.v, self.vl, keys[k])
-            ti = ni = None
-            if uvs is not None:
-                ti = self._idx(self.vt, self.vtl, (fmt(uvs[k][0]), fmt(uvs[k][1])))
-            if nrms is not None:
-                nn = norm(nrms[k])
-                ni = self._idx(self.vn, self.vnl, tuple(fmt(c) for c in nn))
-            face.append((vi, ti, ni))
-        g = self.groups[-1][1]
-        if not g or g[-1][0] != mat:
-            g.append((mat, []))
-        g[-1][1].append(face)
-        self.tris += 1
-        self.group_tris[self.groups[-1][0]] += 1
-
-    def quad(self, mat, pts, out, uvs=None, nrms=None):
-        """pts in cyclic order (either sense)."""
-        self.tri(mat, (pts[0], pts[1], pts[2]), out,
-                 None if uvs is None else (uvs[0], uvs[1], uvs[2]),
-                 None if nrms is None else (nrms[0], nrms[1], nrms[2]))
-        self.tri(mat, (pts[0], pts[2], pts[3]), out,
-                 None if uvs is None else (uvs[0], uvs[2], uvs[3]),
-                 None if nrms is None else (nrms[0], nrms[2], nrms[3]))
-
-    def write(self, path, mtl_name):
-        with open(path, 'w', newline='\n') as f:
-            f.write('# Mirage level "%s" -- generated by %s; do not edit.\n' % (TITLE, TOOL))
-            f.write('# metres, right-handed, y up; %d triangles\n' % self.tris)
-            f.write('mtllib %s\n' % mtl_name)
-            for k in self.vl:
-                f.write('v %s %s %s\n' % k)
-            for k in self.vtl:
-                f.write('vt %s %s\n' % k)
-            for k in self.vnl:
-                f.write('vn %s %s %s\n' % k)
-            for name, runs in self.groups:
-                f.write('g %s\n' % name)
-                for mat, faces in runs:
-                    f.write('usemtl %s\n' % mat)
-                    for face in faces:
-                        parts = []
-                        for vi, ti, ni in face:
-                            if ti is None and ni is None:
-                                parts.append('%d' % vi)
-                            elif ni is None:
-                                parts.append('%d/%d' % (vi, ti))
-                            elif ti is None:
-                                parts.append('%d//%d' % (vi, ni))
-                            else:
-                                parts.append('%d/%d/%d' % (vi, ti, ni))
-                        f.write('f %s\n' % ' '.join(parts))
-
-
-M = Mesh()
-
-
-def planar_uv(matname, p, n):
-    """World-scaled UV: walls u along the wall (left to right seen from the
-    front), v = height; floors/ceilings u = x, v = -z."""
-    s = MATERIALS[matname]['scale']
-    if abs(n[1]) > 0.7:
-        return (p[0] / s, -p[2] / s)
-    r = (n[2], 0.0, -n[0])        # up x n
-    ln = math.hypot(r[0], r[2])
-    r = (r[0] / ln, 0.0, r[2] / ln)
-    return (dot(p, r) / s, p[1] / s)
-
-
-def textured(matname):
-    return MATERIALS[matname]['tex'] is not None
-
-
-def flat_quad(mat, pts, out):
-    uvs = [planar_uv(mat, p, out) for p in pts] if textured(mat) else None
-    M.quad(mat, pts, out, uvs)
-
-
-BOX_FACES = [
-    ((-1, 0, 0), ((0, 0, 0), (0, 0, 1), (0, 1, 1), (0, 1, 0))),
-    ((1, 0, 0), ((1, 0, 0), (1, 0, 1), (1, 1, 1), (1, 1, 0))),
-    ((0, -1, 0), ((0, 0, 0), (1, 0, 0), (1, 0, 1), (0, 0, 1))),
-    ((0, 1, 0), ((0, 1, 0), (1, 1, 0), (1, 1, 1), (0, 1, 1))),
-    ((0, 0, -1), ((0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0))),
-    ((0, 0, 1), ((0, 0, 1), (1, 0, 1), (1, 1, 1), (0, 1, 1))),
-]
-
-
-def box(mat, lo, hi, m=IDENT, t=(0.0, 0.0, 0.0)):
-    """Closed box [lo, hi] in local coordinates, placed by rotation m then
-    translation t. mat: a material name or f(centre, normal) -> name.
-    Flat shading (no vn)."""
-    assert all(hi[k] > lo[k] for k in range(3)), (lo, hi)
-    for n, corners in BOX_FACES:
-        pts = [add(mat_apply(m, tuple(hi[k] if c[k] else lo[k] for k in range(3))), t)
-               for c in corners]
-        wn = mat_apply(m, n)
-        cen = mul(add(add(pts[0], pts[1]), add(pts[2], pts[3])), 0.25)
-        mn = mat(cen, wn) if callable(mat) else mat
-        flat_quad(mn, pts, wn)
-
-
-def grid_slab(mat, xs, zs, y0, y1):
-    """Axis-aligned slab split at the cut coordinates xs, zs, so that
-    neighbouring slabs sharing a cut share whole edges."""
-    for i in range(len(xs) - 1):
-        for j in range(len(zs) - 1):
-            a, b, c, d = xs[i], xs[i + 1], zs[j], zs[j + 1]
-            flat_quad(mat, [(a, y1, c), (b, y1, c), (b, y1, d), (a, y1, d)], (0, 1, 0))
-            flat_quad(mat, [(a, y0, c), (b, y0, c), (b, y0, d), (a, y0, d)], (0, -1, 0))
-    for i in range(len(xs) - 1):
-        a, b = xs[i], xs[i + 1]
-        for z, s in ((zs[0], -1), (zs[-1], 1)):
-            flat_quad(mat, [(a, y0, z), (b, y0, z), (b, y1, z), (a, y1, z)], (0, 0, s))
-    for j in range(len(zs) - 1):
-        c, d = zs[j], zs[j + 1]
-        for x, s in ((xs[0], -1), (xs[-1], 1)):
-            flat_quad(mat, [(x, y0, c), (x, y0, d), (x, y1, d), (x, y1, c)], (s, 0, 0))
-
-
-def lathe(mat, prof, seg, m=IDENT, t=(0.0, 0.0, 0.0), normals=None, crease=40.0):
-    """Surface of revolution about local +y. prof: [(r, y)] running
-    bottom -> outside -> top; r = 0 ends close it. normals: optional exact
-    (nr, ny) per profile point; otherwise smooth where neighbouring profile
-    segments bend less than `crease` degrees."""
-    assert not textured(mat), 'lathe materials carry no UVs: ' + mat
-    segs = []
-    for k in range(len(prof) - 1):
-        (r0, y0), (r1, y1) = prof[k], prof[k + 1]
-        dr, dy = r1 - r0, y1 - y0
-        ln = math.hypot(dr, dy)
-        segs.append(None if ln < 1e-9 else (dy / ln, -dr / ln))
-    cosc = math.cos(math.radians(crease))
-    ends = []
-    for k, sn in enumerate(segs):
-        if sn is None:
-            ends.append(None)
-            continue
-        e = []
-        for nb, pk in ((k - 1, k), (k + 1, k + 1)):
-            if normals is not None:
-                e.append(normals[pk])
-                continue
-            o = segs[nb] if 0 <= nb < len(segs) else None
-            if o is not None and sn[0] * o[0] + sn[1] * o[1] > cosc:
-                a = (sn[0] + o[0], sn[1] + o[1])
-                la = math.hypot(*a)
-                e.append((a[0] / la, a[1] / la))
-            else:
-                e.append(sn)
-        ends.append(e)
-
-    def P(r, y, a):
-        return add(mat_apply(m, (r * math.cos(a), y, r * math.sin(a))), t)
-
-    def N(nr, ny, a):
-        return mat_apply(m, (nr * math.cos(a), ny, nr * math.sin(a)))
-
-    for s in range(seg):
-        a0 = 2 * math.pi * s / seg
-        a1 = 2 * math.pi * (s + 1) / seg
-        am = 0.5 * (a0 + a1)
-        for k, sn in enumerate(segs):
-            if sn is None:
-                continue
-            (r0, y0), (r1, y1) = prof[k], prof[k + 1]
-            if r0 < 1e-9 and r1 < 1e-9:
-                continue
-            n0, n1 = ends[k]
-            out = N(sn[0], sn[1], am)
-            if r0 < 1e-9:
-                M.tri(mat, (P(0, y0, a0), P(r1, y1, a1), P(r1, y1, a0)), out, None,
-                      (N(n0[0], n0[1], am), N(n1[0], n1[1], a1), N(n1[0], n1[1], a0)))
-            elif r1 < 1e-9:
-                M.tri(mat, (P(r0, y0, a0), P(r0, y0, a1), P(0, y1, a0)), out, None,
-                      (N(n0[0], n0[1], a0), N(n0[0], n0[1], a1), N(n1[0], n1[1], am)))
-            else:
-                M.quad(mat, (P(r0, y0, a0), P(r0, y0, a1), P(r1, y1, a1), P(r1, y1, a0)), out, None,
-                       (N(n0[0], n0[1], a0), N(n0[0], n0[1], a1),
-                        N(n1[0], n1[1], a1), N(n1[0], n1[1], a0)))
-
-
-def cylinder(mat, r, y0, y1, seg=32, m=IDENT, t=(0.0, 0.0, 0.0)):
-    lathe(mat, [(0, y0), (r, y0), (r, y1), (0, y1)], seg, m, t)
-
-
-def sphere(mat, r, centre, seg=32, rings=16, m=IDENT):
-    """Closed UV sphere with exact outward vertex normals."""
-    prof, nrm = [], []
-    for i in range(rings + 1):
-        th = math.pi * i / rings
-        prof.append((r * math.sin(th), -r * math.cos(th)))
-        nrm.append((math.sin(th), -math.cos(th)))
-    prof[0] = (0.0, -r)
-    prof[-1] = (0.0, r)
-    lathe(mat, prof, seg, m, centre, normals=nrm)
+M = Mesh(TITLE, TOOL, MATERIALS)
+SOLIDS = Solids(M)
+# The solids of this level's mesh, under the names the builders use.
+box, grid_slab, lathe, cylinder, sphere = (
+    SOLIDS.box,
+    SOLIDS.grid_slab,
+    SOLIDS.lathe,
+    SOLIDS.cylinder,
+    SOLIDS.sphere)
 
 
 def prism(mat, poly, y0, y1, centre):
@@ -1044,10 +672,6 @@ def convex_mirror(name, mat, xc, z_wall, R, half_deg, y0, y1, seg=24):
 # --------------------------------------------------------------------------
 # furniture (each piece its own group)
 # --------------------------------------------------------------------------
-
-
-def place(x, z, yaw=0.0, y=0.0):
-    return rot_y(yaw), (x, y, z)
 
 
 def bench(name, x, z, yaw, length=1.6):
@@ -1380,14 +1004,6 @@ def build():
     vase('vase_gallery', 6.95, 0.9, -4.4, 'ceramic_blue', 1.3)
     pot_plant('plant_gallery_ne', 9.6, -4.45, 1.0, 7)
     pot_plant('plant_gallery_se', 9.6, 4.55, 1.0, 8)
-
-
-def r4(v):
-    return [round(c, 4) for c in v]
-
-
-def cam(eye, at, fov=60):
-    return {'eye': r4(eye), 'at': r4(at), 'up': [0, 1, 0], 'fov': fov}
 
 
 SPAWN = ((-3.35, 1.7, 4.3), (0.0, 1.0, 1.5))

@@ -30,9 +30,12 @@ fails in CI.
 """
 import json
 import os
-import subprocess
 import sys
 import tempfile
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import mirage_frametest  # noqa: E402
+import mirage_png  # noqa: E402
 
 SRC = os.environ.get("MIRAGE_SOURCE", os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 BIN = os.environ.get("MIRAGE_BIN", os.path.join(SRC, "build", "engine", "app", "mirage"))
@@ -46,40 +49,19 @@ WRONG_MAX = 0.002
 MIN_EDGE_PIXELS = 200
 
 
-def in_ci():
-    return os.environ.get("CI", "") not in ("", "0")
-
-
-def ensure_numpy():
-    try:
-        import numpy  # noqa: F401
-        import flip_evaluator  # noqa: F401
-        return True
-    except ImportError:
-        venv = os.path.join(SRC, ".venv")
-        python = os.path.join(venv, "bin", "python3")
-        if os.path.exists(python) and os.path.realpath(sys.prefix) != os.path.realpath(venv):
-            os.execv(python, [python] + sys.argv)
-        return False
-
-
 def render(args):
-    p = subprocess.run([BIN, "render"] + args, capture_output=True, text=True, timeout=900)
-    if p.returncode != 0:
-        raise RuntimeError("mirage render %s -> exit %d\n%s" % (" ".join(args), p.returncode, p.stderr[-2000:]))
+    mirage_frametest.render(BIN, args)
 
 
 def main():
-    if not ensure_numpy():
-        if in_ci():
+    if not mirage_frametest.have_numpy_and_flip(SRC):
+        if mirage_frametest.in_ci():
             print("1..1\nnot ok 1 - numpy and flip-evaluator are missing (CI: a failure; ./dev.sh test makes .venv)")
             return 1
         print("1..0 # SKIP numpy not installed (./dev.sh test makes .venv)")
         return 0
     import numpy as np
     import flip_evaluator as flip
-    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-    import mirage_png
 
     def pfm(path):
         w, h, vals = mirage_png.read_pfm(path)

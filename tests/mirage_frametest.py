@@ -1,0 +1,35 @@
+"""What the Python frame tests (test_accuracy.py, test_shadows.py) share:
+whether this run is CI, numpy and flip-evaluator from MIRAGE_SOURCE/.venv
+when the running Python lacks them, and one `mirage render`."""
+import os
+import subprocess
+import sys
+
+
+def in_ci():
+    return os.environ.get("CI", "") not in ("", "0")
+
+
+def have_numpy_and_flip(src):
+    """True when numpy and flip-evaluator import here. Otherwise, where
+    src/.venv has a Python of its own, this script is run again under it
+    (and this does not return); else False."""
+    try:
+        import numpy  # noqa: F401
+        import flip_evaluator  # noqa: F401
+        return True
+    except ImportError:
+        venv = os.path.join(src, ".venv")
+        python = os.path.join(venv, "bin", "python3")
+        # A virtualenv's python may be a link to this very one: tell them apart by prefix.
+        if os.path.exists(python) and os.path.realpath(sys.prefix) != os.path.realpath(venv):
+            os.execv(python, [python] + sys.argv)
+        return False
+
+
+def render(binary, args):
+    """Runs `binary render ARGS`; its stderr, or RuntimeError with its tail."""
+    p = subprocess.run([binary, "render"] + args, capture_output=True, text=True, timeout=900)
+    if p.returncode != 0:
+        raise RuntimeError("mirage render %s -> exit %d\n%s" % (" ".join(args), p.returncode, p.stderr[-2000:]))
+    return p.stderr

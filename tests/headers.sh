@@ -5,8 +5,8 @@ cd "${MIRAGE_SOURCE:-$(dirname "$0")/..}" || exit 1
 CC=${CC:-cc}
 inc="-Iengine/core -Iengine/scene -Iengine/level -Iengine/ray -Iengine/trace -Iengine/vobj -Iengine/shadow -Iengine/gpu -Iengine/render"
 inc="$inc -Iengine/app -Ishaders"
-inc="$inc $(pkg-config --cflags cglm vulkan 2>/dev/null)"
-set -- engine/core/core.h engine/core/core_math.h engine/scene/scn.h engine/level/lvl.h engine/ray/ray.h \
+inc="$inc $(pkg-config --cflags cglm vulkan libcjson 2>/dev/null)"
+set -- engine/core/core.h engine/core/core_math.h engine/core/core_json.h engine/scene/scn.h engine/level/lvl.h engine/ray/ray.h \
        engine/trace/trc.h engine/vobj/vob.h engine/shadow/shd.h \
        engine/gpu/gpu.h engine/render/rdr.h engine/render/rdr_portal.h engine/app/app.h engine/app/app_move.h
 echo "1..$#"

@@ -104,7 +104,7 @@ def main():
                     _, frame8 = flip_map(ref8, png_rgb(out_png))
                     m = {"frame": frame, "frame_8bit": frame8, "rays": st["rays"],
                          "virtual_vertices": st["virtual_vertices"], "regen_ms": st["regen_ms"],
-                         "fallback_pixels": st["fallback_pixels"], "portal_pixels": st["portal_pixels"]}
+                         "portal_pixels": st["portal_pixels"]}
                     for value, kind in KINDS:
                         sel = mask == value
                         if sel.sum() > 0:
@@ -123,9 +123,6 @@ def main():
                     line += ", %s %.4f (paper %.4f, %d px)" % (kind, mi[kind], pa[kind], mi[kind + "_pixels"])
                     if mi[kind + "_pixels"] >= MIN_PIXELS and mi[kind] > THRESHOLDS[kind]:
                         bad.append("%s windows %.4f > %.2f" % (kind, mi[kind], THRESHOLDS[kind]))
-                portal_px = sum(mi.get(k + "_pixels", 0) for _, k in KINDS)
-                if portal_px and mi["fallback_pixels"] > 0.05 * portal_px:
-                    bad.append("fallback pixels %d > 5 %% of %d" % (mi["fallback_pixels"], portal_px))
                 if log:
                     bad.append("error lines on stderr: %s" % log[:3])
                 diag.append(line)

@@ -147,8 +147,11 @@ class Cases:
         return self.path(name)
 
 
-STATS_KEYS = ["method", "width", "height", "portals_visible", "portal_pixels", "fallback_pixels", "rays",
-              "virtual_vertices", "triangles_drawn", "regen_ms", "draw_ms", "total_ms"]
+STATS_KEYS = ["method", "width", "height", "portals_visible", "portal_pixels", "rays",
+              "virtual_vertices", "triangles_drawn", "regen_ms", "draw_ms", "total_ms",
+              "portal_pixels_planar", "portal_pixels_curved", "portal_pixels_glass"]
+VOBJ_KEYS = ["vobj_rays", "vobj_paths", "vobj_vertices", "vobj_triangles", "vobj_bytes", "vobj_layers"]
+VOB_VERTEX_BYTES = 84  # engine/vobj/vob.h: struct vob_vertex
 
 
 def define(c):
@@ -351,6 +354,27 @@ def define(c):
             check(isinstance(st[k], (int, float)) and st[k] >= 0, "%s %r" % (k, st[k]))
         check(st["total_ms"] > 0, "total_ms %r" % st["total_ms"])
         check(len(set(rgb_pixels(images["lit"]))) >= 20, "the lit frame has under 20 colours")
+
+    @c.case("render --stats of curved mirrors and glass: the virtual objects' counts add up")
+    def _():
+        for lvl, cam, kind in (("funhouse", "concave", "curved"), ("atrium", "sphere", "glass")):
+            r.ok("render", lvl, "--camera", cam, "--size", "160x90", "--shadows", "off", "-o", "%s.png" % cam,
+                 "--stats", "%s.json" % cam)
+            st = stats(c.path("%s.json" % cam))
+            missing = [k for k in VOBJ_KEYS if k not in st]
+            check(not missing, "%s stats lack %s" % (cam, missing))
+            check(st["portal_pixels_planar"] + st["portal_pixels_curved"] + st["portal_pixels_glass"] ==
+                  st["portal_pixels"], "%s: the kinds' pixels do not add up to portal_pixels: %r" % (cam, st))
+            check(st["portal_pixels_" + kind] > 0, "%s: no %s window pixels" % (cam, kind))
+            check(st["vobj_rays"] >= st["vobj_paths"] > 0, "%s: %d casts for %d paths" %
+                  (cam, st["vobj_rays"], st["vobj_paths"]))
+            check(0 < st["vobj_vertices"] <= st["virtual_vertices"] == 3 * st["vobj_triangles"],
+                  "%s: %d distinct vertices, %d drawn, %d triangles" %
+                  (cam, st["vobj_vertices"], st["virtual_vertices"], st["vobj_triangles"]))
+            want = VOB_VERTEX_BYTES * st["vobj_vertices"] + 12 * st["vobj_triangles"]
+            check(st["vobj_bytes"] == want, "%s: vobj_bytes %d, its vertices and indices are %d" %
+                  (cam, st["vobj_bytes"], want))
+            check(st["vobj_layers"] >= (2 if kind == "glass" else 1), "%s: %d layers" % (cam, st["vobj_layers"]))
 
     @c.case("render --method flat: portals_visible 0")
     def _():

@@ -37,6 +37,7 @@
 #define CSPACING 2
 #define GW 160       /* GPU frames */
 #define GH 90
+#define GAA 4        /* samples per pixel (GAA x GAA) of the frames measured against the reference */
 #define MAX_DIST 1e6f /* metres: no virtual vertex farther from the eye */
 
 /* ---- levels ------------------------------------------------------------------------- */
@@ -516,8 +517,14 @@ static void check_hit(const vob_hit *h, const char *portal, int layer, pose_chec
 static void check_vertices(const vob_result *res, const float eye[3], uint32_t material_count, const char *portal,
                            const char *method, int layer, pose_check *pc)
 {
-    if (res->vertex_count % 3)
-        bad(pc, "%s %s layer %d: vertex count %u is not a triangle list", portal, method, layer, res->vertex_count);
+    if (res->index_count % 3)
+        bad(pc, "%s %s layer %d: index count %u is not a triangle list", portal, method, layer, res->index_count);
+    for (uint32_t i = 0; i < res->index_count; i++)
+        if (res->indices[i] >= res->vertex_count) {
+            bad(pc, "%s %s layer %d: index %u is %u of %u vertices", portal, method, layer, i, res->indices[i],
+                res->vertex_count);
+            break;
+        }
     for (uint32_t i = 0; i < res->vertex_count; i++) {
         const vob_vertex *v = &res->vertices[i];
         if (!finite_n(v->vpos, 3) || !finite_n(v->rpos, 3) || !finite_n(v->normal, 3) || !finite_n(v->uv, 2) ||
@@ -910,17 +917,26 @@ static const gpu_pick k_gpu_picks[] = {
 static void gpu_level(int lv)
 {
     level *L = level_get(lv);
-    gpu_ctx ctx;
+    // Two targets: one sample per pixel for what the stencil windows contain
+    // (a geometric property: the centre-ray mask says where they are), and
+    // GAA x GAA for the error against the reference, whose truth for a pixel
+    // is its integral (the raster mipmaps its textures, the tracer samples
+    // them at every one of its samples).
+    gpu_ctx ctx, ctx_aa;
     gpu_ctx_begin(&ctx, L->s, GW, GH, 1);
-    vob_system *vs = NULL;
+    gpu_ctx_begin(&ctx_aa, L->s, GW, GH, GAA);
+    vob_system *vs = NULL, *vs_aa = NULL;
     char err[512];
     T_ASSERT_EQ(vob_system_create(L->s, &(vob_system_desc){ .threads = 2 }, &vs, err, sizeof err), CORE_OK);
+    T_ASSERT_EQ(vob_system_create(L->s, &(vob_system_desc){ .threads = 2 }, &vs_aa, err, sizeof err), CORE_OK);
     rdr_world_set_vobj(ctx.world, &(rdr_vobj_desc){ .system = vs, .sync = true });
+    // As mirage render: the same density of grid rays per output pixel at any --aa.
+    rdr_world_set_vobj(ctx_aa.world, &(rdr_vobj_desc){ .system = vs_aa, .sync = true, .spacing = 2 * GAA });
     const int depth = L->s->max_depth;
     trc_ctx tc = { .scene = L->s, .rays = L->rw, .pose = &L->pose, .lit = false, .shadows = false,
                    .max_depth = depth };
     uint8_t *mask = core_malloc((size_t)GW * GH);
-    img ref = { GW, GH, core_malloc((size_t)GW * GH * 4) };
+    img ref = { GW, GH, core_malloc((size_t)GW * GH * 4) }, ref_aa = { GW, GH, core_malloc((size_t)GW * GH * 4) };
     for (size_t k = 0; k < CORE_COUNTOF(k_gpu_picks); k++) {
         const gpu_pick *pk = &k_gpu_picks[k];
         if (pk->level != lv) continue;
@@ -952,7 +968,11 @@ static void gpu_level(int lv)
             rec->outside_diff = outside_differences(&a, &f, mask);
             rec->colours = img_distinct_colours(&a, 16);
             rec->ref_colours = img_distinct_colours(&ref, 16);
-            rec->psnr = window_psnr(&a, &ref, mask);
+            img a_aa = render_current(&ctx_aa, &p->v, vset, &(gpu_rec){ 0 });
+            trc_render(&tc, &p->v, &(trc_image_desc){ .width = GW, .height = GH, .aa = GAA, .rgba = ref_aa.px },
+                       &(trc_image_stats){ 0 });
+            rec->psnr = window_psnr(&a_aa, &ref_aa, mask);
+            img_free(&a_aa);
             if (j % 2) {
                 // Lit: glass adds its reflection layer on top.
                 vset.shading = fset.shading = RDR_SHADING_LIT;
@@ -969,9 +989,12 @@ static void gpu_level(int lv)
         core_free(cand);
     }
     img_free(&ref);
+    img_free(&ref_aa);
     core_free(mask);
     gpu_ctx_end(&ctx);
+    gpu_ctx_end(&ctx_aa);
     vob_system_destroy(vs);
+    vob_system_destroy(vs_aa);
 }
 
 static void gpu_sweep(void)

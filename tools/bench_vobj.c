@@ -381,7 +381,7 @@ static double run_path(thread_run *tr, const path_step *steps, uint32_t nsteps, 
         uint64_t base = p->nreq ? p->req[0].id : 0;
         uint32_t sent = 0, got = 0;
         while (got < p->nreq) {
-            while (sent < p->nreq && vob_system_submit(tr->sys, &p->req[sent], pose) == CORE_OK)
+            while (sent < p->nreq && vob_system_submit(tr->sys, &p->req[sent], pose, NULL, 0) == CORE_OK)
                 sub_ns[sent++] = core_time_ns();
             vob_result *res = vob_system_poll(tr->sys);
             if (!res) {

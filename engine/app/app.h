@@ -56,10 +56,15 @@ bool app_write_pfm(const char *path, const float *rgb, uint32_t w, uint32_t h);
 /* The same for one 8-bit channel. */
 bool app_write_gray_png(const char *path, const uint8_t *gray, uint32_t w, uint32_t h);
 
-/* Starts the local virtual-object workers for a world (threads 0: the
- * default) and connects them; sync makes every frame wait for current
- * objects (mirage render). Returns NULL with one line on stderr on failure. */
-vob_system *app_vobj_start(rdr_world *w, const scn_scene *s, uint32_t threads, uint32_t spacing, bool sync);
+/* How a world gets its virtual objects; zeros are the defaults. */
+typedef struct app_vobj_desc {
+    uint32_t threads;        /* local regeneration threads (0: all cores but one) */
+    uint32_t spacing;        /* pixels between grid rays, at least (0: 2) */
+    bool sync;               /* every frame waits for current objects (mirage render) */
+} app_vobj_desc;
+/* Starts the local virtual-object workers for a world and connects them.
+ * Returns NULL with one line on stderr on failure. */
+vob_system *app_vobj_start(rdr_world *w, const scn_scene *s, const app_vobj_desc *d);
 
 /* ---- shadows (app_shadow.c) ------------------------------------------------------
  * Keeps a world's lit and shadow polygons current as movers move. sync: each

@@ -219,15 +219,15 @@ bool app_write_gray_png(const char *path, const uint8_t *gray, uint32_t w, uint3
     return true;
 }
 
-vob_system *app_vobj_start(rdr_world *w, const scn_scene *s, uint32_t threads, uint32_t spacing, bool sync)
+vob_system *app_vobj_start(rdr_world *w, const scn_scene *s, const app_vobj_desc *d)
 {
     char err[512];
     vob_system *v = NULL;
-    if (vob_system_create(s, &(vob_system_desc){ .threads = threads }, &v, err, sizeof err)) {
+    if (vob_system_create(s, &(vob_system_desc){ .threads = d->threads }, &v, err, sizeof err)) {
         fprintf(stderr, "%s: %s\n", s->path, err);
         return NULL;
     }
-    rdr_world_set_vobj(w, &(rdr_vobj_desc){ .system = v, .sync = sync, .spacing = spacing });
+    rdr_world_set_vobj(w, &(rdr_vobj_desc){ .system = v, .sync = d->sync, .spacing = d->spacing });
     return v;
 }
 

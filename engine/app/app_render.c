@@ -7,6 +7,7 @@
 
 #include "app.h"
 #include "core.h"
+#include "core_json.h"
 #include "trc.h"
 
 static const char k_render_help[] =
@@ -171,47 +172,86 @@ static int parse(int argc, char **argv, render_opts *o)
     return -1;
 }
 
-/* Returns false (with one logged line) when the file cannot be written. */
+/* The --stats document of the (last) frame: what it drew and did. */
 static bool write_stats(const char *path, const render_opts *o, const rdr_stats *st, const app_shadows *shadows,
-                        uint64_t rays, double total_ms, bool validation, uint32_t vmsgs, const char *device)
+                        const trc_image_stats *ts, double total_ms, bool validation, uint32_t vmsgs,
+                        const char *device)
 {
-    FILE *f = fopen(path, "w");
-    if (!f) {
-        fprintf(stderr, "%s: cannot write stats: %s\n", path, strerror(errno ? errno : EIO));
-        return false;
+    cJSON *j = cJSON_CreateObject();
+    bool vobj = !o->raytrace && o->set.method == RDR_METHOD_VOBJ;
+    cJSON_AddStringToObject(j, "method", o->raytrace ? "raytrace" : o->set.method == RDR_METHOD_FLAT ? "flat" : "vobj");
+    cJSON_AddStringToObject(j, "shading", o->set.shading == RDR_SHADING_UNLIT ? "unlit" : "lit");
+    core_json_count(j, "width", o->width);
+    core_json_count(j, "height", o->height);
+    cJSON_AddNumberToObject(j, "depth", o->set.depth);
+    core_json_count(j, "aa", (uint64_t)o->aa);
+    if (o->raytrace) {
+        core_json_count(j, "rays", ts->rays);
+        if (o->mask) { // by the mask's classes: what each kind of window costs the reference
+            static const char *const kind[4] = { "none", "planar", "curved", "glass" };
+            char key[64];
+            for (int k = 1; k < 4; k++) {
+                snprintf(key, sizeof key, "portal_pixels_%s", kind[k]);
+                core_json_count(j, key, ts->class_pixels[k]);
+                snprintf(key, sizeof key, "rays_%s", kind[k]);
+                core_json_count(j, key, ts->class_rays[k]);
+            }
+            core_json_count(j, "portal_pixels", ts->class_pixels[1] + ts->class_pixels[2] + ts->class_pixels[3]);
+        }
+    } else {
+        core_json_count(j, "portals_visible", st->portals_visible);
+        core_json_count(j, "portal_nodes", st->portal_nodes);
+        core_json_count(j, "portal_pixels", st->portal_pixels);
+        core_json_count(j, "portal_pixels_planar", st->portal_pixels_planar);
+        core_json_count(j, "portal_pixels_curved", st->portal_pixels_curved);
+        core_json_count(j, "portal_pixels_glass", st->portal_pixels_glass);
+        core_json_count(j, "rays", st->rays);
+        core_json_count(j, "virtual_vertices", st->virtual_vertices);
+        core_json_count(j, "triangles_drawn", st->triangles_drawn);
+        core_json_count(j, "draws", st->draws);
+        core_json_count(j, "chunks_drawn", st->chunks_drawn);
+        core_json_count(j, "chunks_culled", st->chunks_culled);
+        core_json_count(j, "depth_reached", st->depth_reached);
+        cJSON_AddBoolToObject(j, "truncated", st->truncated);
+        core_json_count(j, "world_triangles", st->world_triangles);
     }
-    fprintf(f,
-            "{\n  \"method\": \"%s\",\n  \"shading\": \"%s\",\n  \"width\": %u,\n  \"height\": %u,\n"
-            "  \"depth\": %d,\n  \"aa\": %ld,\n  \"portals_visible\": %u,\n  \"portal_nodes\": %u,\n"
-            "  \"portal_pixels\": %u,\n  \"fallback_pixels\": 0,\n  \"rays\": %llu,\n  \"virtual_vertices\": %llu,\n"
-            "  \"vobj_windows\": %u,\n  \"vobj\": \"%s\",\n  \"torn_cells\": %u,\n  \"cells\": %u,\n"
-            "  \"triangles_drawn\": %llu,\n  \"draws\": %u,\n  \"chunks_drawn\": %u,\n  \"chunks_culled\": %u,\n"
-            "  \"depth_reached\": %u,\n  \"truncated\": %s,\n  \"regen_ms\": %.3f,\n  \"record_ms\": %.3f,\n"
-            "  \"draw_ms\": %.3f,\n  \"total_ms\": %.3f,\n  \"validation_layer\": %s,\n"
-            "  \"validation_messages\": %u,\n  \"device\": \"%s\",\n",
-            o->raytrace ? "raytrace" : o->set.method == RDR_METHOD_FLAT ? "flat" : "vobj",
-            o->set.shading == RDR_SHADING_UNLIT ? "unlit" : "lit", o->width, o->height, o->set.depth,
-            o->aa, st->portals_visible, st->portal_nodes, st->portal_pixels,
-            (unsigned long long)(rays ? rays : st->rays), (unsigned long long)st->virtual_vertices, st->vobj_windows,
-            o->set.vobj == VOB_PAPER ? "paper" : "mirage", st->torn_cells, st->cells,
-            (unsigned long long)st->triangles_drawn, st->draws, st->chunks_drawn, st->chunks_culled,
-            st->depth_reached, st->truncated ? "true" : "false", st->regen_ms, st->record_ms, st->gpu_ms, total_ms,
-            validation ? "true" : "false", vmsgs, device);
+    if (vobj) {
+        cJSON_AddStringToObject(j, "vobj", o->set.vobj == VOB_PAPER ? "paper" : "mirage");
+        core_json_count(j, "vobj_windows", st->vobj_windows);
+        core_json_count(j, "vobj_rays", st->rays);
+        core_json_count(j, "vobj_paths", st->paths);
+        core_json_count(j, "vobj_vertices", st->vobj_vertices);
+        core_json_count(j, "vobj_triangles", st->vobj_triangles);
+        core_json_count(j, "vobj_bytes", st->vobj_bytes);
+        core_json_count(j, "vobj_layers", st->vobj_layers);
+        core_json_count(j, "vobj_upload_bytes", st->upload_bytes);
+        core_json_count(j, "cells", st->cells);
+        core_json_count(j, "torn_cells", st->torn_cells);
+        core_json_count(j, "refined_cells", st->refined_cells);
+        core_json_count(j, "coarsened_cells", st->coarsened_cells);
+    }
+    if (!o->raytrace) {
+        core_json_real(j, "regen_ms", st->regen_ms, 3);
+        core_json_real(j, "record_ms", st->record_ms, 3);
+    }
+    core_json_real(j, "draw_ms", st->gpu_ms, 3);
+    core_json_real(j, "total_ms", total_ms, 3);
+    cJSON_AddBoolToObject(j, "validation_layer", validation);
+    core_json_count(j, "validation_messages", vmsgs);
+    cJSON_AddStringToObject(j, "device", device);
+    bool shadowed = o->raytrace ? o->shadows && o->set.shading == RDR_SHADING_LIT : st->shadowed;
+    cJSON_AddBoolToObject(j, "shadows", shadowed);
     app_shadow_stats ss = { 0 };
-    bool sh = app_shadows_stats(shadows, &ss);
-    fprintf(f,
-            "  \"shadows\": %s,\n  \"shadow_triangles\": %u,\n  \"shadow_split\": %u,\n"
-            "  \"shadow_capped\": %u,\n  \"shadow_rays\": %llu,\n  \"shadow_ms\": %.3f,\n"
-            "  \"world_triangles\": %u\n}\n",
-            o->raytrace ? (o->shadows && o->set.shading == RDR_SHADING_LIT ? "true" : "false")
-                        : (st->shadowed ? "true" : "false"),
-            ss.triangles, ss.split, ss.capped, (unsigned long long)ss.rays, sh ? ss.total_ms : 0.0,
-            st->world_triangles);
-    if (fclose(f) != 0) {
-        fprintf(stderr, "%s: cannot write stats: %s\n", path, strerror(errno ? errno : EIO));
-        return false;
+    if (app_shadows_stats(shadows, &ss)) {
+        core_json_count(j, "shadow_triangles", ss.triangles);
+        core_json_count(j, "shadow_split", ss.split);
+        core_json_count(j, "shadow_capped", ss.capped);
+        core_json_count(j, "shadow_rays", ss.rays);
+        core_json_real(j, "shadow_ms", ss.total_ms, 3);
     }
-    return true;
+    int err = core_json_write(path, j);
+    cJSON_Delete(j);
+    return err == CORE_OK;
 }
 
 int app_render_main(int argc, char **argv)
@@ -258,7 +298,9 @@ int app_render_main(int argc, char **argv)
         if (rdr_world_create(sys, s, &world)) goto done;
         if (rdr_offscreen_create(sys, o.width, o.height, (uint32_t)o.aa, &off)) goto done;
         // Supersampled frames trace their virtual objects at the same density per output pixel.
-        vsys = app_vobj_start(world, s, (uint32_t)o.threads, (uint32_t)(o.spacing * o.aa), true);
+        vsys = app_vobj_start(world, s,
+                              &(app_vobj_desc){ .threads = (uint32_t)o.threads,
+                                                .spacing = (uint32_t)(o.spacing * o.aa), .sync = true });
         if (!vsys) goto done;
         if (o.set.shadows) {
             shadows = app_shadows_start(world, s, (uint32_t)(o.threads > 0 ? o.threads : core_cpu_count()), false);
@@ -272,7 +314,7 @@ int app_render_main(int argc, char **argv)
     core_progress prog;
     core_progress_begin(&prog, o.raytrace ? "trace" : "render", (uint64_t)frames);
     rdr_stats st = { 0 };
-    uint64_t nrays = 0;
+    trc_image_stats ts = { 0 };
     bool ok = true;
     for (long f = 0; f < frames && ok; f++) {
         double t = o.time + (o.frames > 0 ? (double)f / o.fps : 0.0);
@@ -293,13 +335,11 @@ int app_render_main(int argc, char **argv)
             ray_world_set_pose(rays, &pose);
             trc_ctx tc = { .scene = s, .rays = rays, .pose = &pose, .lit = o.set.shading == RDR_SHADING_LIT,
                            .shadows = o.shadows, .max_depth = o.set.depth };
-            trc_image_stats ts;
             trc_render(&tc, &view,
                        &(trc_image_desc){ .width = o.width, .height = o.height, .aa = (uint32_t)o.aa,
                                           .threads = (uint32_t)o.threads, .rgba = rgba, .rgb = frgb,
                                           .portal_mask = mask },
                        &ts);
-            nrays = ts.rays;
             st.gpu_ms = ts.ms;
         } else if (app_shadows_update(shadows, &pose), rdr_offscreen_render(off, world, &view, &pose, &o.set, rgba, &st)) {
             ok = false;
@@ -327,7 +367,7 @@ int app_render_main(int argc, char **argv)
     if (!ok) goto done;
     uint32_t vmsgs = 0;
     bool vlayer = sys && rdr_system_validation(sys, &vmsgs);
-    if (o.stats && !write_stats(o.stats, &o, &st, shadows, nrays, (double)(core_time_ns() - t_start) * 1e-6, vlayer,
+    if (o.stats && !write_stats(o.stats, &o, &st, shadows, &ts, (double)(core_time_ns() - t_start) * 1e-6, vlayer,
                                 vmsgs, sys ? rdr_system_device_name(sys) : "Embree (CPU)"))
         goto done;
     rc = APP_EXIT_OK;

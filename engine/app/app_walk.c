@@ -19,6 +19,7 @@
 #include "app.h"
 #include "app_move.h"
 #include "core.h"
+#include "core_json.h"
 #include "ray.h"
 
 static const char k_walk_help[] =
@@ -283,7 +284,7 @@ static int no_display(const walk_opts *o, scn_scene *s, const scn_view *view, co
     if (rdr_system_create(&(rdr_init){ .validation = o->validation, .require_validation = o->validation }, &sys))
         goto done;
     if (rdr_world_create(sys, s, &world) || rdr_offscreen_create(sys, o->width, o->height, 1, &off)) goto done;
-    if (!(vsys = app_vobj_start(world, s, (uint32_t)o->threads, 0, true))) goto done;
+    if (!(vsys = app_vobj_start(world, s, &(app_vobj_desc){ .threads = (uint32_t)o->threads, .sync = true }))) goto done;
     rdr_settings set = o->set;
     set.shadows = o->shadows && set.shading == RDR_SHADING_LIT;
     if (set.shadows && !(shadows = app_shadows_start(world, s, core_cpu_count(), false))) goto done;
@@ -334,304 +335,376 @@ static int cmp_double(const void *a, const void *b)
     return x < y ? -1 : x > y;
 }
 
-int app_walk_main(int argc, char **argv)
-{
+/* ---- the walkthrough, phase by phase over one state ------------------------------------ */
+typedef struct walk {
     walk_opts o;
-    int rc = parse(argc, argv, &o);
+    script sc;
+    scn_scene *s;
+    scn_view view;
+    scn_pose pose;
+    SDL_Window *win;
+    rdr_system *sys;
+    rdr_world *world;
+    rdr_window *rw;
+    ray_world *rays;          /* the player's collisions */
+    vob_system *vsys;
+    app_shadows *shadows;
+    app_player player;
+    /* input */
+    bool captured, overlay_on, running, want_shot;
+    bool held[SDL_NUM_SCANCODES];
+    SDL_Scancode tap_release;
+    /* time */
+    long frame;
+    double t_game, dt, fps_smooth;
+    uint64_t t_prev, t_begin;
+    /* what the frames did */
+    rdr_stats st;
+    double *frame_ms;
+    size_t frame_cap;
+    uint8_t *shot;
+    int shots;
+    long blocked_frames, landed, hidden_skips, lost;
+    double latency_sum_ms, latency_sum_frames, latency_max_ms;
+    uint64_t upload_max, vobj_rays, vobj_paths;
+} walk;
+
+/* Options, script, level and the first view. Returns -1 to go on, else an exit status. */
+static int walk_load(walk *w, int argc, char **argv)
+{
+    int rc = parse(argc, argv, &w->o);
     if (rc >= 0) return rc;
-    script sc = { 0 };
-    if (o.frames) {
+    if (w->o.frames) {
         bool ok;
-        if (o.script) {
+        if (w->o.script) {
             int err;
-            char *text = core_read_file(o.script, NULL, &err);
+            char *text = core_read_file(w->o.script, NULL, &err);
             if (!text) {
-                fprintf(stderr, "%s: cannot read script: %s\n", o.script, core_strerror(err));
+                fprintf(stderr, "%s: cannot read script: %s\n", w->o.script, core_strerror(err));
                 return APP_EXIT_FAIL;
             }
-            ok = script_parse(&sc, text, o.script);
+            ok = script_parse(&w->sc, text, w->o.script);
             core_free(text);
         } else {
-            ok = script_parse(&sc, k_default_script, "(built-in script)");
+            ok = script_parse(&w->sc, k_default_script, "(built-in script)");
         }
-        if (!ok) {
-            core_free(sc.ev);
-            return APP_EXIT_FAIL;
-        }
+        if (!ok) return APP_EXIT_FAIL;
     }
-    scn_scene *s = app_load_level(o.level);
-    if (!s) {
-        core_free(sc.ev);
-        return APP_EXIT_FAIL;
-    }
-    if (!o.depth_given) o.set.depth = s->max_depth;
-    scn_view view;
-    if (o.camera) {
-        const scn_camera *cam = scn_find_camera(s, o.camera);
+    if (!(w->s = app_load_level(w->o.level))) return APP_EXIT_FAIL;
+    if (!w->o.depth_given) w->o.set.depth = w->s->max_depth;
+    scn_pose_init(&w->pose, w->s);
+    if (w->o.camera) {
+        const scn_camera *cam = scn_find_camera(w->s, w->o.camera);
         if (!cam) {
-            fprintf(stderr, "mirage --camera: %s has no camera named \"%s\"\n", s->path, o.camera);
-            scn_destroy(s);
-            core_free(sc.ev);
+            fprintf(stderr, "mirage --camera: %s has no camera named \"%s\"\n", w->s->path, w->o.camera);
             return APP_EXIT_USAGE;
         }
-        scn_camera_view(cam, 0, &view);
+        scn_camera_view(cam, 0, &w->view);
     } else {
-        scn_spawn_view(s, &view);
+        scn_spawn_view(w->s, &w->view);
     }
+    return -1;
+}
 
+/* The window, the renderer, the regeneration workers and the player. Returns false with one line said. */
+static bool walk_open(walk *w)
+{
+    char title[256];
+    snprintf(title, sizeof title, "Mirage - %s", w->s->name);
+    w->win = SDL_CreateWindow(title, SDL_WINDOWPOS_CENTERED, SDL_WINDOWPOS_CENTERED, (int)w->o.width,
+                              (int)w->o.height,
+                              SDL_WINDOW_VULKAN | SDL_WINDOW_RESIZABLE |
+                                  (w->o.fullscreen ? SDL_WINDOW_FULLSCREEN_DESKTOP : 0));
+    if (!w->win) {
+        fprintf(stderr, "mirage walk: cannot open a window: %s\n", SDL_GetError());
+        return false;
+    }
+    unsigned next = 0;
+    const char *exts[16];
+    if (!SDL_Vulkan_GetInstanceExtensions(w->win, &next, NULL) || next > 16 ||
+        !SDL_Vulkan_GetInstanceExtensions(w->win, &next, exts)) {
+        fprintf(stderr, "mirage walk: SDL cannot use Vulkan here: %s\n", SDL_GetError());
+        return false;
+    }
+    if (rdr_system_create(&(rdr_init){ .validation = w->o.validation, .require_validation = w->o.validation,
+                                       .instance_extensions = exts, .instance_extension_count = next,
+                                       .window = true },
+                          &w->sys))
+        return false;
+    if (rdr_world_create(w->sys, w->s, &w->world)) return false;
+    // Virtual objects regenerate on worker threads; frames never wait for them.
+    if (!(w->vsys = app_vobj_start(w->world, w->s, &(app_vobj_desc){ .threads = (uint32_t)w->o.threads })))
+        return false;
+    int dw, dh;
+    SDL_Vulkan_GetDrawableSize(w->win, &dw, &dh);
+    if (rdr_window_create(w->sys, make_surface, w->win, (uint32_t)dw, (uint32_t)dh, w->o.vsync, &w->rw)) return false;
+    char err[512];
+    if (ray_world_create(w->s, 1, &w->rays, err, sizeof err)) {
+        fprintf(stderr, "mirage walk: %s\n", err);
+        return false;
+    }
+    ray_thread_init();
+    app_player_spawn(&w->player, &w->view, w->rays);
+    w->captured = SDL_SetRelativeMouseMode(SDL_TRUE) == 0;
+    if (!w->captured) core_log(CORE_LOG_WARN, "walk", "cannot capture the mouse: %s", SDL_GetError());
+    w->running = true;
+    w->tap_release = SDL_SCANCODE_UNKNOWN;
+    w->t_prev = w->t_begin = core_time_ns();
+    return true;
+}
+
+static void walk_key(walk *w, SDL_Scancode key)
+{
+    rdr_settings *set = &w->o.set;
+    switch (key) {
+    case SDL_SCANCODE_ESCAPE:
+        if (w->captured) {
+            SDL_SetRelativeMouseMode(SDL_FALSE);
+            w->captured = false;
+        } else {
+            w->running = false;
+        }
+        break;
+    case SDL_SCANCODE_F1: w->overlay_on = !w->overlay_on; break;
+    case SDL_SCANCODE_F12: w->want_shot = true; break;
+    case SDL_SCANCODE_M: set->method = set->method == RDR_METHOD_FLAT ? RDR_METHOD_VOBJ : RDR_METHOD_FLAT; break;
+    case SDL_SCANCODE_U: set->shading = set->shading == RDR_SHADING_LIT ? RDR_SHADING_UNLIT : RDR_SHADING_LIT; break;
+    case SDL_SCANCODE_H: w->o.shadows = !w->o.shadows; break;
+    case SDL_SCANCODE_LEFTBRACKET: if (set->depth > 0) set->depth--; break;
+    case SDL_SCANCODE_RIGHTBRACKET: if (set->depth < SCN_MAX_DEPTH) set->depth++; break;
+    default: break;
+    }
+}
+
+/* This frame's input: scripted events first, then SDL's queue. */
+static void walk_events(walk *w)
+{
+    const float mouse_deg = 0.15f;
+    if (w->o.frames) script_feed(&w->sc, w->frame, &w->tap_release);
+    SDL_Event e;
+    while (SDL_PollEvent(&e)) {
+        switch (e.type) {
+        case SDL_QUIT: w->running = false; break;
+        case SDL_WINDOWEVENT:
+            if (e.window.event == SDL_WINDOWEVENT_FOCUS_LOST) memset(w->held, 0, sizeof w->held);
+            if (e.window.event == SDL_WINDOWEVENT_SIZE_CHANGED) {
+                int dw, dh;
+                SDL_Vulkan_GetDrawableSize(w->win, &dw, &dh);
+                rdr_window_resize(w->rw, (uint32_t)dw, (uint32_t)dh);
+            }
+            break;
+        case SDL_MOUSEBUTTONDOWN:
+            if (!w->captured) w->captured = SDL_SetRelativeMouseMode(SDL_TRUE) == 0;
+            break;
+        case SDL_MOUSEMOTION:
+            if (w->captured || w->o.frames)
+                app_player_look(&w->player, -(float)e.motion.xrel * mouse_deg, -(float)e.motion.yrel * mouse_deg);
+            break;
+        case SDL_KEYUP: w->held[e.key.keysym.scancode] = false; break;
+        case SDL_KEYDOWN:
+            w->held[e.key.keysym.scancode] = true;
+            if (!e.key.repeat) walk_key(w, e.key.keysym.scancode);
+            break;
+        default: break;
+        }
+    }
+}
+
+/* Time, movement, movers and shadows for this frame. Returns false on failure. */
+static bool walk_step(walk *w)
+{
+    uint64_t now = core_time_ns();
+    double real_ms = (double)(now - w->t_prev) * 1e-6;
+    w->dt = w->o.frames ? 1.0 / 60.0 : real_ms * 1e-3;
+    w->t_prev = now;
+    if (w->frame > 0) {
+        w->frame_ms = core_grow(w->frame_ms, sizeof *w->frame_ms, (size_t)w->frame, &w->frame_cap);
+        w->frame_ms[w->frame - 1] = real_ms;
+        double fps = 1000.0 / fmax(real_ms, 1e-3);
+        w->fps_smooth = w->fps_smooth ? w->fps_smooth * 0.9 + 0.1 * fps : fps;
+    }
+    w->t_game += w->dt;
+    // Held keys come from the events themselves, so that scripted input
+    // (pushed events) and a real keyboard take the same path.
+    const bool *h = w->held;
+    float fwd = (float)((int)h[SDL_SCANCODE_W] - (int)h[SDL_SCANCODE_S]);
+    float right = (float)((int)h[SDL_SCANCODE_D] - (int)h[SDL_SCANCODE_A]);
+    bool run = h[SDL_SCANCODE_LSHIFT] || h[SDL_SCANCODE_RSHIFT];
+    scn_pose_at(&w->pose, w->s, w->t_game);
+    ray_world_set_pose(w->rays, &w->pose);
+    app_player_move(&w->player, w->rays, fwd, right, run, (float)w->dt);
+    app_player_view(&w->player, (float)w->o.fov, &w->view);
+    w->o.set.shadows = w->o.shadows && w->o.set.shading == RDR_SHADING_LIT;
+    // Lit and shadow polygons are classified on a thread of their own,
+    // started the first time shadows are wanted; until its first
+    // classification lands the world is drawn unshadowed.
+    if (w->o.set.shadows && !w->shadows && !(w->shadows = app_shadows_start(w->world, w->s, core_cpu_count(), true)))
+        return false;
+    if (w->o.set.shadows) app_shadows_update(w->shadows, &w->pose);
+    return true;
+}
+
+#define OVERLAY_LINES 7
+
+/* The F1 overlay's lines, from the last frame's counts. */
+static void walk_overlay(const walk *w, char lines[OVERLAY_LINES][160], rdr_overlay *ov)
+{
+    const rdr_stats *st = &w->st;
+    const rdr_settings *set = &w->o.set;
+    snprintf(lines[0], 160, "%.1f fps   %.2f ms/frame", w->fps_smooth, w->fps_smooth > 0 ? 1000.0 / w->fps_smooth : 0.0);
+    snprintf(lines[1], 160, "portals %u drawn (%u views), depth %u of %d%s; pixels: planar %u, curved %u, glass %u",
+             st->portals_visible, st->portal_nodes, st->depth_reached, set->depth, st->truncated ? ", cut" : "",
+             st->portal_pixels_planar, st->portal_pixels_curved, st->portal_pixels_glass);
+    snprintf(lines[2], 160, "%s, %s, %llu triangles", set->method == RDR_METHOD_FLAT ? "flat" : "vobj",
+             set->shading == RDR_SHADING_UNLIT ? "unlit" : "lit", (unsigned long long)st->triangles_drawn);
+    snprintf(lines[3], 160, "at %.2f %.2f %.2f  yaw %.0f", (double)w->player.feet[0], (double)w->player.feet[1],
+             (double)w->player.feet[2], (double)w->player.yaw_deg);
+    snprintf(lines[4], 160, "virtual objects: %u windows%s, %u hidden, regeneration latency %u frames %.0f ms",
+             st->vobj_windows, st->vobj_missing ? " (some pending)" : "", st->vobj_hidden, st->latency_frames,
+             st->latency_ms);
+    snprintf(lines[5], 160, "  meshes: %u layers %llu vertices %llu triangles %.1f MB; landed %u: %llu casts %llu paths",
+             st->vobj_layers, (unsigned long long)st->vobj_vertices, (unsigned long long)st->vobj_triangles,
+             (double)st->vobj_bytes / 1e6, st->results, (unsigned long long)st->rays, (unsigned long long)st->paths);
+    app_shadow_stats ss = { 0 };
+    app_shadows_stats(w->shadows, &ss);
+    if (!set->shadows) snprintf(lines[6], 160, "shadows off");
+    else if (!ss.classifications) snprintf(lines[6], 160, "shadows: classifying...");
+    else
+        snprintf(lines[6], 160, "shadows: %u pieces; last update %u triangles in %.0f ms%s", ss.triangles,
+                 ss.reclassified, ss.total_ms, ss.pose_version != w->pose.version ? " (movers moved: updating)" : "");
+    *ov = (rdr_overlay){ .count = OVERLAY_LINES };
+    for (int i = 0; i < OVERLAY_LINES; i++) ov->lines[i] = lines[i];
+}
+
+/* Draws and presents one frame and keeps its counts. Returns false on failure. */
+static bool walk_frame(walk *w)
+{
+    char lines[OVERLAY_LINES][160];
+    rdr_overlay ov = { .count = 0 };
+    if (w->overlay_on) walk_overlay(w, lines, &ov);
+    uint32_t ww, wh;
+    rdr_window_size(w->rw, &ww, &wh);
+    if (w->want_shot) w->shot = core_realloc(w->shot, (size_t)ww * wh * 4);
+    rdr_stats *st = &w->st;
+    if (rdr_window_frame(w->rw, w->world, &w->view, &w->pose, &w->o.set, &ov, w->want_shot ? w->shot : NULL, st))
+        return false;
+    if (st->waited) w->blocked_frames++;
+    w->hidden_skips += st->vobj_hidden;
+    w->lost += st->lost;
+    w->upload_max = CORE_MAX(w->upload_max, st->upload_bytes);
+    w->vobj_rays += st->rays;
+    w->vobj_paths += st->paths;
+    if (st->results) {
+        w->landed++;
+        w->latency_sum_ms += st->latency_ms;
+        w->latency_sum_frames += st->latency_frames;
+        w->latency_max_ms = fmax(w->latency_max_ms, st->latency_ms);
+    }
+    if (w->want_shot) {
+        save_screenshot(&w->o, w->shot, ww, wh, &w->shots);
+        w->want_shot = false;
+    }
+    w->frame++;
+    if (w->o.frames && w->frame >= w->o.frames) w->running = false;
+    return true;
+}
+
+/* --stats: frame times and what regeneration did over the run. */
+static bool walk_write_stats(walk *w)
+{
+    long n = w->frame > 1 ? w->frame - 1 : 0;
+    double med = 0, p99 = 0, total_s = (double)(core_time_ns() - w->t_begin) * 1e-9;
+    if (n > 0) {
+        qsort(w->frame_ms, (size_t)n, sizeof *w->frame_ms, cmp_double);
+        med = w->frame_ms[n / 2];
+        p99 = w->frame_ms[(size_t)((double)(n - 1) * 0.99)];
+    }
+    uint32_t vm = 0, fw, fh;
+    bool vl = rdr_system_validation(w->sys, &vm);
+    app_shadow_stats ss = { 0 };
+    app_shadows_stats(w->shadows, &ss);
+    rdr_window_size(w->rw, &fw, &fh);
+    cJSON *j = cJSON_CreateObject();
+    core_json_count(j, "frames", (uint64_t)w->frame);
+    core_json_real(j, "seconds", total_s, 3);
+    core_json_real(j, "fps", med > 0 ? 1000.0 / med : 0.0, 2);
+    core_json_real(j, "median_ms", med, 3);
+    core_json_real(j, "p99_ms", p99, 3);
+    core_json_count(j, "width", fw);
+    core_json_count(j, "height", fh);
+    cJSON *feet = cJSON_AddArrayToObject(j, "feet");
+    for (int k = 0; k < 3; k++) cJSON_AddItemToArray(feet, cJSON_CreateNumber(round(w->player.feet[k] * 1e4) / 1e4));
+    core_json_real(j, "yaw_deg", w->player.yaw_deg, 3);
+    core_json_count(j, "screenshots", (uint64_t)w->shots);
+    core_json_count(j, "portals_visible", w->st.portals_visible);
+    core_json_count(j, "regen_threads", vob_system_threads(w->vsys));
+    core_json_count(j, "regen_results", (uint64_t)w->landed);
+    core_json_real(j, "regen_latency_ms", w->landed ? w->latency_sum_ms / (double)w->landed : 0.0, 3);
+    core_json_real(j, "regen_latency_max_ms", w->latency_max_ms, 3);
+    core_json_real(j, "regen_latency_frames", w->landed ? w->latency_sum_frames / (double)w->landed : 0.0, 3);
+    core_json_count(j, "frames_blocked_on_regen", (uint64_t)w->blocked_frames);
+    core_json_count(j, "regen_hidden_skips", (uint64_t)w->hidden_skips);
+    core_json_count(j, "regen_lost", (uint64_t)w->lost);
+    core_json_count(j, "vobj_rays", w->vobj_rays);
+    core_json_count(j, "vobj_paths", w->vobj_paths);
+    core_json_count(j, "vobj_upload_max_bytes", w->upload_max);
+    core_json_count(j, "shadow_classifications", ss.classifications);
+    core_json_real(j, "shadow_ms", ss.total_ms, 3);
+    cJSON_AddBoolToObject(j, "validation_layer", vl);
+    core_json_count(j, "validation_messages", vm);
+    cJSON_AddStringToObject(j, "device", rdr_system_device_name(w->sys));
+    int err = core_json_write(w->o.stats, j);
+    cJSON_Delete(j);
+    return err == CORE_OK;
+}
+
+static void walk_close(walk *w)
+{
+    core_free(w->shot);
+    core_free(w->frame_ms);
+    ray_world_destroy(w->rays);
+    app_shadows_stop(w->shadows);
+    rdr_window_destroy(w->rw);
+    rdr_world_destroy(w->world);
+    vob_system_destroy(w->vsys);
+}
+
+int app_walk_main(int argc, char **argv)
+{
+    walk *w = core_calloc(1, sizeof *w);
+    int rc = walk_load(w, argc, argv);
+    if (rc >= 0) goto out;
     const char *display = getenv("DISPLAY"), *wayland = getenv("WAYLAND_DISPLAY");
     if ((!display || !*display) && (!wayland || !*wayland)) {
-        rc = no_display(&o, s, &view, "neither DISPLAY nor WAYLAND_DISPLAY is set");
-        scn_destroy(s);
-        core_free(sc.ev);
-        return rc;
+        rc = no_display(&w->o, w->s, &w->view, "neither DISPLAY nor WAYLAND_DISPLAY is set");
+        goto out;
     }
     if (SDL_Init(SDL_INIT_VIDEO) != 0) {
         char why[256];
         snprintf(why, sizeof why, "SDL: %s", SDL_GetError());
-        rc = no_display(&o, s, &view, why);
-        scn_destroy(s);
-        core_free(sc.ev);
-        return rc;
+        rc = no_display(&w->o, w->s, &w->view, why);
+        goto out;
     }
     rc = APP_EXIT_FAIL;
-    SDL_Window *win = NULL;
-    rdr_system *sys = NULL;
-    rdr_world *world = NULL;
-    rdr_window *rw = NULL;
-    ray_world *rays = NULL;
-    vob_system *vsys = NULL;
-    app_shadows *shadows = NULL;
-    uint8_t *shot = NULL;
-    double *frame_ms = NULL;
-    scn_pose pose;
-    scn_pose_init(&pose, s);
-
-    char title[256];
-    snprintf(title, sizeof title, "Mirage - %s", s->name);
-    win = SDL_CreateWindow(title, SDL_WINDOWPOS_CENTERED, SDL_WINDOWPOS_CENTERED, (int)o.width, (int)o.height,
-                           SDL_WINDOW_VULKAN | SDL_WINDOW_RESIZABLE |
-                               (o.fullscreen ? SDL_WINDOW_FULLSCREEN_DESKTOP : 0));
-    if (!win) {
-        fprintf(stderr, "mirage walk: cannot open a window: %s\n", SDL_GetError());
-        goto done;
+    if (walk_open(w)) {
+        bool ok = true;
+        while (ok && w->running) {
+            walk_events(w);
+            if (!w->running) break;
+            ok = walk_step(w) && walk_frame(w);
+        }
+        if (ok) rc = APP_EXIT_OK;
+        if (ok && w->o.stats && !walk_write_stats(w)) rc = APP_EXIT_FAIL;
     }
-    unsigned next = 0;
-    const char *exts[16];
-    if (!SDL_Vulkan_GetInstanceExtensions(win, &next, NULL) || next > 16 ||
-        !SDL_Vulkan_GetInstanceExtensions(win, &next, exts)) {
-        fprintf(stderr, "mirage walk: SDL cannot use Vulkan here: %s\n", SDL_GetError());
-        goto done;
-    }
-    if (rdr_system_create(&(rdr_init){ .validation = o.validation, .require_validation = o.validation,
-                                       .instance_extensions = exts, .instance_extension_count = next,
-                                       .window = true },
-                          &sys))
-        goto done;
-    if (rdr_world_create(sys, s, &world)) goto done;
-    // Virtual objects regenerate on worker threads; frames never wait for them.
-    if (!(vsys = app_vobj_start(world, s, (uint32_t)o.threads, 0, false))) goto done;
-
-    int dw, dh;
-    SDL_Vulkan_GetDrawableSize(win, &dw, &dh);
-    if (rdr_window_create(sys, make_surface, win, (uint32_t)dw, (uint32_t)dh, o.vsync, &rw)) goto done;
-    char err[512];
-    if (ray_world_create(s, 1, &rays, err, sizeof err)) {
-        fprintf(stderr, "mirage walk: %s\n", err);
-        goto done;
-    }
-    ray_thread_init();
-
-    app_player player;
-    app_player_spawn(&player, &view, rays);
-    bool captured = SDL_SetRelativeMouseMode(SDL_TRUE) == 0;
-    if (!captured) core_log(CORE_LOG_WARN, "walk", "cannot capture the mouse: %s", SDL_GetError());
-    bool overlay_on = false, running = true, want_shot = false;
-    static bool held[SDL_NUM_SCANCODES];
-    long blocked_frames = 0, landed = 0, hidden_skips = 0;
-    double latency_sum_ms = 0, latency_sum_frames = 0, latency_max_ms = 0;
-    int shots = 0;
-    long frame = 0;
-    size_t frame_cap = 0;
-    SDL_Scancode tap_release = SDL_SCANCODE_UNKNOWN;
-    double t_game = 0, fps_smooth = 0;
-    uint64_t t_prev = core_time_ns(), t_begin = t_prev;
-    rdr_stats st = { 0 };
-    const float mouse_deg = 0.15f;
-    while (running) {
-        if (o.frames) script_feed(&sc, frame, &tap_release);
-        SDL_Event e;
-        while (SDL_PollEvent(&e)) {
-            switch (e.type) {
-            case SDL_QUIT: running = false; break;
-            case SDL_WINDOWEVENT:
-                if (e.window.event == SDL_WINDOWEVENT_FOCUS_LOST) memset(held, 0, sizeof held);
-                if (e.window.event == SDL_WINDOWEVENT_SIZE_CHANGED) {
-                    SDL_Vulkan_GetDrawableSize(win, &dw, &dh);
-                    rdr_window_resize(rw, (uint32_t)dw, (uint32_t)dh);
-                }
-                break;
-            case SDL_MOUSEBUTTONDOWN:
-                if (!captured) captured = SDL_SetRelativeMouseMode(SDL_TRUE) == 0;
-                break;
-            case SDL_MOUSEMOTION:
-                if (captured || o.frames) app_player_look(&player, -(float)e.motion.xrel * mouse_deg,
-                                                          -(float)e.motion.yrel * mouse_deg);
-                break;
-            case SDL_KEYUP:
-                held[e.key.keysym.scancode] = false;
-                break;
-            case SDL_KEYDOWN:
-                held[e.key.keysym.scancode] = true;
-                if (e.key.repeat) break;
-                switch (e.key.keysym.scancode) {
-                case SDL_SCANCODE_ESCAPE:
-                    if (captured) {
-                        SDL_SetRelativeMouseMode(SDL_FALSE);
-                        captured = false;
-                    } else {
-                        running = false;
-                    }
-                    break;
-                case SDL_SCANCODE_F1: overlay_on = !overlay_on; break;
-                case SDL_SCANCODE_F12: want_shot = true; break;
-                case SDL_SCANCODE_M:
-                    o.set.method = o.set.method == RDR_METHOD_FLAT ? RDR_METHOD_VOBJ : RDR_METHOD_FLAT;
-                    break;
-                case SDL_SCANCODE_U:
-                    o.set.shading = o.set.shading == RDR_SHADING_LIT ? RDR_SHADING_UNLIT : RDR_SHADING_LIT;
-                    break;
-                case SDL_SCANCODE_H: o.shadows = !o.shadows; break;
-                case SDL_SCANCODE_LEFTBRACKET: if (o.set.depth > 0) o.set.depth--; break;
-                case SDL_SCANCODE_RIGHTBRACKET: if (o.set.depth < SCN_MAX_DEPTH) o.set.depth++; break;
-                default: break;
-                }
-                break;
-            default: break;
-            }
-        }
-        if (!running) break;
-
-        uint64_t now = core_time_ns();
-        double dt = o.frames ? 1.0 / 60.0 : (double)(now - t_prev) * 1e-9;
-        double real_ms = (double)(now - t_prev) * 1e-6;
-        t_prev = now;
-        if (frame > 0) {
-            frame_ms = core_grow(frame_ms, sizeof *frame_ms, (size_t)frame, &frame_cap);
-            frame_ms[frame - 1] = real_ms;
-            fps_smooth = fps_smooth ? fps_smooth * 0.9 + 0.1 * (1000.0 / fmax(real_ms, 1e-3)) : 1000.0 / fmax(real_ms, 1e-3);
-        }
-        t_game += dt;
-
-        // Held keys come from the events themselves, so that scripted input
-        // (pushed events) and a real keyboard take the same path.
-        float fwd = (float)((int)held[SDL_SCANCODE_W] - (int)held[SDL_SCANCODE_S]);
-        float right = (float)((int)held[SDL_SCANCODE_D] - (int)held[SDL_SCANCODE_A]);
-        bool run = held[SDL_SCANCODE_LSHIFT] || held[SDL_SCANCODE_RSHIFT];
-        scn_pose_at(&pose, s, t_game);
-        ray_world_set_pose(rays, &pose);
-        app_player_move(&player, rays, fwd, right, run, (float)dt);
-        app_player_view(&player, (float)o.fov, &view);
-
-        o.set.shadows = o.shadows && o.set.shading == RDR_SHADING_LIT;
-        // Lit and shadow polygons are classified on a thread of their own,
-        // started the first time shadows are wanted; until its first
-        // classification lands the world is drawn unshadowed.
-        if (o.set.shadows && !shadows && !(shadows = app_shadows_start(world, s, core_cpu_count(), true))) goto done;
-        if (o.set.shadows) app_shadows_update(shadows, &pose);
-        char l0[96], l1[96], l2[96], l3[96], l4[128], l5[128];
-        rdr_overlay ov = { .count = 0 };
-        if (overlay_on) {
-            snprintf(l0, sizeof l0, "%.1f fps   %.2f ms/frame", fps_smooth, fps_smooth > 0 ? 1000.0 / fps_smooth : 0.0);
-            snprintf(l1, sizeof l1, "portals %u drawn (%u views), depth %u of %d%s", st.portals_visible,
-                     st.portal_nodes, st.depth_reached, o.set.depth, st.truncated ? ", cut" : "");
-            snprintf(l2, sizeof l2, "%s, %s, %llu triangles", o.set.method == RDR_METHOD_FLAT ? "flat" : "vobj",
-                     o.set.shading == RDR_SHADING_UNLIT ? "unlit" : "lit", (unsigned long long)st.triangles_drawn);
-            snprintf(l3, sizeof l3, "at %.2f %.2f %.2f  yaw %.0f", (double)player.feet[0], (double)player.feet[1],
-                     (double)player.feet[2], (double)player.yaw_deg);
-            snprintf(l4, sizeof l4, "virtual objects: %u windows%s, %u hidden, regeneration latency %u frames %.0f ms",
-                     st.vobj_windows, st.vobj_missing ? " (some pending)" : "", st.vobj_hidden, st.latency_frames,
-                     st.latency_ms);
-            app_shadow_stats ss = { 0 };
-            app_shadows_stats(shadows, &ss);
-            if (!o.set.shadows) snprintf(l5, sizeof l5, "shadows off");
-            else if (!ss.classifications) snprintf(l5, sizeof l5, "shadows: classifying...");
-            else
-                snprintf(l5, sizeof l5, "shadows: %u pieces; last update %u triangles in %.0f ms%s", ss.triangles,
-                         ss.reclassified, ss.total_ms, ss.pose_version != pose.version ? " (movers moved: updating)" : "");
-            ov = (rdr_overlay){ .lines = { l0, l1, l2, l3, l4, l5 }, .count = 6 };
-        }
-        uint32_t ww, wh;
-        rdr_window_size(rw, &ww, &wh);
-        if (want_shot) shot = core_realloc(shot, (size_t)ww * wh * 4);
-        if (rdr_window_frame(rw, world, &view, &pose, &o.set, &ov, want_shot ? shot : NULL, &st)) goto done;
-        if (st.waited) blocked_frames++;
-        hidden_skips += st.vobj_hidden;
-        if (st.results) {
-            landed++;
-            latency_sum_ms += st.latency_ms;
-            latency_sum_frames += st.latency_frames;
-            if (st.latency_ms > latency_max_ms) latency_max_ms = st.latency_ms;
-        }
-        if (want_shot) {
-            save_screenshot(&o, shot, ww, wh, &shots);
-            want_shot = false;
-        }
-        frame++;
-        if (o.frames && frame >= o.frames) running = false;
-    }
-    rc = APP_EXIT_OK;
-    if (o.stats) {
-        FILE *f = fopen(o.stats, "w");
-        long n = frame > 1 ? frame - 1 : 0;
-        double med = 0, p99 = 0, total_s = (double)(core_time_ns() - t_begin) * 1e-9;
-        if (n > 0) {
-            qsort(frame_ms, (size_t)n, sizeof *frame_ms, cmp_double);
-            med = frame_ms[n / 2];
-            p99 = frame_ms[(size_t)((double)(n - 1) * 0.99)];
-        }
-        uint32_t vm = 0, fw, fh;
-        bool vl = rdr_system_validation(sys, &vm);
-        app_shadow_stats shadow_st = { 0 };
-        app_shadows_stats(shadows, &shadow_st);
-        rdr_window_size(rw, &fw, &fh);
-        if (f) {
-            fprintf(f,
-                    "{\n  \"frames\": %ld,\n  \"seconds\": %.3f,\n  \"fps\": %.2f,\n  \"median_ms\": %.3f,\n"
-                    "  \"p99_ms\": %.3f,\n  \"width\": %u,\n  \"height\": %u,\n  \"feet\": [%.4f, %.4f, %.4f],\n"
-                    "  \"yaw_deg\": %.3f,\n  \"screenshots\": %d,\n  \"portals_visible\": %u,\n"
-                    "  \"regen_threads\": %u,\n  \"regen_results\": %ld,\n  \"regen_latency_ms\": %.3f,\n"
-                    "  \"regen_latency_max_ms\": %.3f,\n  \"regen_latency_frames\": %.3f,\n"
-                    "  \"frames_blocked_on_regen\": %ld,\n  \"regen_hidden_skips\": %ld,\n"
-                    "  \"shadow_classifications\": %u,\n  \"shadow_ms\": %.3f,\n"
-                    "  \"validation_layer\": %s,\n  \"validation_messages\": %u,\n  \"device\": \"%s\"\n}\n",
-                    frame, total_s, med > 0 ? 1000.0 / med : 0.0, med, p99, fw, fh,
-                    (double)player.feet[0], (double)player.feet[1], (double)player.feet[2],
-                    (double)player.yaw_deg, shots, st.portals_visible, vob_system_threads(vsys), landed,
-                    landed ? latency_sum_ms / (double)landed : 0.0, latency_max_ms,
-                    landed ? latency_sum_frames / (double)landed : 0.0, blocked_frames, hidden_skips,
-                    shadow_st.classifications, shadow_st.total_ms, vl ? "true" : "false", vm,
-                    rdr_system_device_name(sys));
-            fclose(f);
-        } else {
-            fprintf(stderr, "%s: cannot write stats: %s\n", o.stats, strerror(errno ? errno : EIO));
-            rc = APP_EXIT_FAIL;
-        }
-    }
-done:
-    core_free(shot);
-    core_free(frame_ms);
-    core_free(sc.ev);
-    ray_world_destroy(rays);
-    app_shadows_stop(shadows);
-    rdr_window_destroy(rw);
-    rdr_world_destroy(world);
-    vob_system_destroy(vsys);
-    if (!app_validation_clean(sys)) rc = APP_EXIT_FAIL;
-    rdr_system_destroy(sys);
-    if (win) SDL_DestroyWindow(win);
+    walk_close(w);
+    if (!app_validation_clean(w->sys)) rc = APP_EXIT_FAIL;
+    rdr_system_destroy(w->sys);
+    if (w->win) SDL_DestroyWindow(w->win);
     SDL_Quit();
-    scn_pose_deinit(&pose);
-    scn_destroy(s);
+out:
+    core_free(w->sc.ev);
+    scn_pose_deinit(&w->pose);
+    scn_destroy(w->s);
+    core_free(w);
     return rc;
 }

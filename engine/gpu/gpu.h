@@ -48,6 +48,7 @@ typedef struct gpu_device {
     bool validation;           /* the layer is loaded */
     bool has_swapchain;
     bool precise_occlusion;    /* occlusion queries count samples exactly */
+    float max_anisotropy;      /* samplerAnisotropy enabled: its limit; 0 where the device has none */
     char name[256];
 } gpu_device;
 
@@ -88,11 +89,12 @@ typedef struct gpu_image {
     VkImageView view;          /* default view (format) */
     VkImageView view_alt;      /* second view (alt_format) when asked for */
     VkFormat format;
-    uint32_t width, height, layers;
+    uint32_t width, height, layers, levels;
 } gpu_image;
 
 typedef struct gpu_image_desc {
     uint32_t width, height, layers; /* layers 0 = 1 */
+    uint32_t levels;                /* mip levels, 0 = 1 */
     VkFormat format;
     VkFormat alt_format;            /* 0 = none; else a mutable-format second view */
     VkImageUsageFlags usage;
@@ -102,8 +104,10 @@ typedef struct gpu_image_desc {
 
 int gpu_image_create(gpu_device *dev, const gpu_image_desc *desc, gpu_image *out);
 void gpu_image_destroy(gpu_device *dev, gpu_image *img);
-/* Uploads all layers of a colour image (tightly packed RGBA8) and leaves it
- * in SHADER_READ_ONLY_OPTIMAL. Load time only. */
+/* Uploads every layer and mip level of a colour image and leaves it in
+ * SHADER_READ_ONLY_OPTIMAL. texels hold the levels one after the other
+ * (level 0 of every layer, then level 1, ...), each tightly packed; size is
+ * the whole, a multiple of the texel count. Load time only. */
 int gpu_image_upload(gpu_device *dev, gpu_image *img, const void *texels, VkDeviceSize size);
 
 /* ---- one-shot submissions (load time) ----------------------------------------- */

@@ -228,6 +228,7 @@ int gpu_device_create(const gpu_desc *desc, gpu_device **out)
     VkPhysicalDeviceFeatures have;
     vkGetPhysicalDeviceFeatures(dev->physical, &have);
     dev->precise_occlusion = have.occlusionQueryPrecise;
+    dev->max_anisotropy = have.samplerAnisotropy ? dev->props.limits.maxSamplerAnisotropy : 0.0f;
     VkPhysicalDeviceVulkan13Features f13 = {
         .sType = VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_3_FEATURES,
         .dynamicRendering = VK_TRUE,
@@ -237,7 +238,8 @@ int gpu_device_create(const gpu_desc *desc, gpu_device **out)
         .sType = VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_FEATURES_2,
         .pNext = &f13,
         .features = { .depthClamp = VK_TRUE, .shaderClipDistance = VK_TRUE,
-                      .occlusionQueryPrecise = have.occlusionQueryPrecise },
+                      .occlusionQueryPrecise = have.occlusionQueryPrecise,
+                      .samplerAnisotropy = have.samplerAnisotropy },
     };
     float prio = 1.0f;
     VkDeviceCreateInfo dci = {

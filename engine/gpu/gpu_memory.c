@@ -113,7 +113,7 @@ int gpu_buffer_upload(gpu_device *dev, gpu_buffer *b, const void *data, VkDevice
 }
 
 static VkImageView make_view(gpu_device *dev, VkImage image, VkFormat format,
-                             VkImageAspectFlags aspect, bool array, uint32_t layers)
+                             VkImageAspectFlags aspect, bool array, uint32_t layers, uint32_t levels)
 {
     VkImageView v;
     GPU_CHECK(vkCreateImageView(dev->device,
@@ -122,7 +122,7 @@ static VkImageView make_view(gpu_device *dev, VkImage image, VkFormat format,
                                     .image = image,
                                     .viewType = array ? VK_IMAGE_VIEW_TYPE_2D_ARRAY : VK_IMAGE_VIEW_TYPE_2D,
                                     .format = format,
-                                    .subresourceRange = { aspect, 0, 1, 0, layers },
+                                    .subresourceRange = { aspect, 0, levels, 0, layers },
                                 },
                                 NULL, &v));
     return v;
@@ -131,7 +131,7 @@ static VkImageView make_view(gpu_device *dev, VkImage image, VkFormat format,
 int gpu_image_create(gpu_device *dev, const gpu_image_desc *d, gpu_image *out)
 {
     memset(out, 0, sizeof *out);
-    uint32_t layers = d->layers ? d->layers : 1;
+    uint32_t layers = d->layers ? d->layers : 1, levels = d->levels ? d->levels : 1;
     VkImageFormatListCreateInfo list = {
         .sType = VK_STRUCTURE_TYPE_IMAGE_FORMAT_LIST_CREATE_INFO,
         .viewFormatCount = 2,
@@ -145,7 +145,7 @@ int gpu_image_create(gpu_device *dev, const gpu_image_desc *d, gpu_image *out)
                                 .imageType = VK_IMAGE_TYPE_2D,
                                 .format = d->format,
                                 .extent = { d->width, d->height, 1 },
-                                .mipLevels = 1,
+                                .mipLevels = levels,
                                 .arrayLayers = layers,
                                 .samples = VK_SAMPLE_COUNT_1_BIT,
                                 .tiling = VK_IMAGE_TILING_OPTIMAL,
@@ -164,13 +164,14 @@ int gpu_image_create(gpu_device *dev, const gpu_image_desc *d, gpu_image *out)
         return err;
     }
     GPU_CHECK(vkBindImageMemory(dev->device, out->image, out->memory, 0));
-    out->view = make_view(dev, out->image, d->format, d->aspect, d->array_view, layers);
+    out->view = make_view(dev, out->image, d->format, d->aspect, d->array_view, layers, levels);
     if (d->alt_format)
-        out->view_alt = make_view(dev, out->image, d->alt_format, d->aspect, d->array_view, layers);
+        out->view_alt = make_view(dev, out->image, d->alt_format, d->aspect, d->array_view, layers, levels);
     out->format = d->format;
     out->width = d->width;
     out->height = d->height;
     out->layers = layers;
+    out->levels = levels;
     return CORE_OK;
 }
 
@@ -194,11 +195,24 @@ int gpu_image_upload(gpu_device *dev, gpu_image *img, const void *texels, VkDevi
     gpu_image_barrier(cmd, img->image, VK_IMAGE_ASPECT_COLOR_BIT, VK_IMAGE_LAYOUT_UNDEFINED,
                       VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, VK_PIPELINE_STAGE_2_NONE, 0,
                       VK_PIPELINE_STAGE_2_COPY_BIT, VK_ACCESS_2_TRANSFER_WRITE_BIT);
-    vkCmdCopyBufferToImage(cmd, staging.buffer, img->image, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, 1,
-                           &(VkBufferImageCopy){
-                               .imageSubresource = { VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, img->layers },
-                               .imageExtent = { img->width, img->height, 1 },
-                           });
+    VkDeviceSize texels_all = 0;
+    for (uint32_t l = 0; l < img->levels; l++)
+        texels_all += (VkDeviceSize)CORE_MAX(img->width >> l, 1u) * CORE_MAX(img->height >> l, 1u) * img->layers;
+    CORE_ASSERT(texels_all > 0 && size % texels_all == 0);
+    VkDeviceSize texel_bytes = size / texels_all, offset = 0;
+    VkBufferImageCopy regions[16];
+    CORE_ASSERT(img->levels <= CORE_COUNTOF(regions));
+    for (uint32_t l = 0; l < img->levels; l++) {
+        uint32_t w = CORE_MAX(img->width >> l, 1u), h = CORE_MAX(img->height >> l, 1u);
+        regions[l] = (VkBufferImageCopy){
+            .bufferOffset = offset,
+            .imageSubresource = { VK_IMAGE_ASPECT_COLOR_BIT, l, 0, img->layers },
+            .imageExtent = { w, h, 1 },
+        };
+        offset += (VkDeviceSize)w * h * img->layers * texel_bytes;
+    }
+    vkCmdCopyBufferToImage(cmd, staging.buffer, img->image, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, img->levels,
+                           regions);
     gpu_image_barrier(cmd, img->image, VK_IMAGE_ASPECT_COLOR_BIT, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL,
                       VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL, VK_PIPELINE_STAGE_2_COPY_BIT,
                       VK_ACCESS_2_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_2_FRAGMENT_SHADER_BIT,

@@ -42,6 +42,7 @@ typedef struct rdr_stats {
     uint32_t portals_visible;  /* planar mirrors seen directly (level 1 windows) */
     uint32_t portal_nodes;     /* views drawn through portals, all levels */
     uint32_t portal_pixels;    /* pixels inside level-1 portal windows */
+    uint32_t portal_pixels_planar, portal_pixels_curved, portal_pixels_glass; /* the same by portal kind */
     uint32_t depth_reached;    /* deepest level drawn */
     uint32_t draws;            /* draw calls */
     uint64_t triangles_drawn;
@@ -52,9 +53,17 @@ typedef struct rdr_stats {
     /* virtual objects */
     uint32_t vobj_windows;     /* curved-portal windows drawn */
     uint32_t vobj_missing;     /* of those, windows with no virtual object yet */
-    uint64_t virtual_vertices; /* drawn this frame */
+    uint64_t virtual_vertices; /* vertices drawn this frame (index count of the triangle lists) */
+    uint64_t vobj_vertices;    /* distinct vertices of the virtual objects drawn */
+    uint64_t vobj_triangles;
+    uint64_t vobj_bytes;       /* their vertex and index buffers, bytes */
+    uint32_t vobj_layers;      /* virtual-object draws (a lit glass window has two layers) */
     uint64_t rays;             /* ray casts of the results that landed this frame */
+    uint64_t paths;            /* paths those results traced (grid and refinement) */
+    uint32_t refined_cells, coarsened_cells; /* of those results: torn cells refined, left coarse */
     uint32_t results;          /* results that landed this frame */
+    uint32_t lost;             /* requests whose results were dropped, asked again */
+    uint64_t upload_bytes;     /* result bytes copied to the GPU this frame */
     uint32_t requests;         /* requests submitted this frame */
     uint32_t vobj_hidden;      /* stale windows not regenerated: their portal is hidden */
     uint32_t torn_cells, cells;/* of the results that landed */
@@ -77,7 +86,8 @@ typedef struct rdr_vobj_desc {
     uint32_t spacing;          /* pixels between grid rays at least (0: 2) */
     uint32_t max_rays;         /* per window (0: 65536); the spacing grows past it */
     bool sync;                 /* wait for current virtual objects every frame (mirage render) */
-    uint64_t upload_budget;    /* bytes of results uploaded per frame at most (0: 32 MiB) */
+    uint64_t upload_budget;    /* bytes of results copied to the GPU per frame at most (0: 32 MiB); a
+                                * larger result is copied in slices over frames and swapped in whole */
 } rdr_vobj_desc;
 
 typedef struct rdr_init {

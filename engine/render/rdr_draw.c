@@ -120,16 +120,22 @@ static void record_vobj(rec *r, uint32_t ni)
                        &pc);
     bool lit = r->set->shading == RDR_SHADING_LIT;
     for (int L = 0; L < (lit ? 2 : 1); L++) {
-        if (!e->layer[L].valid || !e->layer[L].count) continue;
+        if (!e->layer[L].valid || !e->layer[L].index_count) continue;
         bind(r, L == 0 ? PIPE_VOBJ : PIPE_VOBJ_ADD);
         vkCmdBindVertexBuffers(r->cmd, 0, 1, &e->layer[L].buf.buffer, (VkDeviceSize[]){ 0 });
-        vkCmdDraw(r->cmd, e->layer[L].count, 1, 0, 0);
+        vkCmdBindIndexBuffer(r->cmd, e->layer[L].buf.buffer, e->layer[L].index_offset, VK_INDEX_TYPE_UINT32);
+        vkCmdDrawIndexed(r->cmd, e->layer[L].index_count, 1, 0, 0, 0);
         r->stats->draws++;
-        r->stats->virtual_vertices += e->layer[L].count;
-        r->stats->triangles_drawn += e->layer[L].count / 3;
+        r->stats->virtual_vertices += e->layer[L].index_count;
+        r->stats->triangles_drawn += e->layer[L].index_count / 3;
+        r->stats->vobj_vertices += e->layer[L].vertex_count;
+        r->stats->vobj_triangles += e->layer[L].index_count / 3;
+        r->stats->vobj_bytes += e->layer[L].buf.size;
+        r->stats->vobj_layers++;
     }
     // Back to the world's geometry for the draws that follow.
     vkCmdBindVertexBuffers(r->cmd, 0, 1, &w->vertices.buffer, (VkDeviceSize[]){ 0 });
+    vkCmdBindIndexBuffer(r->cmd, w->indices.buffer, 0, VK_INDEX_TYPE_UINT32);
 }
 
 /* Bounds of a box moved by a mover (rest-pose bounds when static). */
@@ -238,7 +244,10 @@ static void record_node(rec *r, uint32_t ni)
                             w->sys->dev->precise_occlusion ? VK_QUERY_CONTROL_PRECISE_BIT : 0);
         draw_portal(r, ni, portal, SH_MODE_SHADE);
         if (count) vkCmdEndQuery(r->cmd, r->slot->queries, ci);
-        r->slot->query_level1[ci] = c->level == 1;
+        r->slot->query_level1[ci] = c->level != 1                      ? 0
+                                    : c->kind != RDR_NODE_VOBJ         ? RDR_PORTAL_PLANAR
+                                    : pm->kind == SCN_MAT_GLASS        ? RDR_PORTAL_GLASS
+                                                                       : RDR_PORTAL_CURVED;
         r->slot->query_window[ci] = c->kind == RDR_NODE_VOBJ ? c->key : 0;
         if (ci + 1 > r->queries) r->queries = ci + 1;
 
@@ -482,13 +491,17 @@ void rdr__slot_collect(rdr_world *w, rdr_slot *slot, rdr_stats *stats)
                                          sizeof results, results + 1, sizeof(uint64_t),
                                          VK_QUERY_RESULT_64_BIT);
     if (res != VK_SUCCESS) return; // not available: leave the count at 0
-    uint64_t px = 0;
+    uint64_t px[4] = { 0 };
     for (uint32_t i = 1; i < slot->query_count; i++) {
-        if (slot->query_level1[i]) px += results[i];
+        px[slot->query_level1[i]] += results[i];
         // A curved window that marked no pixel (its portal hidden behind
         // something nearer) needs no new virtual object while it stays so.
         rdr_vo_entry *e = slot->query_window[i] ? rdr__vo_find(w, slot->query_window[i]) : NULL;
         if (e) e->hidden = results[i] == 0;
     }
-    stats->portal_pixels = (uint32_t)(px / (slot->aa2 ? slot->aa2 : 1));
+    uint64_t aa2 = slot->aa2 ? slot->aa2 : 1;
+    stats->portal_pixels_planar = (uint32_t)(px[RDR_PORTAL_PLANAR] / aa2);
+    stats->portal_pixels_curved = (uint32_t)(px[RDR_PORTAL_CURVED] / aa2);
+    stats->portal_pixels_glass = (uint32_t)(px[RDR_PORTAL_GLASS] / aa2);
+    stats->portal_pixels = (uint32_t)((px[1] + px[2] + px[3]) / aa2);
 }

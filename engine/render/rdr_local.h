@@ -60,6 +60,9 @@ typedef struct rdr_pipes {
     VkPipeline pipe[PIPE_COUNT];
 } rdr_pipes;
 
+/* Kinds of portal, for the pixel counts of level-1 windows. */
+enum { RDR_PORTAL_PLANAR = 1, RDR_PORTAL_CURVED, RDR_PORTAL_GLASS };
+
 /* Per frame-in-flight buffers of a target. */
 typedef struct rdr_slot {
     gpu_buffer passes;     /* sh_pass[RDR_MAX_NODES] */
@@ -69,7 +72,7 @@ typedef struct rdr_slot {
     VkDescriptorSet set[2];/* lit, unlit (texture view differs) */
     VkQueryPool queries;   /* occlusion, one per node */
     uint32_t query_count;  /* used last time this slot was recorded */
-    uint32_t query_level1[RDR_MAX_NODES]; /* which queries count as level-1 windows */
+    uint8_t query_level1[RDR_MAX_NODES];  /* a level-1 window's kind of portal (RDR_PORTAL_*), 0 for deeper */
     uint64_t query_window[RDR_MAX_NODES]; /* a curved-portal window's key, or 0 */
     bool queries_pending;
     uint32_t aa2;          /* samples per pixel of that frame */
@@ -80,8 +83,9 @@ typedef struct rdr_slot {
 typedef struct rdr_vo_entry {
     uint64_t window;
     struct {
-        gpu_buffer buf;
-        uint32_t count;          /* vertices */
+        gpu_buffer buf;          /* its vertices, then its indices */
+        uint32_t vertex_count, index_count;
+        VkDeviceSize index_offset;
         bool valid;
         vob_request req;         /* what the shown mesh answers */
         uint64_t inflight;       /* request id in flight, 0 none */
@@ -90,6 +94,7 @@ typedef struct rdr_vo_entry {
     } layer[2];
     uint64_t last_used;          /* frame serial */
     bool hidden;                 /* its window marked no pixel in the last frame measured */
+    bool refused;                /* a request of it was refused (logged once) */
 } rdr_vo_entry;
 
 struct rdr_world {
@@ -126,8 +131,12 @@ struct rdr_world {
     rdr_vobj_desc vo;
     rdr_vo_entry *vo_entries;
     uint32_t vo_count, vo_cap;
-    vob_result **vo_pending;    /* landed results waiting for upload budget */
+    /* Results taken from the system, oldest first, waiting for the upload
+     * budget; the first may be part-copied into `vo_upload`. */
+    vob_result **vo_pending;
     uint32_t vo_pending_count, vo_pending_cap;
+    gpu_buffer vo_upload;       /* the first pending result's new buffer (0: not started) */
+    uint64_t vo_upload_done;    /* bytes of it copied so far */
     uint64_t vo_next_id, frame_serial;
     double last_latency_ms;
     uint32_t last_latency_frames;

@@ -352,6 +352,9 @@ int rdr_window_frame(rdr_window *win, rdr_world *w, const scn_view *view, const 
     rdr__record(w, slot, &win->frames, fr->cmd, &t, view, pose, settings, overlay, stats);
     slot->aa2 = 1;
     stats->portal_pixels = prev.portal_pixels;
+    stats->portal_pixels_planar = prev.portal_pixels_planar;
+    stats->portal_pixels_curved = prev.portal_pixels_curved;
+    stats->portal_pixels_glass = prev.portal_pixels_glass;
     VkDeviceSize need = (VkDeviceSize)t.width * t.height * 4;
     if (screenshot && win->readback.size < need) {
         gpu_buffer_destroy(dev, &win->readback);

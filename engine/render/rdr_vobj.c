@@ -1,8 +1,11 @@
 /* rdr_vobj: the render thread's side of virtual objects.
  *
- * Each frame: landed results are copied into new GPU buffers within a byte
- * budget and swapped in at once (the buffers they replace are retired until
- * the fence of the frame that last used them); then every window of the tree
+ * Each frame: finished results are taken from the workers and copied into
+ * new GPU buffers within a byte budget per frame, oldest first; a result
+ * larger than what is left of the budget is copied in slices over several
+ * frames and swapped in only when whole (the buffers results replace are
+ * retired until the fence of the frame that last used them). A request
+ * whose result the workers had to drop is asked again. Then every window of the tree
  * whose virtual object is missing or stale (its view moved, the movers moved,
  * the settings changed) gets a request, one in flight per window and layer.
  * The previous virtual object stays on screen until its successor lands: a
@@ -56,23 +59,44 @@ static rdr_vo_entry *entry_for(rdr_world *w, uint64_t window)
     return e;
 }
 
-/* Takes one result into its window's buffer. Returns the bytes copied. */
-static uint64_t land(rdr_world *w, gpu_frames *frames, vob_result *res, rdr_stats *st)
+/* The entry layer waiting for request `id`, or NULL. */
+static rdr_vo_entry *inflight_entry(rdr_world *w, uint64_t id, uint32_t *layer)
+{
+    for (uint32_t i = 0; i < w->vo_count; i++)
+        for (uint32_t L = 0; L < 2; L++)
+            if (w->vo_entries[i].layer[L].inflight == id) {
+                *layer = L;
+                return &w->vo_entries[i];
+            }
+    return NULL;
+}
+
+/* Whether a result would still be shown: its window is kept, nothing newer
+ * is shown there, and no newer result for it waits behind it. */
+static bool wanted(rdr_world *w, uint32_t at)
+{
+    const vob_result *res = w->vo_pending[at];
+    rdr_vo_entry *e = rdr__vo_find(w, res->window);
+    if (!e || e->layer[res->req.layer].shown_id > res->request) return false;
+    for (uint32_t k = at + 1; k < w->vo_pending_count; k++) {
+        const vob_result *n = w->vo_pending[k];
+        if (n->window == res->window && n->req.layer == res->req.layer && n->request > res->request) return false;
+    }
+    return true;
+}
+
+/* Swaps a wholly copied result's buffer into its window. */
+static void land(rdr_world *w, gpu_frames *frames, const vob_result *res, gpu_buffer nb, rdr_stats *st)
 {
     rdr_vo_entry *e = rdr__vo_find(w, res->window);
     uint32_t L = res->req.layer;
-    if (e && e->layer[L].inflight == res->request) e->layer[L].inflight = 0;
-    if (!e || e->layer[L].shown_id > res->request) return 0; // superseded or evicted: dropped
-    uint64_t bytes = (uint64_t)res->vertex_count * sizeof(vob_vertex);
-    gpu_buffer nb = { 0 };
-    if (res->vertex_count) {
-        if (gpu_buffer_create(w->sys->dev, bytes, VK_BUFFER_USAGE_VERTEX_BUFFER_BIT, GPU_MEM_HOST, &nb)) return 0;
-        if (nb.mapped) memcpy(nb.mapped, res->vertices, bytes);
-        else gpu_buffer_upload(w->sys->dev, &nb, res->vertices, bytes);
-    }
+    CORE_ASSERT(e);
+    if (e->layer[L].inflight == res->request) e->layer[L].inflight = 0;
     retire(w, frames, &e->layer[L].buf);
     e->layer[L].buf = nb;
-    e->layer[L].count = res->vertex_count;
+    e->layer[L].vertex_count = res->vertex_count;
+    e->layer[L].index_count = res->index_count;
+    e->layer[L].index_offset = (VkDeviceSize)res->vertex_count * sizeof(vob_vertex);
     e->layer[L].valid = true;
     e->layer[L].req = res->req;
     e->layer[L].shown_id = res->request;
@@ -81,38 +105,115 @@ static uint64_t land(rdr_world *w, gpu_frames *frames, vob_result *res, rdr_stat
         w->last_latency_frames = (uint32_t)(w->frame_serial - e->layer[L].submit_frame);
     }
     st->rays += res->rays;
+    st->paths += res->paths;
     st->results++;
     st->torn_cells += res->torn_cells;
     st->cells += res->cells;
+    st->refined_cells += res->refined_cells;
+    st->coarsened_cells += res->coarsened_cells;
     st->regen_ms += res->trace_ms + res->assemble_ms;
-    return bytes;
+}
+
+/* Copies up to `room` more bytes of a result (its vertices, then its
+ * indices) into dst, from byte `done` on. Returns the bytes copied. */
+static uint64_t copy_slice(uint8_t *dst, const vob_result *res, uint64_t done, uint64_t room)
+{
+    uint64_t vb = (uint64_t)res->vertex_count * sizeof(vob_vertex), total = vob_result_bytes(res), n = 0;
+    while (done + n < total && n < room) {
+        uint64_t at = done + n, len;
+        if (at < vb) {
+            len = CORE_MIN(vb - at, room - n);
+            memcpy(dst + at, (const uint8_t *)res->vertices + at, len);
+        } else {
+            len = CORE_MIN(total - at, room - n);
+            memcpy(dst + at, (const uint8_t *)res->indices + (at - vb), len);
+        }
+        n += len;
+    }
+    return n;
+}
+
+static void pop_pending(rdr_world *w)
+{
+    vob_result_free(w->vo_pending[0]);
+    memmove(w->vo_pending, w->vo_pending + 1, (w->vo_pending_count - 1) * sizeof *w->vo_pending);
+    w->vo_pending_count--;
+    w->vo_upload_done = 0;
+}
+
+/* A result that will not be shown: its window may ask again. */
+static void drop_first(rdr_world *w, gpu_frames *frames)
+{
+    const vob_result *res = w->vo_pending[0];
+    rdr_vo_entry *e = rdr__vo_find(w, res->window);
+    if (e && e->layer[res->req.layer].inflight == res->request) e->layer[res->req.layer].inflight = 0;
+    retire(w, frames, &w->vo_upload);
+    pop_pending(w);
 }
 
 void rdr__vo_pump(rdr_world *w, gpu_frames *frames, rdr_stats *st)
 {
     if (!w->vo.system) return;
     uint64_t t0 = core_time_ns(), budget = w->vo.upload_budget ? w->vo.upload_budget : (32ull << 20), used = 0;
-    vob_result *res;
-    // Results held back by last frame's budget first, then new ones, in order.
+    // Requests the workers could not answer are asked again.
+    uint64_t lost[64];
+    uint32_t nl;
+    while ((nl = vob_system_lost(w->vo.system, lost, CORE_COUNTOF(lost))) > 0) {
+        for (uint32_t i = 0; i < nl; i++) {
+            uint32_t L;
+            rdr_vo_entry *e = inflight_entry(w, lost[i], &L);
+            if (e) e->layer[L].inflight = 0;
+            st->lost++;
+        }
+        if (nl < CORE_COUNTOF(lost)) break;
+    }
+    // Everything finished, into our own queue (at most one per window and layer).
     for (;;) {
         uint64_t th = core_time_ns();
-        res = w->vo_pending_count ? w->vo_pending[0] : vob_system_poll(w->vo.system);
+        vob_result *res = vob_system_poll(w->vo.system);
         st->handoff_ms += (double)(core_time_ns() - th) * 1e-6;
         if (!res) break;
-        uint64_t bytes = (uint64_t)res->vertex_count * sizeof(vob_vertex);
-        if (used > 0 && used + bytes > budget && !w->vo.sync) {
-            if (!w->vo_pending_count) {
-                size_t cap = w->vo_pending_cap;
-                w->vo_pending = core_grow(w->vo_pending, sizeof *w->vo_pending, 1, &cap);
-                w->vo_pending_cap = (uint32_t)cap;
-                w->vo_pending[0] = res;
-                w->vo_pending_count = 1;
-            }
-            break;
+        size_t cap = w->vo_pending_cap;
+        w->vo_pending = core_grow(w->vo_pending, sizeof *w->vo_pending, w->vo_pending_count + 1, &cap);
+        w->vo_pending_cap = (uint32_t)cap;
+        w->vo_pending[w->vo_pending_count++] = res;
+    }
+    // Oldest first, within the budget (all of it in sync mode).
+    while (w->vo_pending_count > 0) {
+        const vob_result *res = w->vo_pending[0];
+        if (!wanted(w, 0)) { // superseded or evicted
+            drop_first(w, frames);
+            continue;
         }
-        if (w->vo_pending_count) w->vo_pending_count = 0;
-        used += land(w, frames, res, st);
-        vob_result_free(res);
+        uint64_t total = vob_result_bytes(res);
+        uint64_t room = w->vo.sync ? total : budget - used;
+        if (room == 0 && total > 0) break;
+        if (total && !w->vo_upload.buffer) {
+            if (gpu_buffer_create(w->sys->dev, total, VK_BUFFER_USAGE_VERTEX_BUFFER_BIT | VK_BUFFER_USAGE_INDEX_BUFFER_BIT,
+                                  GPU_MEM_HOST, &w->vo_upload)) {
+                drop_first(w, frames); // logged by gpu: the window keeps what it shows and asks again
+                continue;
+            }
+            w->vo_upload_done = 0;
+        }
+        uint64_t n = 0;
+        if (total && w->vo_upload.mapped) {
+            n = copy_slice(w->vo_upload.mapped, res, w->vo_upload_done, room);
+        } else if (total) { // not host-visible: one staged copy (this memory type is never chosen on lavapipe)
+            uint8_t *tmp = core_malloc(total);
+            copy_slice(tmp, res, 0, total);
+            gpu_buffer_upload(w->sys->dev, &w->vo_upload, tmp, total);
+            core_free(tmp);
+            n = total - w->vo_upload_done;
+        }
+        w->vo_upload_done += n;
+        used += n;
+        st->upload_bytes += n;
+        if (w->vo_upload_done < total) break; // the rest next frame
+        gpu_buffer nb = w->vo_upload;
+        memset(&w->vo_upload, 0, sizeof w->vo_upload);
+        land(w, frames, res, nb, st);
+        pop_pending(w);
     }
     st->upload_ms += (double)(core_time_ns() - t0) * 1e-6;
     st->latency_ms = w->last_latency_ms;
@@ -146,6 +247,7 @@ void rdr__vo_request(rdr_world *w, const rdr_target *t, const scn_pose *pose, co
         rdr_vo_entry *e = entry_for(w, n->key);
         e->last_used = w->frame_serial;
         uint64_t area = (uint64_t)(n->rect.x1 - n->rect.x0) * (uint64_t)(n->rect.y1 - n->rect.y0);
+        if (n->rect.x1 <= n->rect.x0 || n->rect.y1 <= n->rect.y0) continue; // no pixel: nothing to ask
         uint32_t max_rays = w->vo.max_rays ? w->vo.max_rays : 65536;
         uint32_t spacing = w->vo.spacing ? w->vo.spacing : 2;
         // Ray density follows the window's size on screen, within the budget.
@@ -181,8 +283,13 @@ void rdr__vo_request(rdr_world *w, const rdr_target *t, const scn_pose *pose, co
             }
             r.id = ++w->vo_next_id;
             uint64_t th = core_time_ns();
-            int rc = vob_system_submit(w->vo.system, &r, pose);
+            char err[256];
+            int rc = vob_system_submit(w->vo.system, &r, pose, err, sizeof err);
             st->handoff_ms += (double)(core_time_ns() - th) * 1e-6;
+            if (rc == CORE_EINVAL && !e->refused) { // the renderer's own request: a bug, said once per window
+                core_log(CORE_LOG_ERROR, "vobj", "%s", err);
+                e->refused = true;
+            }
             if (rc != CORE_OK) continue; // full: next frame
             e->layer[L].inflight = r.id;
             e->layer[L].submit_ns = core_time_ns();
@@ -211,6 +318,7 @@ void rdr__vo_destroy_all(rdr_world *w)
 {
     for (uint32_t i = 0; i < w->vo_count; i++)
         for (int L = 0; L < 2; L++) gpu_buffer_destroy(w->sys->dev, &w->vo_entries[i].layer[L].buf);
+    gpu_buffer_destroy(w->sys->dev, &w->vo_upload);
     for (uint32_t i = 0; i < w->vo_pending_count; i++) vob_result_free(w->vo_pending[i]);
     core_free(w->vo_pending);
     core_free(w->vo_entries);

@@ -300,7 +300,7 @@ int rdr_world_create(rdr_system *sys, const scn_scene *scene, rdr_world **out)
     core_free(mats);
 
     const scn_texture_array *ta = &scene->texarray;
-    VkDeviceSize texels = (VkDeviceSize)ta->size * ta->size * 4 * ta->layers;
+    VkDeviceSize values = scn_texture_values(ta);
     for (int lin = 0; lin < 2 && !err; lin++) {
         gpu_image *img = lin ? &w->textures_linear : &w->textures;
         err = gpu_image_create(dev,
@@ -308,29 +308,35 @@ int rdr_world_create(rdr_system *sys, const scn_scene *scene, rdr_world **out)
                                    .width = ta->size,
                                    .height = ta->size,
                                    .layers = ta->layers,
+                                   .levels = ta->levels,
                                    .format = VK_FORMAT_R16G16B16A16_UNORM,
                                    .usage = VK_IMAGE_USAGE_SAMPLED_BIT | VK_IMAGE_USAGE_TRANSFER_DST_BIT,
                                    .aspect = VK_IMAGE_ASPECT_COLOR_BIT,
                                    .array_view = true,
                                },
                                img);
-        if (!err) err = gpu_image_upload(dev, img, lin ? ta->linear : ta->stored, texels * 2);
+        if (!err) err = gpu_image_upload(dev, img, lin ? ta->linear : ta->stored, values * sizeof(uint16_t));
     }
     if (err) {
         rdr_world_destroy(w);
         return err;
     }
-    // Bilinear, repeat, no mipmaps: the tracer samples exactly this way.
+    // Trilinear, anisotropic where the device offers it, repeat: textures
+    // are filtered as a real-time renderer filters them, and the reference's
+    // supersampling integrates the same level-0 texels (scn.h).
+    float aniso = CORE_MIN(dev->max_anisotropy, 16.0f);
     GPU_CHECK(vkCreateSampler(dev->device,
                               &(VkSamplerCreateInfo){
                                   .sType = VK_STRUCTURE_TYPE_SAMPLER_CREATE_INFO,
                                   .magFilter = VK_FILTER_LINEAR,
                                   .minFilter = VK_FILTER_LINEAR,
-                                  .mipmapMode = VK_SAMPLER_MIPMAP_MODE_NEAREST,
+                                  .mipmapMode = VK_SAMPLER_MIPMAP_MODE_LINEAR,
                                   .addressModeU = VK_SAMPLER_ADDRESS_MODE_REPEAT,
                                   .addressModeV = VK_SAMPLER_ADDRESS_MODE_REPEAT,
                                   .addressModeW = VK_SAMPLER_ADDRESS_MODE_CLAMP_TO_EDGE,
-                                  .maxLod = 0.0f,
+                                  .anisotropyEnable = aniso > 1.0f,
+                                  .maxAnisotropy = aniso > 1.0f ? aniso : 1.0f,
+                                  .maxLod = VK_LOD_CLAMP_NONE,
                               },
                               NULL, &w->sampler));
 

@@ -124,19 +124,31 @@ typedef struct scn_chunk {
 } scn_chunk;
 
 /* All textures resampled to one square size, one layer each, so the raster
- * (a 2D array texture, bilinear, repeat, no mipmaps) and the tracer sample
- * exactly the same texels. Layer i is scn_scene.textures[i]. Both sides
- * filter 16-bit copies, so that no 8-bit rounding inside a sampler makes
- * them differ: the stored values (unlit shading shows them as they are,
- * 257 * texel = texel / 255 exactly) and the same decoded from sRGB to
- * linear (lit shading filters those: decoding happens once, before
- * filtering, identically on both sides). */
+ * (a 2D array texture) and the tracer sample the same texels. Layer i is
+ * scn_scene.textures[i]. Both sides filter 16-bit copies, so that no 8-bit
+ * rounding inside a sampler makes them differ: the stored values (unlit
+ * shading shows them as they are, 257 * texel = texel / 255 exactly) and the
+ * same decoded from sRGB to linear (lit shading filters those: decoding
+ * happens once, before filtering, identically on both sides).
+ *
+ * Each copy holds a full mip chain, level-major: level 0 of every layer,
+ * then level 1 of every layer, down to 1 x 1. Level l + 1 is the 2 x 2 box
+ * average of level l (in linear light for the decoded copy), so the raster
+ * filters minified textures trilinearly as a real-time renderer does; the
+ * reference tracer samples level 0 at every one of its samples and gets the
+ * pixel's integral by supersampling (--aa). */
 typedef struct scn_texture_array {
     uint32_t size, layers;
-    uint8_t *texels;  /* layers * size * size * 4, stored values */
-    uint16_t *stored; /* the same, 257 * texel */
-    uint16_t *linear; /* round(65535 * srgb_decode(texel)); alpha 257 * texel */
+    uint32_t levels;  /* mip levels: log2(size) + 1 */
+    uint8_t *texels;  /* layers * size * size * 4, stored values, level 0 only */
+    uint16_t *stored; /* the same, 257 * texel, every level */
+    uint16_t *linear; /* round(65535 * srgb_decode(texel)); alpha 257 * texel; every level */
 } scn_texture_array;
+
+/* Where level `level` starts in stored/linear (in uint16 units), and the
+ * count of all levels' values (4 per texel). */
+size_t scn_texture_level_offset(const scn_texture_array *t, uint32_t level);
+size_t scn_texture_values(const scn_texture_array *t);
 
 /* The sRGB decoding of an 8-bit value, as both sides use it. */
 float scn_srgb_decode(uint8_t v);

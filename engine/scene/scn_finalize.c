@@ -162,6 +162,24 @@ static void fit_portal_plane(const scn_scene *s, scn_portal *p, const uint32_t *
 }
 
 /* ---- the texture array -------------------------------------------------------- */
+/* The next mip level of `layers` square RGBA16 layers of side n (> 1): each
+ * texel the rounded mean of the 2 x 2 above it. */
+static void downsample(const uint16_t *src, uint32_t n, uint32_t layers, uint16_t *dst)
+{
+    uint32_t h = n / 2;
+    for (uint32_t l = 0; l < layers; l++) {
+        const uint16_t *a = src + (size_t)l * n * n * 4;
+        uint16_t *o = dst + (size_t)l * h * h * 4;
+        for (uint32_t y = 0; y < h; y++)
+            for (uint32_t x = 0; x < h; x++)
+                for (int k = 0; k < 4; k++) {
+                    const uint16_t *r0 = a + ((size_t)(2 * y) * n + 2 * x) * 4 + k, *r1 = r0 + (size_t)n * 4;
+                    uint32_t sum = (uint32_t)r0[0] + r0[4] + r1[0] + r1[4];
+                    o[((size_t)y * h + x) * 4 + k] = (uint16_t)((sum + 2) / 4);
+                }
+    }
+}
+
 static void build_texarray(scn_scene *s)
 {
     uint32_t maxdim = 1;
@@ -185,17 +203,36 @@ static void build_texarray(scn_scene *s)
                                     (int)size, 0, 4, 3, 0);
         }
     }
-    size_t n = (size_t)size * size * 4 * layers;
+    uint32_t levels = 1;
+    while ((size >> (levels - 1)) > 1) levels++;
+    scn_texture_array ta = { .size = size, .layers = layers, .levels = levels, .texels = texels };
+    size_t n = scn_texture_values(&ta), n0 = (size_t)size * size * 4 * layers;
     uint16_t *linear = core_malloc(n * sizeof *linear), *stored = core_malloc(n * sizeof *stored);
     uint16_t lut[256];
     for (int i = 0; i < 256; i++) lut[i] = (uint16_t)lrintf(scn_srgb_decode((uint8_t)i) * 65535.0f);
-    for (size_t i = 0; i < n; i++) {
+    for (size_t i = 0; i < n0; i++) {
         stored[i] = (uint16_t)(texels[i] * 257u);
         linear[i] = (i & 3) == 3 ? stored[i] : lut[texels[i]];
     }
-    s->texarray = (scn_texture_array){
-        .size = size, .layers = layers, .texels = texels, .stored = stored, .linear = linear };
+    ta.stored = stored;
+    ta.linear = linear;
+    for (uint32_t l = 1; l < levels; l++) {
+        downsample(stored + scn_texture_level_offset(&ta, l - 1), size >> (l - 1), layers,
+                   stored + scn_texture_level_offset(&ta, l));
+        downsample(linear + scn_texture_level_offset(&ta, l - 1), size >> (l - 1), layers,
+                   linear + scn_texture_level_offset(&ta, l));
+    }
+    s->texarray = ta;
 }
+
+size_t scn_texture_level_offset(const scn_texture_array *t, uint32_t level)
+{
+    size_t off = 0;
+    for (uint32_t l = 0; l < level; l++) off += (size_t)(t->size >> l) * (t->size >> l) * 4 * t->layers;
+    return off;
+}
+
+size_t scn_texture_values(const scn_texture_array *t) { return scn_texture_level_offset(t, t->levels); }
 
 float scn_srgb_decode(uint8_t v)
 {

@@ -392,6 +392,7 @@ typedef struct render_job {
     const trc_image_desc *d;
     uint32_t thread, threads;
     uint64_t rays;
+    uint64_t class_pixels[4], class_rays[4];
 } render_job;
 
 static int render_rows(void *arg)
@@ -402,8 +403,10 @@ static int render_rows(void *arg)
     const trc_image_desc *d = j->d;
     uint32_t aa = d->aa ? d->aa : 1;
     float inv = 1.0f / (float)(aa * aa);
+    uint64_t mask_rays = 0;
     for (uint32_t y = j->thread; y < d->height; y += j->threads) {
         for (uint32_t x = 0; x < d->width; x++) {
+            uint64_t r0 = t_rays;
             float sum[3] = { 0, 0, 0 };
             for (uint32_t sy = 0; sy < aa; sy++)
                 for (uint32_t sx = 0; sx < aa; sx++) {
@@ -420,10 +423,17 @@ static int render_rows(void *arg)
             }
             if (d->rgb)
                 for (int k = 0; k < 3; k++) d->rgb[i * 3 + k] = trc_encode_float(sum[k] * inv, j->c->lit);
-            if (d->portal_mask) d->portal_mask[i] = mask_value(j->c, j->v, d, x, y);
+            if (d->portal_mask) {
+                uint64_t pixel_rays = t_rays - r0, m0 = t_rays;
+                uint8_t m = mask_value(j->c, j->v, d, x, y);
+                d->portal_mask[i] = m;
+                mask_rays += t_rays - m0;
+                j->class_pixels[m / 85]++;
+                j->class_rays[m / 85] += pixel_rays;
+            }
         }
     }
-    j->rays = t_rays;
+    j->rays = t_rays - mask_rays;
     return 0;
 }
 
@@ -440,14 +450,16 @@ int trc_render(const trc_ctx *c, const scn_view *v, const trc_image_desc *d, trc
         if (i > 0 && thrd_create(&th[i], render_rows, &jobs[i]) != thrd_success) core_panic("cannot start a thread");
     }
     render_rows(&jobs[0]);
-    uint64_t rays = jobs[0].rays;
-    for (uint32_t i = 1; i < threads; i++) {
-        thrd_join(th[i], NULL);
-        rays += jobs[i].rays;
+    trc_image_stats st = { 0 };
+    for (uint32_t i = 0; i < threads; i++) {
+        if (i > 0) thrd_join(th[i], NULL);
+        st.rays += jobs[i].rays;
+        for (int k = 0; k < 4; k++) {
+            st.class_pixels[k] += jobs[i].class_pixels[k];
+            st.class_rays[k] += jobs[i].class_rays[k];
+        }
     }
-    if (stats) {
-        stats->rays = rays;
-        stats->ms = (double)(core_time_ns() - t0) * 1e-6;
-    }
+    st.ms = (double)(core_time_ns() - t0) * 1e-6;
+    if (stats) *stats = st;
     return CORE_OK;
 }

@@ -106,7 +106,10 @@ typedef struct trc_image_desc {
 } trc_image_desc;
 
 typedef struct trc_image_stats {
-    uint64_t rays;           /* all rays cast, shadow rays included */
+    uint64_t rays;           /* all rays cast, shadow rays included (the mask's own excluded) */
+    /* With a portal mask: pixels of each mask class (0 none, 1 planar, 2 curved,
+     * 3 glass) and the rays their samples cast. */
+    uint64_t class_pixels[4], class_rays[4];
     double ms;
 } trc_image_stats;
 

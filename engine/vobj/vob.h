@@ -27,7 +27,16 @@
  * Where a cell is torn and the grid is coarser than a pixel, the tile traces
  * the cell's pixel-centre rays too and adds the cell again at one ray per
  * pixel, drawn over the coarse version (which fills any crack where a fine
- * cell meets a coarse one): density goes where the mapping needs it.
+ * cell meets a coarse one): density goes where the mapping needs it. A
+ * cell is never refined for its texture: the raster mipmaps textures, and
+ * a smooth cell's interpolated uv gives the sampler the derivatives its
+ * receiver really has on screen.
+ *
+ * A request's casts are bounded: each of its tiles may spend
+ * VOB_MAX_RAYS / tile count casts, its grid first; a torn cell whose
+ * refinement would not fit stays coarse (a "coarsened" cell) instead of
+ * the request growing. The decision is the tile's own, so the mesh does not
+ * depend on who traced which tile.
  *
  * Work is cut into tiles of 8 x 8 cells (PAPER.md §2's task unit of 8 x 8
  * rays; a tile traces the 9 x 9 rays at its cells' corners, sharing its last
@@ -51,7 +60,9 @@
 #include "scn.h"
 
 #define VOB_TILE 8                 /* grid cells per tile side */
-#define VOB_MAX_RAYS (1u << 20)    /* per request, at most */
+#define VOB_MAX_RAYS (1u << 20)    /* casts per request for refinement: tiles share it (see above) */
+#define VOB_MAX_GRID (1u << 18)    /* grid rays per request, at most (vob_request_check) */
+#define VOB_MAX_SPACING 64         /* pixels between grid rays, at most */
 
 typedef enum vob_method { VOB_MIRAGE, VOB_PAPER } vob_method;
 
@@ -81,8 +92,15 @@ typedef struct vob_request {
 /* The grid of a request: nx x ny rays at pixel centres
  * (x0 + 0.5 + i * spacing, y0 + 0.5 + j * spacing), (nx - 1) x (ny - 1) cells. */
 void vob_grid_size(const vob_request *r, uint32_t *nx, uint32_t *ny);
-/* Tiles of VOB_TILE x VOB_TILE cells over the grid (0 for an empty window). */
+/* Tiles of VOB_TILE x VOB_TILE cells over the grid. */
 uint32_t vob_tile_count(const vob_request *r);
+/* Whether a request may be traced for scene s: a window of at least one
+ * pixel inside its target, a portal of the scene, finite eye, matrix and
+ * clip plane, spacing 1..VOB_MAX_SPACING, at most VOB_MAX_GRID grid rays,
+ * depth 0..SCN_MAX_DEPTH, known method and layer. Returns 0, or CORE_EINVAL
+ * with the first problem in err. Requests may come from anywhere (a
+ * network): nothing else is traced. */
+int vob_request_check(const scn_scene *s, const vob_request *r, char *err, size_t err_size);
 
 typedef enum vob_status {
     VOB_OUTSIDE,                  /* the ray does not meet the portal first */
@@ -120,13 +138,20 @@ typedef struct vob_tile {
     uint32_t i0, j0;              /* its first cell (= first corner ray) in the grid */
     uint32_t ni, nj;              /* corner rays traced across and down (<= VOB_TILE + 1) */
     uint64_t rays;                /* ray casts it took */
-    uint32_t cells, torn_cells;
+    uint32_t paths;               /* paths traced: its grid rays, then refinement's */
+    uint32_t cells, torn_cells;   /* cells that meet the portal; of those, torn */
+    uint32_t refined_cells;       /* torn cells traced again at one ray per pixel */
+    uint32_t coarsened_cells;     /* torn cells left coarse: refinement would exceed the tile's casts */
     vob_hit hits[VOB_TILE_RAYS];  /* row-major, ni x nj used */
-    vob_vertex *coarse, *fine;    /* its cells' triangles (Mirage's placement); malloc'd */
-    uint32_t coarse_count, fine_count;
+    /* Its piece of the mesh (Mirage's placement), indexed: distinct vertices,
+     * then coarse_count indices of the coarse cells' triangles followed by
+     * fine_count of the refined cells' (drawn over them). malloc'd. */
+    vob_vertex *vertices;
+    uint32_t *indices;
+    uint32_t vertex_count, coarse_count, fine_count;
 } vob_tile;
 
-/* Frees a tile's triangles (not the tile). */
+/* Frees a tile's mesh (not the tile). */
 void vob_tile_release(vob_tile *t);
 
 /* A vertex of a virtual object, as the raster draws it (84 bytes). */
@@ -145,15 +170,20 @@ struct vob_vertex {
 typedef struct vob_result {
     uint64_t request, window, pose_version;
     vob_request req;              /* what it answers */
-    vob_vertex *vertices;         /* triangle list */
-    uint32_t vertex_count;
+    vob_vertex *vertices;         /* distinct vertices */
+    uint32_t *indices;            /* triangle list over them, in drawing order */
+    uint32_t vertex_count, index_count;
     uint64_t rays;                /* ray casts spent */
+    uint32_t paths;               /* paths traced (grid and refinement) */
     uint32_t grid_rays;           /* eye rays of the grid */
     uint32_t torn_cells, cells;   /* cells split into quadrants, all cells */
+    uint32_t refined_cells, coarsened_cells;
     double trace_ms, assemble_ms;
 } vob_result;
 
 void vob_result_free(vob_result *r); /* NULL is a no-op */
+/* Bytes of its vertex and index arrays (what the GPU holds of it). */
+uint64_t vob_result_bytes(const vob_result *r);
 
 /* ---- the work itself (any thread) -------------------------------------------------- */
 typedef struct vob_ctx {
@@ -166,8 +196,9 @@ typedef struct vob_ctx {
 /* Per scene triangle, the portal it belongs to plus one (0: none). Caller frees. */
 uint32_t *vob_tri_portals(const scn_scene *s);
 
-/* Traces tile `index` of a request and, for Mirage's placement, builds its
- * cells' triangles (release them with vob_tile_release). */
+/* Traces tile `index` of a checked request (vob_request_check) and, for
+ * Mirage's placement, builds its cells' mesh (release it with
+ * vob_tile_release). */
 void vob_trace_tile(const vob_ctx *c, const vob_request *r, uint32_t index, vob_tile *out);
 /* Traces one grid ray (exposed for tests). */
 void vob_trace_ray(const vob_ctx *c, const vob_request *r, float px, float py, vob_hit *out, uint64_t *rays);
@@ -183,18 +214,27 @@ typedef struct vob_system vob_system;
 typedef struct vob_system_desc {
     uint32_t threads;             /* 0: as many as the machine has, minus one for the render thread */
     uint32_t queue;               /* requests in flight, at most (0: 16) */
+    uint32_t results;             /* finished results held for the poller, at most (0: 2 * queue + 2) */
 } vob_system_desc;
 
 /* The system owns its own ray world (posed per request) and threads. */
 int vob_system_create(const scn_scene *s, const vob_system_desc *d, vob_system **out, char *err, size_t err_size);
 void vob_system_destroy(vob_system *v);
-/* Hands a request over (copied, with the pose). Returns 0, or CORE_EAGAIN
- * when the queue is full or a worker holds its lock this instant: it never
- * waits. Render thread. */
-int vob_system_submit(vob_system *v, const vob_request *r, const scn_pose *pose);
+/* Hands a request over (copied, with the pose). Returns 0; CORE_EINVAL
+ * (with vob_request_check's reason in err, which may be NULL) for a request
+ * that may not be traced; CORE_EAGAIN when the queue is full or a worker
+ * holds its lock this instant: it never waits. Render thread. */
+int vob_system_submit(vob_system *v, const vob_request *r, const scn_pose *pose, char *err, size_t err_size);
 /* The next finished result, or NULL (also when the result queue's lock is
  * held this instant). Never waits. Render thread. */
 vob_result *vob_system_poll(vob_system *v);
+/* Requests whose results were dropped (the result queue was full) since
+ * the last call: up to max ids into ids, their count returned (0 also when
+ * the lock is held this instant). Each was submitted and will never be
+ * answered: ask again. Render thread. */
+uint32_t vob_system_lost(vob_system *v, uint64_t *ids, uint32_t max);
+/* Results dropped so far, in all (any thread; takes the lock). */
+uint64_t vob_system_lost_total(vob_system *v);
 /* Waits until nothing is queued or in flight (mirage render). */
 void vob_system_drain(vob_system *v);
 uint32_t vob_system_threads(const vob_system *v);

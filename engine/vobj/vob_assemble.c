@@ -11,10 +11,13 @@
  * of a concave mirror, where one receiver point has several images). A torn
  * cell becomes four quadrants, each carrying the ray of its own corner (or
  * the nearest corner that met the portal), so the sheets meet without cracks
- * and no triangle is stretched across a discontinuity. Torn cells, and cells
- * whose texture is minified (more than a texel per pixel, where a grid of
- * interpolated rays would alias differently from rays at every pixel), are
- * traced again at one ray per pixel (vob__tile_mesh).
+ * and no triangle is stretched across a discontinuity. Torn cells are traced
+ * again at one ray per pixel (vob__tile_mesh), within the tile's casts.
+ * Textures are the sampler's business: a minified texture is mipmapped by
+ * the raster, never refined with rays.
+ *
+ * Meshes are indexed: a vertex that several triangles share (a grid ray's,
+ * used by up to four cells) is stored once per tile.
  *
  * The paper's placement: each hit goes to the nearest vertex of its receiver
  * triangle, the closest hit wins, and the receiver triangles whose three
@@ -35,21 +38,102 @@ void vob_result_free(vob_result *r)
 {
     if (!r) return;
     core_free(r->vertices);
+    core_free(r->indices);
     core_free(r);
 }
+
+uint64_t vob_result_bytes(const vob_result *r)
+{
+    return (uint64_t)r->vertex_count * sizeof(vob_vertex) + (uint64_t)r->index_count * sizeof(uint32_t);
+}
+
+static bool finite3(const float *v) { return isfinite(v[0]) && isfinite(v[1]) && isfinite(v[2]); }
+
+static bool vertex_ok(const vob_vertex *v)
+{
+    return finite3(v->vpos) && finite3(v->rpos) && finite3(v->normal) && isfinite(v->uv[0]) &&
+           isfinite(v->uv[1]) && finite3(v->to_viewer) && finite3(v->weight) && finite3(v->add);
+}
+
+/* An indexed mesh under construction: distinct vertices (found again by
+ * their bytes) and two index lists, the coarse cells' and the fine ones'. */
+enum { PART_COARSE, PART_FINE };
+#define NO_VERTEX UINT32_MAX
 
 typedef struct mesh {
     vob_vertex *v;
     size_t count, cap;
+    uint32_t *slot;               /* open addressing: vertex index + 1, 0 empty */
+    size_t slots;                 /* a power of two, at least twice count */
+    uint32_t *idx[2];
+    size_t icount[2], icap[2];
 } mesh;
 
-static void emit(mesh *m, const vob_vertex *v)
+static void mesh_free(mesh *m)
 {
-    m->v = core_grow(m->v, sizeof *m->v, m->count + 1, &m->cap);
-    m->v[m->count++] = *v;
+    core_free(m->v);
+    core_free(m->slot);
+    core_free(m->idx[0]);
+    core_free(m->idx[1]);
+    memset(m, 0, sizeof *m);
 }
 
-static bool finite3(const float *v) { return isfinite(v[0]) && isfinite(v[1]) && isfinite(v[2]); }
+static uint32_t vertex_hash(const vob_vertex *v)
+{
+    const uint32_t *w = (const uint32_t *)v;
+    uint32_t h = 2166136261u;
+    for (size_t i = 0; i < sizeof *v / 4; i++) h = (h ^ w[i]) * 16777619u;
+    return h ^ (h >> 15);
+}
+
+static void mesh_rehash(mesh *m)
+{
+    core_free(m->slot);
+    m->slots = m->slots ? m->slots * 2 : 256;
+    m->slot = core_calloc(m->slots, sizeof *m->slot);
+    for (size_t i = 0; i < m->count; i++) {
+        size_t h = vertex_hash(&m->v[i]) & (m->slots - 1);
+        while (m->slot[h]) h = (h + 1) & (m->slots - 1);
+        m->slot[h] = (uint32_t)i + 1;
+    }
+}
+
+/* The index of vertex v in the mesh (added if new), or NO_VERTEX when it is
+ * not finite: every virtual vertex is finite. */
+static uint32_t mesh_vertex(mesh *m, const vob_vertex *v)
+{
+    if (!vertex_ok(v)) return NO_VERTEX;
+    if (2 * (m->count + 1) > m->slots) mesh_rehash(m);
+    size_t h = vertex_hash(v) & (m->slots - 1);
+    for (; m->slot[h]; h = (h + 1) & (m->slots - 1))
+        if (!memcmp(&m->v[m->slot[h] - 1], v, sizeof *v)) return m->slot[h] - 1;
+    m->v = core_grow(m->v, sizeof *m->v, m->count + 1, &m->cap);
+    m->v[m->count] = *v;
+    m->slot[h] = (uint32_t)m->count + 1;
+    return (uint32_t)m->count++;
+}
+
+/* A triangle; one with a non-finite vertex is dropped. */
+static void mesh_tri(mesh *m, int part, uint32_t a, uint32_t b, uint32_t c)
+{
+    if (a == NO_VERTEX || b == NO_VERTEX || c == NO_VERTEX) return;
+    m->idx[part] = core_grow(m->idx[part], sizeof(uint32_t), m->icount[part] + 3, &m->icap[part]);
+    uint32_t *o = m->idx[part] + m->icount[part];
+    o[0] = a;
+    o[1] = b;
+    o[2] = c;
+    m->icount[part] += 3;
+}
+
+/* Two triangles over four vertices, (0 1 2) and (0 2 3). */
+static void mesh_quad(mesh *m, int part, const vob_vertex v[4])
+{
+    uint32_t i[4];
+    for (int k = 0; k < 4; k++) i[k] = mesh_vertex(m, &v[k]);
+    mesh_tri(m, part, i[0], i[1], i[2]);
+    mesh_tri(m, part, i[0], i[2], i[3]);
+}
+
 
 /* A vertex drawn at virtual position eye + dir * length with hit h's attributes. */
 static void vertex_of(const vob_request *r, const vob_hit *h, const float dir[3], vob_vertex *out)
@@ -64,21 +148,6 @@ static void vertex_of(const vob_request *r, const vob_hit *h, const float dir[3]
     memcpy(out->add, h->add, sizeof out->add);
     out->lights[0] = (uint32_t)h->lights;
     out->lights[1] = (uint32_t)(h->lights >> 32);
-}
-
-static bool vertex_ok(const vob_vertex *v)
-{
-    return finite3(v->vpos) && finite3(v->rpos) && finite3(v->normal) && isfinite(v->uv[0]) &&
-           isfinite(v->uv[1]) && finite3(v->to_viewer) && finite3(v->weight) && finite3(v->add);
-}
-
-static void emit_tri(mesh *m, const vob_vertex *a, const vob_vertex *b, const vob_vertex *c)
-{
-    // Every virtual vertex is finite: a triangle with any that is not is dropped.
-    if (!vertex_ok(a) || !vertex_ok(b) || !vertex_ok(c)) return;
-    emit(m, a);
-    emit(m, b);
-    emit(m, c);
 }
 
 /* Whether two hits lie on one sheet. */
@@ -103,25 +172,11 @@ static float winding(const vob_hit *a, const vob_hit *b, const vob_hit *c)
     return glm_vec3_dot(n, (float *)a->normal);
 }
 
-/* Whether a continuous cell of s pixels spans more than one texel per pixel
- * of its receiver's texture. */
-static bool minified(const vob_scene_info *si, const vob_hit *const q[4], float s)
-{
-    if (q[0]->status != VOB_SURFACE) return false;
-    const scn_material *m = &si->scene->materials[q[0]->material];
-    if (m->texture < 0) return false;
-    float texels = (float)si->scene->texarray.size, span = 0;
-    for (int a = 0; a < 4; a++)
-        for (int b = a + 1; b < 4; b++)
-            span = fmaxf(span, fmaxf(fabsf(q[a]->uv[0] - q[b]->uv[0]), fabsf(q[a]->uv[1] - q[b]->uv[1])));
-    return span * texels > s * 1.5f; // the diagonal is 1.4 s pixels
-}
-
-typedef enum cell_kind { CELL_EMPTY, CELL_SMOOTH, CELL_MINIFIED, CELL_TORN } cell_kind;
+typedef enum cell_kind { CELL_EMPTY, CELL_SMOOTH, CELL_TORN } cell_kind;
 
 /* A cell, corners counter-clockwise on screen: q[0] at (x, y), q[1] at
  * (x + s, y), q[2] at (x + s, y + s), q[3] at (x, y + s). */
-static cell_kind classify(const vob_scene_info *si, const vob_hit *const q[4], float s)
+static cell_kind classify(const vob_scene_info *si, const vob_hit *const q[4])
 {
     int inside = 0;
     for (int k = 0; k < 4; k++) inside += q[k]->status != VOB_OUTSIDE;
@@ -133,21 +188,33 @@ static cell_kind classify(const vob_scene_info *si, const vob_hit *const q[4], f
         float w1 = winding(q[0], q[1], q[2]), w2 = winding(q[0], q[2], q[3]);
         if ((w1 > 0 && w2 < 0) || (w1 < 0 && w2 > 0)) return CELL_TORN; // a fold runs through the cell
     }
-    return minified(si, q, s) ? CELL_MINIFIED : CELL_SMOOTH;
+    return CELL_SMOOTH;
 }
 
 /* Two triangles whose vertices are the four rays. */
-static void emit_smooth(const vob_request *r, const vob_hit *const q[4], mesh *m)
+static void emit_smooth(const vob_request *r, const vob_hit *const q[4], mesh *m, int part)
 {
     vob_vertex v[4];
     for (int k = 0; k < 4; k++) vertex_of(r, q[k], q[k]->dir, &v[k]);
-    emit_tri(m, &v[0], &v[1], &v[2]);
-    emit_tri(m, &v[0], &v[2], &v[3]);
+    mesh_quad(m, part, v);
+}
+
+/* A quad of screen positions (px, py) all showing hit `own`. */
+static void emit_flat(const vob_request *r, const float inv[16], const vob_hit *own, const float px[4],
+                      const float py[4], mesh *m, int part)
+{
+    vob_vertex v[4];
+    for (int k = 0; k < 4; k++) {
+        float d[3];
+        vob__direction(r, inv, px[k], py[k], d);
+        vertex_of(r, own, d, &v[k]);
+    }
+    mesh_quad(m, part, v);
 }
 
 /* Four quadrants, each of one ray: its corner's, or the nearest that met the portal. */
 static void emit_quadrants(const vob_request *r, const float inv[16], const vob_hit *const q[4], float x, float y,
-                           float s, mesh *m)
+                           float s, mesh *m, int part)
 {
     const float px[4] = { x, x + s, x + s, x }, py[4] = { y, y, y + s, y + s };
     float cx = x + s * 0.5f, cy = y + s * 0.5f;
@@ -160,22 +227,15 @@ static void emit_quadrants(const vob_request *r, const float inv[16], const vob_
         int kn = (k + 1) % 4, kp = (k + 3) % 4;
         float qx[4] = { px[k], (px[k] + px[kn]) * 0.5f, cx, (px[k] + px[kp]) * 0.5f };
         float qy[4] = { py[k], (py[k] + py[kn]) * 0.5f, cy, (py[k] + py[kp]) * 0.5f };
-        vob_vertex v[4];
-        for (int e = 0; e < 4; e++) {
-            float d[3];
-            vob__direction(r, inv, qx[e], qy[e], d);
-            vertex_of(r, own, d, &v[e]);
-        }
-        emit_tri(m, &v[0], &v[1], &v[2]);
-        emit_tri(m, &v[0], &v[2], &v[3]);
+        emit_flat(r, inv, own, qx, qy, m, part);
     }
 }
 
 static void emit_cell(const vob_request *r, const float inv[16], const vob_hit *const q[4], cell_kind kind, float x,
-                      float y, float s, mesh *m)
+                      float y, float s, mesh *m, int part)
 {
-    if (kind == CELL_TORN) emit_quadrants(r, inv, q, x, y, s, m);
-    else if (kind != CELL_EMPTY) emit_smooth(r, q, m);
+    if (kind == CELL_TORN) emit_quadrants(r, inv, q, x, y, s, m, part);
+    else if (kind != CELL_EMPTY) emit_smooth(r, q, m, part);
 }
 
 #define SKIRT_PX (1.0f / 64.0f)
@@ -203,8 +263,7 @@ static void emit_skirt(const vob_scene_info *si, const vob_request *r, const flo
             vob__direction(r, inv, px[k], py[k], d);
             vertex_of(r, own[k], d, &v[k]);
         }
-        emit_tri(m, &v[0], &v[1], &v[2]);
-        emit_tri(m, &v[0], &v[2], &v[3]);
+        mesh_quad(m, PART_FINE, v);
         return;
     }
     float mx = (ax + bx) * 0.5f, my = (ay + by) * 0.5f;
@@ -215,22 +274,45 @@ static void emit_skirt(const vob_scene_info *si, const vob_request *r, const flo
         if (own->status == VOB_OUTSIDE) continue;
         float px[4] = { end[e][0], mx, mx + dx, end[e][0] + dx };
         float py[4] = { end[e][1], my, my + dy, end[e][1] + dy };
-        vob_vertex v[4];
-        for (int k = 0; k < 4; k++) {
-            float d[3];
-            vob__direction(r, inv, px[k], py[k], d);
-            vertex_of(r, own, d, &v[k]);
-        }
-        emit_tri(m, &v[0], &v[1], &v[2]);
-        emit_tri(m, &v[0], &v[2], &v[3]);
+        emit_flat(r, inv, own, px, py, m, PART_FINE);
     }
+}
+
+/* The casts each tile of a request may spend, its grid's included. */
+static uint64_t tile_budget(const vob_request *r)
+{
+    uint32_t n = vob_tile_count(r);
+    return n ? CORE_MAX(VOB_MAX_RAYS / n, 1u) : VOB_MAX_RAYS;
+}
+
+/* Which torn cells are traced again at one ray per pixel: in row-major
+ * order while the tile's casts allow, each refinement costing its new paths
+ * at the mean casts of the tile's grid paths so far. */
+static void choose_refined(const vob_request *r, vob_tile *t, const cell_kind kinds[VOB_TILE][VOB_TILE],
+                           bool refined[VOB_TILE][VOB_TILE])
+{
+    uint32_t s = r->spacing ? r->spacing : 1;
+    uint64_t budget = tile_budget(r), spent = t->rays;
+    double per_path = t->paths ? (double)t->rays / (double)t->paths : 1.0;
+    uint64_t cost = (uint64_t)ceil(per_path * (double)((s + 1) * (s + 1) - 4));
+    memset(refined, 0, sizeof(bool) * VOB_TILE * VOB_TILE);
+    for (uint32_t j = 0; j + 1 < t->nj; j++)
+        for (uint32_t i = 0; i + 1 < t->ni; i++) {
+            if (s == 1 || kinds[j][i] != CELL_TORN) continue;
+            if (spent + cost > budget) {
+                t->coarsened_cells++;
+                continue;
+            }
+            refined[j][i] = true;
+            spent += cost;
+        }
 }
 
 void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16], vob_tile *t)
 {
     vob_scene_info si = { .scene = c->scene, .tri_object = c->scene->tri_object };
     uint32_t s = r->spacing ? r->spacing : 1;
-    mesh coarse = { 0 }, fine = { 0 };
+    mesh m = { 0 };
     // A torn cell again at one ray per pixel: (s + 1)^2 rays, its corners reused.
     vob_hit *sub = s > 1 ? core_malloc((size_t)(s + 1) * (s + 1) * sizeof *sub) : NULL;
     const uint32_t w = VOB_TILE + 1;
@@ -240,9 +322,9 @@ void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16],
         for (uint32_t i = 0; i + 1 < t->ni; i++) {
             const vob_hit *q[4] = { &t->hits[j * w + i], &t->hits[j * w + i + 1], &t->hits[(j + 1) * w + i + 1],
                                     &t->hits[(j + 1) * w + i] };
-            kinds[j][i] = classify(&si, q, (float)s);
-            refined[j][i] = sub && (kinds[j][i] == CELL_TORN || kinds[j][i] == CELL_MINIFIED);
+            kinds[j][i] = classify(&si, q);
         }
+    choose_refined(r, t, kinds, refined);
     for (uint32_t j = 0; j + 1 < t->nj; j++)
         for (uint32_t i = 0; i + 1 < t->ni; i++) {
             const vob_hit *q[4] = { &t->hits[j * w + i], &t->hits[j * w + i + 1], &t->hits[(j + 1) * w + i + 1],
@@ -256,8 +338,10 @@ void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16],
             bool refine = refined[j][i];
             // A layer added on top (glass's reflection) must not hold a refined
             // cell twice: there the coarse version is left out.
-            if (!(refine && r->layer == VOB_LAYER_REFLECTION)) emit_cell(r, inv, q, kind, x, y, (float)s, &coarse);
+            if (!(refine && r->layer == VOB_LAYER_REFLECTION))
+                emit_cell(r, inv, q, kind, x, y, (float)s, &m, PART_COARSE);
             if (!refine) continue;
+            t->refined_cells++;
             for (uint32_t b = 0; b <= s; b++)
                 for (uint32_t a = 0; a <= s; a++) {
                     vob_hit *h = &sub[b * (s + 1) + a];
@@ -265,6 +349,7 @@ void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16],
                         *h = *q[a == 0 ? (b == 0 ? 0 : 3) : (b == 0 ? 1 : 2)];
                     } else {
                         vob__trace_at(c, r, inv, x + (float)a, y + (float)b, h, &t->rays);
+                        t->paths++;
                     }
                 }
             for (uint32_t b = 0; b < s; b++)
@@ -272,7 +357,7 @@ void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16],
                     const vob_hit *sq[4] = { &sub[b * (s + 1) + a], &sub[b * (s + 1) + a + 1],
                                              &sub[(b + 1) * (s + 1) + a + 1], &sub[(b + 1) * (s + 1) + a] };
                     float fx = x + (float)a, fy = y + (float)b;
-                    emit_cell(r, inv, sq, classify(&si, sq, 1.0f), fx, fy, 1.0f, &fine);
+                    emit_cell(r, inv, sq, classify(&si, sq), fx, fy, 1.0f, &m, PART_FINE);
                     // The main layer's refined cell lies over its coarse one:
                     // skirts round its border (an added layer has no coarse
                     // cell beneath, and must not cover a pixel twice). A side
@@ -281,28 +366,36 @@ void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16],
                     // rasteriser gives each border pixel to one of them.
                     if (r->layer == VOB_LAYER_REFLECTION) continue;
                     if (a == 0 && !(i > 0 && refined[j][i - 1]))
-                        emit_skirt(&si, r, inv, sq[0], sq[3], fx, fy, fx, fy + 1, -1, 0, &fine);
+                        emit_skirt(&si, r, inv, sq[0], sq[3], fx, fy, fx, fy + 1, -1, 0, &m);
                     if (a + 1 == s && !(i + 2 < t->ni && refined[j][i + 1]))
-                        emit_skirt(&si, r, inv, sq[1], sq[2], fx + 1, fy, fx + 1, fy + 1, 1, 0, &fine);
+                        emit_skirt(&si, r, inv, sq[1], sq[2], fx + 1, fy, fx + 1, fy + 1, 1, 0, &m);
                     if (b == 0 && !(j > 0 && refined[j - 1][i]))
-                        emit_skirt(&si, r, inv, sq[0], sq[1], fx, fy, fx + 1, fy, 0, -1, &fine);
+                        emit_skirt(&si, r, inv, sq[0], sq[1], fx, fy, fx + 1, fy, 0, -1, &m);
                     if (b + 1 == s && !(j + 2 < t->nj && refined[j + 1][i]))
-                        emit_skirt(&si, r, inv, sq[3], sq[2], fx, fy + 1, fx + 1, fy + 1, 0, 1, &fine);
+                        emit_skirt(&si, r, inv, sq[3], sq[2], fx, fy + 1, fx + 1, fy + 1, 0, 1, &m);
                 }
         }
     core_free(sub);
-    t->coarse = coarse.v;
-    t->coarse_count = (uint32_t)coarse.count;
-    t->fine = fine.v;
-    t->fine_count = (uint32_t)fine.count;
+    // One index array: the coarse triangles, then the fine ones over them.
+    size_t nc = m.icount[PART_COARSE], nf = m.icount[PART_FINE];
+    t->indices = core_malloc((nc + nf ? nc + nf : 1) * sizeof *t->indices);
+    if (nc) memcpy(t->indices, m.idx[PART_COARSE], nc * sizeof *t->indices);
+    if (nf) memcpy(t->indices + nc, m.idx[PART_FINE], nf * sizeof *t->indices);
+    t->coarse_count = (uint32_t)nc;
+    t->fine_count = (uint32_t)nf;
+    t->vertices = m.v;
+    t->vertex_count = (uint32_t)m.count;
+    m.v = NULL;
+    mesh_free(&m);
 }
 
 void vob_tile_release(vob_tile *t)
 {
-    core_free(t->coarse);
-    core_free(t->fine);
-    t->coarse = t->fine = NULL;
-    t->coarse_count = t->fine_count = 0;
+    core_free(t->vertices);
+    core_free(t->indices);
+    t->vertices = NULL;
+    t->indices = NULL;
+    t->vertex_count = t->coarse_count = t->fine_count = 0;
 }
 
 typedef struct vertex_claim {
@@ -358,7 +451,7 @@ static void assemble_paper(const vob_ctx *c, const vob_request *r, const vob_hit
             memcpy(v[k].uv, sv->uv, sizeof v[k].uv);
             v[k].material = s->tri_material[t];
         }
-        emit_tri(m, &v[0], &v[1], &v[2]);
+        mesh_tri(m, PART_COARSE, mesh_vertex(m, &v[0]), mesh_vertex(m, &v[1]), mesh_vertex(m, &v[2]));
     }
     core_free(obj_hit);
     core_free(reached);
@@ -376,42 +469,62 @@ vob_result *vob_assemble(const vob_ctx *c, const vob_request *r, const vob_tile 
     res->pose_version = r->pose_version;
     res->req = *r;
     res->grid_rays = nx * ny;
-    mesh m = { 0 };
+    for (uint32_t t = 0; t < tile_count; t++) {
+        const vob_tile *tile = &tiles[t];
+        CORE_ASSERT(tile->index == t);
+        res->rays += tile->rays;
+        res->paths += tile->paths;
+        res->cells += tile->cells;
+        res->torn_cells += tile->torn_cells;
+        res->refined_cells += tile->refined_cells;
+        res->coarsened_cells += tile->coarsened_cells;
+    }
     if (r->method == VOB_PAPER) {
         // All distinct grid rays (tiles share their last row and column).
         vob_hit *grid = core_malloc((size_t)nx * ny * sizeof *grid);
         for (uint32_t t = 0; t < tile_count; t++) {
             const vob_tile *tile = &tiles[t];
-            CORE_ASSERT(tile->index == t);
-            res->rays += tile->rays;
             for (uint32_t j = 0; j < tile->nj; j++)
                 for (uint32_t i = 0; i < tile->ni; i++)
                     grid[(tile->j0 + j) * nx + tile->i0 + i] = tile->hits[j * (VOB_TILE + 1) + i];
         }
+        mesh m = { 0 };
         assemble_paper(c, r, grid, tile_count ? nx * ny : 0, &m);
         core_free(grid);
+        res->vertices = m.v;
+        res->vertex_count = (uint32_t)m.count;
+        res->indices = m.idx[PART_COARSE];
+        res->index_count = (uint32_t)m.icount[PART_COARSE];
+        m.v = NULL;
+        m.idx[PART_COARSE] = NULL;
+        mesh_free(&m);
     } else {
-        // Every coarse piece first, then the fine ones drawn over them.
-        size_t total = 0;
-        for (uint32_t t = 0; t < tile_count; t++) total += tiles[t].coarse_count + tiles[t].fine_count;
-        m.v = core_malloc((total ? total : 1) * sizeof *m.v);
+        // The tiles' vertices one after the other; every coarse piece first,
+        // then the fine ones drawn over them.
+        size_t nv = 0, ni = 0;
+        for (uint32_t t = 0; t < tile_count; t++) {
+            nv += tiles[t].vertex_count;
+            ni += tiles[t].coarse_count + tiles[t].fine_count;
+        }
+        res->vertices = core_malloc((nv ? nv : 1) * sizeof *res->vertices);
+        res->indices = core_malloc((ni ? ni : 1) * sizeof *res->indices);
+        uint32_t *base = core_malloc((tile_count ? tile_count : 1) * sizeof *base);
+        for (uint32_t t = 0; t < tile_count; t++) {
+            base[t] = res->vertex_count;
+            if (tiles[t].vertex_count)
+                memcpy(res->vertices + res->vertex_count, tiles[t].vertices,
+                       tiles[t].vertex_count * sizeof *res->vertices);
+            res->vertex_count += tiles[t].vertex_count;
+        }
         for (int pass = 0; pass < 2; pass++)
             for (uint32_t t = 0; t < tile_count; t++) {
                 const vob_tile *tile = &tiles[t];
-                CORE_ASSERT(tile->index == t);
-                const vob_vertex *v = pass ? tile->fine : tile->coarse;
+                uint32_t from = pass ? tile->coarse_count : 0;
                 uint32_t n = pass ? tile->fine_count : tile->coarse_count;
-                if (n) memcpy(m.v + m.count, v, n * sizeof *v);
-                m.count += n;
-                if (!pass) {
-                    res->rays += tile->rays;
-                    res->cells += tile->cells;
-                    res->torn_cells += tile->torn_cells;
-                }
+                for (uint32_t k = 0; k < n; k++) res->indices[res->index_count++] = base[t] + tile->indices[from + k];
             }
+        core_free(base);
     }
-    res->vertices = m.v;
-    res->vertex_count = (uint32_t)m.count;
     res->assemble_ms = (double)(core_time_ns() - t0) * 1e-6;
     return res;
 }

@@ -4,7 +4,9 @@
  * world for it (only while no tile of another pose is being traced), share
  * its tiles among themselves, and the one that finishes the last tile
  * assembles the mesh and pushes the result. The render thread only copies a
- * request in and pops results out: it never waits on a worker.
+ * request in and pops results out: it never waits on a worker. A result that
+ * finds the result queue full is freed and its request reported lost
+ * (vob_system_lost), so that whoever asked can ask again.
  */
 #include <string.h>
 #include <threads.h>
@@ -42,9 +44,31 @@ struct vob_system {
     uint32_t assembling;
 
     core_queue *results;
+    uint64_t *lost;               /* requests whose result was dropped, not yet taken */
+    uint32_t lost_count, lost_cap;
+    uint64_t lost_total;
     thrd_t *threads;
     uint32_t thread_count;
 };
+
+/* Hands a result over, or (queue full) frees it and notes its request lost.
+ * Called without the lock. */
+static void deliver(vob_system *v, vob_result *res)
+{
+    if (core_queue_push(v->results, res) == CORE_OK) return;
+    uint64_t id = res->request;
+    vob_result_free(res);
+    mtx_lock(&v->mtx);
+    if (v->lost_count == v->lost_cap) {
+        // Never more than the requests in flight: grow rather than lose the note.
+        size_t cap = v->lost_cap;
+        v->lost = core_grow(v->lost, sizeof *v->lost, v->lost_count + 1, &cap);
+        v->lost_cap = (uint32_t)cap;
+    }
+    v->lost[v->lost_count++] = id;
+    v->lost_total++;
+    mtx_unlock(&v->mtx);
+}
 
 static int worker(void *arg)
 {
@@ -72,8 +96,7 @@ static int worker(void *arg)
                 res->trace_ms = (double)(t1 - started) * 1e-6;
                 for (uint32_t i = 0; i < n; i++) vob_tile_release(&tiles[i]);
                 core_free(tiles);
-                // The result queue holds twice the request queue: it cannot be full.
-                if (core_queue_push(v->results, res) != CORE_OK) vob_result_free(res);
+                deliver(v, res);
                 mtx_lock(&v->mtx);
                 v->assembling--;
                 cnd_broadcast(&v->cnd);
@@ -97,13 +120,7 @@ static int worker(void *arg)
             v->next_tile = v->tiles_done = 0;
             v->started_ns = core_time_ns();
             v->active = true;
-            if (v->tile_count == 0) { // an empty window: an empty result
-                v->active = false;
-                vob_result *res = vob_assemble(&v->ctx, &v->cur, v->tiles, 0);
-                core_free(v->tiles);
-                v->tiles = NULL;
-                if (core_queue_push(v->results, res) != CORE_OK) vob_result_free(res);
-            }
+            CORE_ASSERT(v->tile_count > 0); // vob_request_check: a window of a pixel at least
             cnd_broadcast(&v->cnd);
             continue;
         }
@@ -134,7 +151,7 @@ int vob_system_create(const scn_scene *s, const vob_system_desc *d, vob_system *
     v->queue = core_calloc(v->queue_cap, sizeof *v->queue);
     for (uint32_t i = 0; i < v->queue_cap; i++)
         v->queue[i].matrix = core_calloc(s->mover_count ? s->mover_count : 1, sizeof(float) * 16);
-    v->results = core_queue_create(v->queue_cap * 2 + 2);
+    v->results = core_queue_create(d && d->results ? d->results : v->queue_cap * 2 + 2);
     uint32_t n = d ? d->threads : 0;
     if (!n) n = core_cpu_count() > 1 ? core_cpu_count() - 1 : 1;
     v->thread_count = CORE_MIN(n, 64u);
@@ -156,6 +173,7 @@ void vob_system_destroy(vob_system *v)
     void *item;
     while (core_queue_try_pop(v->results, &item)) vob_result_free(item);
     core_queue_destroy(v->results);
+    core_free(v->lost);
     for (uint32_t i = 0; i < v->queue_cap; i++) core_free(v->queue[i].matrix);
     core_free(v->queue);
     if (v->tiles)
@@ -170,8 +188,10 @@ void vob_system_destroy(vob_system *v)
     core_free(v);
 }
 
-int vob_system_submit(vob_system *v, const vob_request *r, const scn_pose *pose)
+int vob_system_submit(vob_system *v, const vob_request *r, const scn_pose *pose, char *err, size_t err_size)
 {
+    char buf[256];
+    if (vob_request_check(v->scene, r, err ? err : buf, err ? err_size : sizeof buf)) return CORE_EINVAL;
     // The render thread never waits on a worker: a held lock is a full queue.
     if (mtx_trylock(&v->mtx) != thrd_success) return CORE_EAGAIN;
     if (v->queue_count == v->queue_cap) {
@@ -200,6 +220,25 @@ void vob_system_drain(vob_system *v)
     mtx_lock(&v->mtx);
     while (v->queue_count > 0 || v->active || v->assembling > 0) cnd_wait(&v->cnd, &v->mtx);
     mtx_unlock(&v->mtx);
+}
+
+uint32_t vob_system_lost(vob_system *v, uint64_t *ids, uint32_t max)
+{
+    if (mtx_trylock(&v->mtx) != thrd_success) return 0;
+    uint32_t n = CORE_MIN(max, v->lost_count);
+    memcpy(ids, v->lost, n * sizeof *ids);
+    memmove(v->lost, v->lost + n, (v->lost_count - n) * sizeof *v->lost);
+    v->lost_count -= n;
+    mtx_unlock(&v->mtx);
+    return n;
+}
+
+uint64_t vob_system_lost_total(vob_system *v)
+{
+    mtx_lock(&v->mtx);
+    uint64_t n = v->lost_total;
+    mtx_unlock(&v->mtx);
+    return n;
 }
 
 uint32_t vob_system_threads(const vob_system *v) { return v->thread_count; }

@@ -1,5 +1,6 @@
 /* vob_trace: one eye ray through a portal, on to the surface it reaches. */
 #include <math.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "core.h"
@@ -26,6 +27,45 @@ void vob_grid_size(const vob_request *r, uint32_t *nx, uint32_t *ny)
     uint32_t w = (uint32_t)(r->x1 - r->x0), h = (uint32_t)(r->y1 - r->y0);
     *nx = (w + s - 1) / s + 1;
     *ny = (h + s - 1) / s + 1;
+}
+
+static bool finite_n(const float *v, int n)
+{
+    for (int i = 0; i < n; i++)
+        if (!isfinite(v[i])) return false;
+    return true;
+}
+
+int vob_request_check(const scn_scene *s, const vob_request *r, char *err, size_t err_size)
+{
+#define BAD(...) do { snprintf(err, err_size, __VA_ARGS__); return CORE_EINVAL; } while (0)
+    if (r->width == 0 || r->height == 0 || r->width > 65536 || r->height > 65536)
+        BAD("request %llu: target %ux%u", (unsigned long long)r->id, r->width, r->height);
+    if (r->x0 < 0 || r->y0 < 0 || r->x1 <= r->x0 || r->y1 <= r->y0 || (uint32_t)r->x1 > r->width ||
+        (uint32_t)r->y1 > r->height)
+        BAD("request %llu: window %d,%d..%d,%d is empty or outside the %ux%u target", (unsigned long long)r->id, r->x0,
+            r->y0, r->x1, r->y1, r->width, r->height);
+    if (r->portal >= s->portal_count)
+        BAD("request %llu: portal %u of %u", (unsigned long long)r->id, r->portal, s->portal_count);
+    if (!finite_n(r->eye, 3) || !finite_n(r->viewproj, 16) || !finite_n(r->clip_plane, 4))
+        BAD("request %llu: eye, view-projection or clip plane not finite", (unsigned long long)r->id);
+    if (r->spacing < 1 || r->spacing > VOB_MAX_SPACING)
+        BAD("request %llu: spacing %u (1..%d)", (unsigned long long)r->id, r->spacing, VOB_MAX_SPACING);
+    if (r->depth < 0 || r->depth > SCN_MAX_DEPTH)
+        BAD("request %llu: depth %d (0..%d)", (unsigned long long)r->id, r->depth, SCN_MAX_DEPTH);
+    if ((unsigned)r->method > VOB_PAPER || (unsigned)r->layer > VOB_LAYER_REFLECTION)
+        BAD("request %llu: method %d, layer %d", (unsigned long long)r->id, (int)r->method, (int)r->layer);
+    uint32_t nx, ny;
+    vob_grid_size(r, &nx, &ny);
+    if ((uint64_t)nx * ny > VOB_MAX_GRID)
+        BAD("request %llu: %ux%u grid rays (at most %u)", (unsigned long long)r->id, nx, ny, VOB_MAX_GRID);
+    mat4 vp, inv;
+    memcpy(vp, r->viewproj, sizeof vp);
+    glm_mat4_inv(vp, inv);
+    if (!finite_n((const float *)inv, 16) || fabsf(glm_mat4_det(vp)) < 1e-30f)
+        BAD("request %llu: the view-projection has no inverse", (unsigned long long)r->id);
+    return CORE_OK;
+#undef BAD
 }
 
 uint32_t vob_tile_count(const vob_request *r)
@@ -234,7 +274,8 @@ void vob_trace_tile(const vob_ctx *c, const vob_request *r, uint32_t index, vob_
     out->j0 = (index / tx) * VOB_TILE;
     out->ni = CORE_MIN((uint32_t)VOB_TILE + 1, nx - out->i0);
     out->nj = CORE_MIN((uint32_t)VOB_TILE + 1, ny - out->j0);
-    out->coarse = out->fine = NULL;
+    out->vertices = NULL;
+    out->indices = NULL;
     uint32_t s = r->spacing ? r->spacing : 1;
     for (uint32_t j = 0; j < out->nj; j++)
         for (uint32_t i = 0; i < out->ni; i++) {
@@ -245,6 +286,7 @@ void vob_trace_tile(const vob_ctx *c, const vob_request *r, uint32_t index, vob_
             primary(r, inv, px, py, dir, &tmin, &tnear);
             trace(c, &tc, r, dir, tmin, tnear, h);
             out->rays += h->rays;
+            out->paths++;
         }
     if (r->method == VOB_MIRAGE) vob__tile_mesh(c, r, (float *)inv, out);
 }

@@ -27,6 +27,8 @@ test_ray = executable('test_ray', 'test_ray.c', '../engine/app/app_move.c',
 test('ray', test_ray, protocol: 'tap', suite: 'embree', env: test_env, timeout: 120)
 test_trace = executable('test_trace', 'test_trace.c', dependencies: [trace_dep])
 test('trace', test_trace, protocol: 'tap', suite: 'embree', env: test_env, timeout: 120)
+test_vobj = executable('test_vobj', 'test_vobj.c', dependencies: [vobj_dep, level_dep])
+test('vobj', test_vobj, protocol: 'tap', suite: 'embree', env: test_env, timeout: 120)
 test_shadow = executable('test_shadow', 'test_shadow.c', dependencies: [shadow_dep])
 test('shadow', test_shadow, protocol: 'tap', suite: 'embree', env: test_env, timeout: 120)
 
@@ -43,6 +45,7 @@ gpu_tests = {
   'frames': files('test_frames.c'),
   'leaks': files('test_leaks.c'),
   'stability': files('test_stability.c'),
+  'regen': files('test_regen.c'),
 }
 foreach name, src : gpu_tests
   exe = executable('test_' + name, src, dependencies: [render_dep, level_dep, ray_dep, trace_dep, stb_dep, cglm_dep])

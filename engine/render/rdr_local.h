@@ -77,6 +77,7 @@ typedef struct rdr_slot {
     bool queries_pending;
     uint32_t aa2;          /* samples per pixel of that frame */
     const rdr_world *world;
+    bool exact_textures;   /* its descriptor sets sample textures with the exact sampler */
 } rdr_slot;
 
 /* The virtual object of one window (node path + portal), one per layer. */
@@ -109,7 +110,7 @@ struct rdr_world {
     rdr_geometry *geometry_pending; /* swapped in at the next frame */
     gpu_image textures;        /* stored values, RGBA16 UNORM (unlit) */
     gpu_image textures_linear; /* decoded to linear, RGBA16 UNORM (lit) */
-    VkSampler sampler;
+    VkSampler sampler[2];      /* filtered (mipmaps, anisotropy), exact (bilinear level 0) */
     VkDescriptorSetLayout set_layout;
     VkPipelineLayout layout, overlay_layout;
     VkDescriptorPool pool;
@@ -154,7 +155,8 @@ typedef struct rdr_target {
 
 /* rdr_world.c */
 const rdr_pipes *rdr__pipes(rdr_world *w, VkFormat format, bool unlit);
-int rdr__slot_init(rdr_world *w, rdr_slot *s);
+/* exact_textures: the slot samples textures at level 0 (supersampled frames). */
+int rdr__slot_init(rdr_world *w, rdr_slot *s, bool exact_textures);
 void rdr__slot_deinit(rdr_world *w, rdr_slot *s);
 
 /* Swaps in a pending geometry (frames: where the replaced buffers wait). */

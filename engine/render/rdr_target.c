@@ -22,11 +22,11 @@ static int depth_image(gpu_device *dev, uint32_t w, uint32_t h, gpu_image *out)
 }
 
 /* (Re)binds a slot to the world it is about to draw. Only after its fence. */
-static int slot_for(rdr_world *w, rdr_slot *slot)
+static int slot_for(rdr_world *w, rdr_slot *slot, bool exact_textures)
 {
-    if (slot->world == w) return CORE_OK;
+    if (slot->world == w && slot->exact_textures == exact_textures) return CORE_OK;
     if (slot->world) rdr__slot_deinit((rdr_world *)slot->world, slot);
-    return rdr__slot_init(w, slot);
+    return rdr__slot_init(w, slot, exact_textures);
 }
 
 static void begin_attachments(VkCommandBuffer cmd, VkImage color, VkImage depth)
@@ -206,7 +206,8 @@ int rdr_offscreen_render(rdr_offscreen *o, rdr_world *w, const scn_view *view,
     gpu_device *dev = o->sys->dev;
     gpu_frame *fr = gpu_frames_begin(dev, &o->frames);
     rdr_slot *slot = &o->slots[o->frames.index];
-    int err = slot_for(w, slot);
+    // Supersampled frames integrate textures with their samples (see rdr_world.c).
+    int err = slot_for(w, slot, o->aa > 1);
     if (err) return err;
     bool unlit = settings->shading == RDR_SHADING_UNLIT;
     uint32_t W = o->width * o->aa, H = o->height * o->aa;
@@ -325,7 +326,7 @@ int rdr_window_frame(rdr_window *win, rdr_world *w, const scn_view *view, const 
     rdr_slot *slot = &win->slots[win->frames.index];
     rdr_stats prev = { 0 };
     rdr__slot_collect(w, slot, &prev);
-    int err = slot_for(w, slot);
+    int err = slot_for(w, slot, false);
     if (err) return err;
 
     uint32_t image = 0;

@@ -321,24 +321,29 @@ int rdr_world_create(rdr_system *sys, const scn_scene *scene, rdr_world **out)
         rdr_world_destroy(w);
         return err;
     }
-    // Trilinear, anisotropic where the device offers it, repeat: textures
-    // are filtered as a real-time renderer filters them, and the reference's
-    // supersampling integrates the same level-0 texels (scn.h).
+    // Two samplers. Filtered (trilinear, anisotropic where the device offers
+    // it): where one sample stands for a whole pixel, as in the walkthrough,
+    // textures are prefiltered as a real-time renderer filters them. Exact
+    // (bilinear, level 0): supersampled frames (--aa N > 1) estimate each
+    // pixel's integral from N x N point samples, the reference tracer's own
+    // estimator, so that the two differ only by what the methods do (scn.h).
     float aniso = CORE_MIN(dev->max_anisotropy, 16.0f);
-    GPU_CHECK(vkCreateSampler(dev->device,
-                              &(VkSamplerCreateInfo){
-                                  .sType = VK_STRUCTURE_TYPE_SAMPLER_CREATE_INFO,
-                                  .magFilter = VK_FILTER_LINEAR,
-                                  .minFilter = VK_FILTER_LINEAR,
-                                  .mipmapMode = VK_SAMPLER_MIPMAP_MODE_LINEAR,
-                                  .addressModeU = VK_SAMPLER_ADDRESS_MODE_REPEAT,
-                                  .addressModeV = VK_SAMPLER_ADDRESS_MODE_REPEAT,
-                                  .addressModeW = VK_SAMPLER_ADDRESS_MODE_CLAMP_TO_EDGE,
-                                  .anisotropyEnable = aniso > 1.0f,
-                                  .maxAnisotropy = aniso > 1.0f ? aniso : 1.0f,
-                                  .maxLod = VK_LOD_CLAMP_NONE,
-                              },
-                              NULL, &w->sampler));
+    for (int exact = 0; exact < 2; exact++)
+        GPU_CHECK(vkCreateSampler(dev->device,
+                                  &(VkSamplerCreateInfo){
+                                      .sType = VK_STRUCTURE_TYPE_SAMPLER_CREATE_INFO,
+                                      .magFilter = VK_FILTER_LINEAR,
+                                      .minFilter = VK_FILTER_LINEAR,
+                                      .mipmapMode = exact ? VK_SAMPLER_MIPMAP_MODE_NEAREST
+                                                          : VK_SAMPLER_MIPMAP_MODE_LINEAR,
+                                      .addressModeU = VK_SAMPLER_ADDRESS_MODE_REPEAT,
+                                      .addressModeV = VK_SAMPLER_ADDRESS_MODE_REPEAT,
+                                      .addressModeW = VK_SAMPLER_ADDRESS_MODE_CLAMP_TO_EDGE,
+                                      .anisotropyEnable = !exact && aniso > 1.0f,
+                                      .maxAnisotropy = !exact && aniso > 1.0f ? aniso : 1.0f,
+                                      .maxLod = exact ? 0.0f : VK_LOD_CLAMP_NONE,
+                                  },
+                                  NULL, &w->sampler[exact]));
 
     VkDescriptorSetLayoutBinding b[5] = {
         { 0, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, NULL },
@@ -418,7 +423,8 @@ void rdr_world_destroy(rdr_world *w)
     if (w->layout) vkDestroyPipelineLayout(dev->device, w->layout, NULL);
     if (w->overlay_layout) vkDestroyPipelineLayout(dev->device, w->overlay_layout, NULL);
     if (w->set_layout) vkDestroyDescriptorSetLayout(dev->device, w->set_layout, NULL);
-    if (w->sampler) vkDestroySampler(dev->device, w->sampler, NULL);
+    for (int i = 0; i < 2; i++)
+        if (w->sampler[i]) vkDestroySampler(dev->device, w->sampler[i], NULL);
     gpu_image_destroy(dev, &w->textures);
     gpu_image_destroy(dev, &w->textures_linear);
     gpu_buffer_destroy(dev, &w->materials);
@@ -628,11 +634,12 @@ const rdr_pipes *rdr__pipes(rdr_world *w, VkFormat format, bool unlit)
 /* ---- per-frame slots ------------------------------------------------------------------- */
 #define OVERLAY_BYTES (256 * 1024)
 
-int rdr__slot_init(rdr_world *w, rdr_slot *s)
+int rdr__slot_init(rdr_world *w, rdr_slot *s, bool exact_textures)
 {
     gpu_device *dev = w->sys->dev;
     memset(s, 0, sizeof *s);
     s->world = w;
+    s->exact_textures = exact_textures;
     int err = gpu_buffer_create(dev, sizeof(sh_pass) * RDR_MAX_NODES, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT,
                                 GPU_MEM_HOST, &s->passes);
     if (!err)
@@ -664,7 +671,7 @@ int rdr__slot_init(rdr_world *w, rdr_slot *s)
             { w->materials.buffer, 0, VK_WHOLE_SIZE },
             { s->frame.buffer, 0, VK_WHOLE_SIZE },
         };
-        VkDescriptorImageInfo ii = { w->sampler, i ? w->textures.view : w->textures_linear.view,
+        VkDescriptorImageInfo ii = { w->sampler[exact_textures], i ? w->textures.view : w->textures_linear.view,
                                      VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL };
         VkWriteDescriptorSet wr[5];
         for (uint32_t k = 0; k < 5; k++) {

@@ -32,11 +32,12 @@
  * a smooth cell's interpolated uv gives the sampler the derivatives its
  * receiver really has on screen.
  *
- * A request's casts are bounded: each of its tiles may spend
- * VOB_MAX_RAYS / tile count casts, its grid first; a torn cell whose
- * refinement would not fit stays coarse (a "coarsened" cell) instead of
- * the request growing. The decision is the tile's own, so the mesh does not
- * depend on who traced which tile.
+ * A request's casts are bounded: each of its tiles may spend max_rays /
+ * tile count casts (VOB_MAX_RAYS at most), its grid first; a torn cell
+ * whose refinement would not fit, at the mean cost of the tile's grid paths,
+ * stays coarse (a "coarsened" cell) instead of the request growing. The
+ * decision is the tile's own, so the mesh does not depend on who traced
+ * which tile.
  *
  * Work is cut into tiles of 8 x 8 cells (PAPER.md §2's task unit of 8 x 8
  * rays; a tile traces the 9 x 9 rays at its cells' corners, sharing its last
@@ -60,7 +61,7 @@
 #include "scn.h"
 
 #define VOB_TILE 8                 /* grid cells per tile side */
-#define VOB_MAX_RAYS (1u << 20)    /* casts per request for refinement: tiles share it (see above) */
+#define VOB_MAX_RAYS (1u << 24)    /* casts per request, refinement included, at most (see above) */
 #define VOB_MAX_GRID (1u << 18)    /* grid rays per request, at most (vob_request_check) */
 #define VOB_MAX_SPACING 64         /* pixels between grid rays, at most */
 
@@ -82,6 +83,7 @@ typedef struct vob_request {
     int32_t x0, y0, x1, y1;       /* the window in pixels */
     uint32_t width, height;       /* the target */
     uint32_t spacing;             /* pixels between grid rays (>= 1) */
+    uint32_t max_rays;            /* casts it may spend, refinement included (0: VOB_MAX_RAYS, the most) */
     int32_t depth;                /* specular events allowed, the portal's own included */
     bool lit;                     /* lit weights (Fresnel) or unlit (Tf only) */
     bool shadows;                 /* lit only: shadow rays decide which lights reach each hit */
@@ -97,7 +99,8 @@ uint32_t vob_tile_count(const vob_request *r);
 /* Whether a request may be traced for scene s: a window of at least one
  * pixel inside its target, a portal of the scene, finite eye, matrix and
  * clip plane, spacing 1..VOB_MAX_SPACING, at most VOB_MAX_GRID grid rays,
- * depth 0..SCN_MAX_DEPTH, known method and layer. Returns 0, or CORE_EINVAL
+ * max_rays at most VOB_MAX_RAYS, depth 0..SCN_MAX_DEPTH, known method and
+ * layer. Returns 0, or CORE_EINVAL
  * with the first problem in err. Requests may come from anywhere (a
  * network): nothing else is traced. */
 int vob_request_check(const scn_scene *s, const vob_request *r, char *err, size_t err_size);

@@ -281,8 +281,8 @@ static void emit_skirt(const vob_scene_info *si, const vob_request *r, const flo
 /* The casts each tile of a request may spend, its grid's included. */
 static uint64_t tile_budget(const vob_request *r)
 {
-    uint32_t n = vob_tile_count(r);
-    return n ? CORE_MAX(VOB_MAX_RAYS / n, 1u) : VOB_MAX_RAYS;
+    uint32_t n = vob_tile_count(r), all = r->max_rays ? CORE_MIN(r->max_rays, VOB_MAX_RAYS) : VOB_MAX_RAYS;
+    return n ? CORE_MAX(all / n, 1u) : all;
 }
 
 /* Which torn cells are traced again at one ray per pixel: in row-major

@@ -226,6 +226,10 @@ uint32_t vob_system_lost(vob_system *v, uint64_t *ids, uint32_t max)
 {
     if (mtx_trylock(&v->mtx) != thrd_success) return 0;
     uint32_t n = CORE_MIN(max, v->lost_count);
+    if (n == 0) {
+        mtx_unlock(&v->mtx);
+        return 0;
+    }
     memcpy(ids, v->lost, n * sizeof *ids);
     memmove(v->lost, v->lost + n, (v->lost_count - n) * sizeof *v->lost);
     v->lost_count -= n;

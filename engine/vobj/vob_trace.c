@@ -51,6 +51,8 @@ int vob_request_check(const scn_scene *s, const vob_request *r, char *err, size_
         BAD("request %llu: eye, view-projection or clip plane not finite", (unsigned long long)r->id);
     if (r->spacing < 1 || r->spacing > VOB_MAX_SPACING)
         BAD("request %llu: spacing %u (1..%d)", (unsigned long long)r->id, r->spacing, VOB_MAX_SPACING);
+    if (r->max_rays > VOB_MAX_RAYS)
+        BAD("request %llu: max_rays %u (at most %u)", (unsigned long long)r->id, r->max_rays, VOB_MAX_RAYS);
     if (r->depth < 0 || r->depth > SCN_MAX_DEPTH)
         BAD("request %llu: depth %d (0..%d)", (unsigned long long)r->id, r->depth, SCN_MAX_DEPTH);
     if ((unsigned)r->method > VOB_PAPER || (unsigned)r->layer > VOB_LAYER_REFLECTION)

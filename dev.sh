@@ -132,7 +132,10 @@ bench)
         python3 -c "import json,sys; s=json.load(open(sys.argv[1])); print('window %s 1280x720: %.1f fps (median %.1f ms, p99 %.1f ms, %d frames)' % (sys.argv[2], s['fps'], s['median_ms'], s['p99_ms'], s['frames']))" bench/window_$name.json "$1, shadows $3"
     done
     build/tools/mirage-bench-shadows --json bench/shadows.json
-    build/tools/mirage-bench-vobj --json bench/vobj.json
+    build/tools/mirage-bench-vobj --json bench/vobj_gen.json
+    # Cost against accuracy per camera; MIRAGE_BASELINE=DIR also measures an older build beside it.
+    make_venv
+    .venv/bin/python3 tools/bench_vobj.py --json bench/vobj.json ${MIRAGE_BASELINE:+--baseline "$MIRAGE_BASELINE"}
     tools/bench_regen.sh bench/regen.json
     charts
     ;;

@@ -44,6 +44,22 @@ static inline void gpu_assert_no_validation_messages(void)
     T_ASSERT_EQ(n, 0);
 }
 
+/* The end of a GPU test program, given t_main's status: the validation
+ * layer must have loaded and said nothing over the whole run; the device is
+ * destroyed unless a test failed (a failed test leaves its GPU objects
+ * behind, and destroying the device would bury the failure under the
+ * layer's leak reports). */
+static inline int gpu_finish(int rc)
+{
+    if (!g_sys) return rc;
+    uint32_t n = 0;
+    bool loaded = rdr_system_validation(g_sys, &n);
+    printf("# validation layer %s, %u message(s)\n", loaded ? "loaded" : "NOT loaded", n);
+    if (!loaded || n) rc = 1;
+    if (rc == 0) rdr_system_destroy(g_sys);
+    return rc;
+}
+
 typedef struct img {
     uint32_t w, h;
     uint8_t *px; /* RGBA, top row first */

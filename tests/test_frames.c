@@ -534,17 +534,4 @@ T_TEST(gallery_cameras_match_their_golden_images)
     gpu_assert_no_validation_messages();
 }
 
-int main(int argc, char **argv)
-{
-    int rc = t_main(argc, argv);
-    if (g_sys) {
-        uint32_t n = 0;
-        bool loaded = rdr_system_validation(g_sys, &n);
-        printf("# validation layer %s, %u message(s)\n", loaded ? "loaded" : "NOT loaded", n);
-        if (!loaded || n) rc = 1;
-        // A failed test leaves its GPU objects behind: destroying the device
-        // then would bury the failure under the layer's leak reports.
-        if (rc == 0) rdr_system_destroy(g_sys);
-    }
-    return rc;
-}
+int main(int argc, char **argv) { return gpu_finish(t_main(argc, argv)); }

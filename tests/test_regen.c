@@ -30,18 +30,32 @@ static scn_view camera(const scn_scene *s, const char *name)
 
 static const rdr_settings k_lit = { .method = RDR_METHOD_VOBJ, .shading = RDR_SHADING_LIT, .depth = 3 };
 
+/* A target and a world whose virtual objects come from a one-thread system. */
+static vob_system *regen_begin(gpu_ctx *c, const scn_scene *s, vob_system_desc sd, rdr_vobj_desc vd)
+{
+    gpu_ctx_begin(c, s, W, H, 1);
+    vob_system *vs = NULL;
+    char err[256];
+    sd.threads = 1;
+    T_ASSERT_EQ(vob_system_create(s, &sd, &vs, err, sizeof err), CORE_OK);
+    vd.system = vs;
+    rdr_world_set_vobj(c->world, &vd);
+    return vs;
+}
+
+static void regen_end(gpu_ctx *c, vob_system *vs)
+{
+    gpu_ctx_end(c);
+    vob_system_destroy(vs);
+}
+
 /* The frame a render that waits for every virtual object draws. */
 static img waited_frame(const scn_scene *s, const scn_view *v)
 {
     gpu_ctx c;
-    gpu_ctx_begin(&c, s, W, H, 1);
-    vob_system *vs = NULL;
-    char err[256];
-    T_ASSERT_EQ(vob_system_create(s, &(vob_system_desc){ .threads = 1 }, &vs, err, sizeof err), CORE_OK);
-    rdr_world_set_vobj(c.world, &(rdr_vobj_desc){ .system = vs, .sync = true });
+    vob_system *vs = regen_begin(&c, s, (vob_system_desc){ 0 }, (rdr_vobj_desc){ .sync = true });
     img out = gpu_ctx_render(&c, v, k_lit, NULL);
-    gpu_ctx_end(&c);
-    vob_system_destroy(vs);
+    regen_end(&c, vs);
     return out;
 }
 
@@ -79,16 +93,10 @@ T_TEST(a_result_dropped_for_want_of_room_is_asked_for_again)
     scn_scene *s = load("atrium");
     scn_view v = camera(s, "sphere"); // lit glass: two layers, two requests at once
     img want = waited_frame(s, &v);
-    gpu_ctx c;
-    gpu_ctx_begin(&c, s, W, H, 1);
-    vob_system *vs = NULL;
-    char err[256];
     // Room for one finished result: the second is dropped every time it
     // finishes before the frame that takes the first.
-    T_ASSERT_EQ(vob_system_create(s, &(vob_system_desc){ .threads = 1, .queue = 4, .results = 1 }, &vs, err,
-                                  sizeof err),
-                CORE_OK);
-    rdr_world_set_vobj(c.world, &(rdr_vobj_desc){ .system = vs });
+    gpu_ctx c;
+    vob_system *vs = regen_begin(&c, s, (vob_system_desc){ .queue = 4, .results = 1 }, (rdr_vobj_desc){ 0 });
     run r;
     img got = walk_frames(&c, vs, &v, &r);
     printf("# %u frames, %u requests, %u lost and asked again; system dropped %llu\n", r.frames, r.requests, r.lost,
@@ -101,8 +109,7 @@ T_TEST(a_result_dropped_for_want_of_room_is_asked_for_again)
     T_ASSERT(r.requests > r.lost);
     img_free(&got);
     img_free(&want);
-    gpu_ctx_end(&c);
-    vob_system_destroy(vs);
+    regen_end(&c, vs);
     scn_destroy(s);
     gpu_assert_no_validation_messages();
 }
@@ -113,13 +120,9 @@ T_TEST(the_upload_budget_holds_for_every_result_and_a_large_one_lands_in_slices)
     scn_scene *s = load("funhouse");
     scn_view v = camera(s, "concave");
     img want = waited_frame(s, &v);
-    gpu_ctx c;
-    gpu_ctx_begin(&c, s, W, H, 1);
-    vob_system *vs = NULL;
-    char err[256];
-    T_ASSERT_EQ(vob_system_create(s, &(vob_system_desc){ .threads = 1 }, &vs, err, sizeof err), CORE_OK);
     const uint64_t budget = 256 << 10;
-    rdr_world_set_vobj(c.world, &(rdr_vobj_desc){ .system = vs, .upload_budget = budget });
+    gpu_ctx c;
+    vob_system *vs = regen_begin(&c, s, (vob_system_desc){ 0 }, (rdr_vobj_desc){ .upload_budget = budget });
     run r;
     img got = walk_frames(&c, vs, &v, &r);
     printf("# %llu bytes uploaded over %u frames, at most %u in one (budget %llu)\n", (unsigned long long)r.uploaded,
@@ -131,21 +134,9 @@ T_TEST(the_upload_budget_holds_for_every_result_and_a_large_one_lands_in_slices)
     T_ASSERT_EQ(img_compare(&got, &want, 0).max_abs, 0);
     img_free(&got);
     img_free(&want);
-    gpu_ctx_end(&c);
-    vob_system_destroy(vs);
+    regen_end(&c, vs);
     scn_destroy(s);
     gpu_assert_no_validation_messages();
 }
 
-int main(int argc, char **argv)
-{
-    int rc = t_main(argc, argv);
-    if (g_sys) {
-        uint32_t n = 0;
-        bool loaded = rdr_system_validation(g_sys, &n);
-        printf("# validation layer %s, %u message(s)\n", loaded ? "loaded" : "NOT loaded", n);
-        if (!loaded || n) rc = 1;
-        if (rc == 0) rdr_system_destroy(g_sys);
-    }
-    return rc;
-}
+int main(int argc, char **argv) { return gpu_finish(t_main(argc, argv)); }

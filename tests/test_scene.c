@@ -247,4 +247,33 @@ T_TEST(texture_array_is_square_and_holds_each_texture)
     scn_destroy(s);
 }
 
+T_TEST(texture_array_holds_a_box_filtered_mip_chain_of_both_copies)
+{
+    scn_scene *s = build();
+    // A 4 x 4 texture of 2 x 2 blocks: level 1 is each block's mean, level 2 the whole mean.
+    scn_texture t = { .width = 4, .height = 4 };
+    t.rgba = core_malloc(4 * 4 * 4);
+    for (int y = 0; y < 4; y++)
+        for (int x = 0; x < 4; x++)
+            for (int k = 0; k < 4; k++) t.rgba[(y * 4 + x) * 4 + k] = (uint8_t)(k == 3 ? 255 : (x + y) % 2 ? 200 : 0);
+    scn_add_texture(s, &t);
+    char err[256];
+    T_ASSERT_EQ(scn_finalize(s, err, sizeof err), CORE_OK);
+    const scn_texture_array *ta = &s->texarray;
+    T_ASSERT_EQ(ta->size, 4);
+    T_ASSERT_EQ(ta->levels, 3);
+    T_ASSERT_EQ(scn_texture_level_offset(ta, 1), 4 * 4 * 4);
+    T_ASSERT_EQ(scn_texture_level_offset(ta, 2), 4 * 4 * 4 + 2 * 2 * 4);
+    T_ASSERT_EQ(scn_texture_values(ta), 4 * 4 * 4 + 2 * 2 * 4 + 4);
+    // Stored values average as stored; decoded ones average in linear light.
+    uint16_t lin200 = (uint16_t)lrintf(scn_srgb_decode(200) * 65535.0f);
+    for (uint32_t l = 1; l < 3; l++) {
+        size_t o = scn_texture_level_offset(ta, l);
+        T_ASSERT_EQ(ta->stored[o], (200 * 257 * 2 + 2) / 4);
+        T_ASSERT_EQ(ta->linear[o], (lin200 * 2 + 2) / 4);
+        T_ASSERT_EQ(ta->stored[o + 3], 65535); // alpha
+    }
+    scn_destroy(s);
+}
+
 int main(int argc, char **argv) { return t_main(argc, argv); }

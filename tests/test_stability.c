@@ -16,8 +16,10 @@
  *    by one pixel) must be the same in both: virtual objects never draw
  *    outside their stencil window. The poses with the eye exactly on a
  *    portal's vertex are a test of their own.
- * 3. The same frames against the Embree reference inside the windows (PSNR,
- *    per pose family), with a loose floor.
+ * 3. The same poses at 4 x 4 samples per pixel against the Embree reference
+ *    at 4 x 4 inside the windows (PSNR, per pose family), with a loose floor:
+ *    the truth for a pixel is its integral, and both sides estimate it from
+ *    the same samples.
  * 4. Sync mode (mirage render's) draws every window's current virtual object
  *    in the first frame of a pose, and a complete frame repeats exactly.
  */

@@ -184,12 +184,12 @@ T_TEST(unlit_glass_shows_tf_times_what_is_behind_and_lit_adds_the_reflection)
     slab_world(&w, 1.5f);
     w.s->materials[0].tf[0] = 0.5f; // the slab tints red by half (scene not yet shared)
     float org[3] = { 0, 0, 0 }, dir[3] = { 0, 0, -1 }, c[3];
-    trc_radiance(&w.ctx, org, dir, 0, 0, c);
+    trc_radiance(&w.ctx, org, dir, 0, 0, 1.0f, c);
     // Two interfaces: Tf twice. Behind: the wall's Kd 0.5.
     T_ASSERT_NEAR(c[0], 0.5 * 0.5 * 0.5, 1e-5);
     T_ASSERT_NEAR(c[1], 0.5, 1e-5);
     w.ctx.max_depth = 1; // the exit is cut: glass shows black
-    trc_radiance(&w.ctx, org, dir, 0, 0, c);
+    trc_radiance(&w.ctx, org, dir, 0, 0, 1.0f, c);
     T_ASSERT_NEAR(c[1], 0, 1e-6);
     world_free(&w);
 }

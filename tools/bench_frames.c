@@ -13,6 +13,7 @@
 #include <string.h>
 
 #include "core.h"
+#include "core_json.h"
 #include "lvl.h"
 #include "rdr.h"
 
@@ -135,17 +136,18 @@ int main(int argc, char **argv)
     }
     core_progress_end(&prog);
 
-    FILE *jf = json ? fopen(json, "w") : NULL;
-    if (json && !jf) fprintf(stderr, "mirage-bench-frames: cannot write %s\n", json);
     printf("Mirage frame benchmark: %s, %ux%u, %s, %d rounds (median of each), device %s\n", s->name, width,
            height, shading == RDR_SHADING_LIT ? "lit" : "unlit", rounds, rdr_system_device_name(sys));
     printf("%-10s %-7s %10s %8s %9s %11s %6s\n", "camera", "config", "median_ms", "fps", "vs_flat",
            "triangles", "views");
-    if (jf)
-        fprintf(jf, "{\n  \"level\": \"%s\",\n  \"width\": %u,\n  \"height\": %u,\n  \"shading\": \"%s\",\n"
-                    "  \"rounds\": %d,\n  \"device\": \"%s\",\n  \"results\": [\n",
-                s->name, width, height, shading == RDR_SHADING_LIT ? "lit" : "unlit", rounds,
-                rdr_system_device_name(sys));
+    cJSON *doc = cJSON_CreateObject();
+    cJSON_AddStringToObject(doc, "level", s->name);
+    core_json_count(doc, "width", width);
+    core_json_count(doc, "height", height);
+    cJSON_AddStringToObject(doc, "shading", shading == RDR_SHADING_LIT ? "lit" : "unlit");
+    core_json_count(doc, "rounds", (uint64_t)rounds);
+    cJSON_AddStringToObject(doc, "device", rdr_system_device_name(sys));
+    cJSON *results = cJSON_AddArrayToObject(doc, "results");
     for (int c = 0; c < ncam; c++) {
         double med[MAX_CFG];
         for (int k = 0; k < ncfg; k++) {
@@ -157,25 +159,26 @@ int main(int argc, char **argv)
             double *v = &ms[((size_t)c * ncfg + k) * rounds];
             printf("%-10s %-7s %10.2f %8.1f %8.2fx %11llu %6u\n", cams[c]->name, cfgs[k].name, med[k],
                    1000.0 / med[k], med[k] / med[0], (unsigned long long)tris[c][k], nodes[c][k]);
-            if (jf)
-                fprintf(jf,
-                        "    {\"camera\": \"%s\", \"config\": \"%s\", \"median_ms\": %.3f, \"min_ms\": %.3f, "
-                        "\"max_ms\": %.3f, \"fps\": %.2f, \"ratio_to_flat\": %.4f, \"triangles\": %llu, "
-                        "\"views\": %u}%s\n",
-                        cams[c]->name, cfgs[k].name, med[k], v[0], v[rounds - 1], 1000.0 / med[k],
-                        med[k] / med[0], (unsigned long long)tris[c][k], nodes[c][k],
-                        (c == ncam - 1 && k == ncfg - 1) ? "" : ",");
+            cJSON *j = cJSON_CreateObject();
+            cJSON_AddStringToObject(j, "camera", cams[c]->name);
+            cJSON_AddStringToObject(j, "config", cfgs[k].name);
+            core_json_real(j, "median_ms", med[k], 3);
+            core_json_real(j, "min_ms", v[0], 3);
+            core_json_real(j, "max_ms", v[rounds - 1], 3);
+            core_json_real(j, "fps", 1000.0 / med[k], 2);
+            core_json_real(j, "ratio_to_flat", med[k] / med[0], 4);
+            core_json_count(j, "triangles", tris[c][k]);
+            core_json_count(j, "views", nodes[c][k]);
+            cJSON_AddItemToArray(results, j);
         }
     }
-    if (jf) {
-        fprintf(jf, "  ]\n}\n");
-        fclose(jf);
-    }
+    int rc = json && core_json_write(json, doc) != CORE_OK ? 1 : 0;
+    cJSON_Delete(doc);
     core_free(ms);
     scn_pose_deinit(&pose);
     rdr_offscreen_destroy(off);
     rdr_world_destroy(w);
     rdr_system_destroy(sys);
     scn_destroy(s);
-    return 0;
+    return rc;
 }

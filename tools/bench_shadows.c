@@ -38,6 +38,7 @@
 #include <threads.h>
 
 #include "core.h"
+#include "core_json.h"
 #include "lvl.h"
 #include "ray.h"
 #include "rdr.h"
@@ -483,18 +484,6 @@ static int bench_level(bench *b, const char *path, level_result *lr)
 }
 
 /* ---- output --------------------------------------------------------------------- */
-static void json_str(FILE *f, const char *s)
-{
-    fputc('"', f);
-    for (; *s; s++) {
-        unsigned char c = (unsigned char)*s;
-        if (c == '"' || c == '\\') fprintf(f, "\\%c", c);
-        else if (c < 0x20) fprintf(f, "\\u%04x", c);
-        else fputc(c, f);
-    }
-    fputc('"', f);
-}
-
 static void print_text(const bench *b, const level_result *lr, int n)
 {
     const opts *o = b->o;
@@ -561,65 +550,93 @@ static void print_text(const bench *b, const level_result *lr, int n)
            "curved: curved-portal windows)\n");
 }
 
-static void write_json(FILE *f, const bench *b, const level_result *lr, int n)
+static cJSON *json_doc(const bench *b, const level_result *lr, int n)
 {
     const opts *o = b->o;
-    fprintf(f, "{\n  \"device\": ");
-    json_str(f, rdr_system_device_name(b->sys));
-    fprintf(f,
-            ",\n  \"pose_time\": 0,\n  \"rounds\": %d,\n  \"steps\": %d,\n  \"step_seconds\": %.6f,\n"
-            "  \"threads\": %u,\n  \"machine_speedup\": %.4f,\n  \"width\": %u,\n  \"height\": %u,\n  \"shading\": \"lit\",\n"
-            "  \"method\": \"vobj\",\n  \"vobj_system\": false,\n  \"levels\": [\n",
-            o->rounds, o->steps, 1.0 / 30.0, b->threads, b->machine_speedup, o->width, o->height);
+    cJSON *doc = cJSON_CreateObject();
+    cJSON_AddStringToObject(doc, "device", rdr_system_device_name(b->sys));
+    core_json_count(doc, "pose_time", 0);
+    core_json_count(doc, "rounds", (uint64_t)o->rounds);
+    core_json_count(doc, "steps", (uint64_t)o->steps);
+    core_json_real(doc, "step_seconds", 1.0 / 30.0, 6);
+    core_json_count(doc, "threads", b->threads);
+    core_json_real(doc, "machine_speedup", b->machine_speedup, 4);
+    core_json_count(doc, "width", o->width);
+    core_json_count(doc, "height", o->height);
+    cJSON_AddStringToObject(doc, "shading", "lit");
+    cJSON_AddStringToObject(doc, "method", "vobj");
+    cJSON_AddBoolToObject(doc, "vobj_system", false);
+    cJSON *levels = cJSON_AddArrayToObject(doc, "levels");
     for (int i = 0; i < n; i++) {
         const cls_result *c = &lr[i].cls;
         const upd_result *u = &lr[i].upd;
-        fprintf(f, "    {\n      \"level\": ");
-        json_str(f, lr[i].name);
-        fprintf(f, ",\n      \"title\": ");
-        json_str(f, lr[i].title);
-        fprintf(f,
-                ",\n      \"lights\": %u,\n      \"max_depth\": %d,\n"
-                "      \"classification\": {\"scene_triangles\": %u, \"piece_triangles\": %u, "
-                "\"piece_vertices\": %u, \"ratio\": %.4f, \"receivers\": %u, \"lit\": %u, \"shadowed\": %u, "
-                "\"split\": %u, \"capped\": %u, \"silhouette_edges\": %llu, \"occluder_tests\": %llu, "
-                "\"rays\": %llu, \"ms_1_thread\": %.3f, \"min_ms_1_thread\": %.3f, \"max_ms_1_thread\": %.3f, "
-                "\"ms_all_threads\": %.3f, \"min_ms_all_threads\": %.3f, \"max_ms_all_threads\": %.3f, "
-                "\"speedup\": %.4f, \"identical\": %s},\n",
-                lr[i].lights, lr[i].depth, c->scene_tris, c->piece_tris, c->piece_vertices,
-                c->scene_tris ? (double)c->piece_tris / c->scene_tris : 0, c->st.receivers, c->st.lit,
-                c->st.shadowed, c->st.split, c->st.capped, (unsigned long long)c->st.silhouette_edges,
-                (unsigned long long)c->st.occluder_tests, (unsigned long long)c->st.rays, c->ms1, c->min1, c->max1,
-                c->msn, c->minn, c->maxn, c->msn > 0 ? c->ms1 / c->msn : 0, c->identical ? "true" : "false");
-        if (u->has)
-            fprintf(f,
-                    "      \"update\": {\"movers\": %u, \"threads\": 1, \"first_ms\": %.3f, \"median_ms\": %.3f, "
-                    "\"min_ms\": %.3f, \"max_ms\": %.3f, \"median_reclassified\": %u, \"min_reclassified\": %u, "
-                    "\"max_reclassified\": %u, \"reclassified_share\": %.5f, \"ratio_to_full_1_thread\": %.5f},\n",
-                    u->movers, u->first_ms, u->med_ms, u->min_ms, u->max_ms, u->med_reclassified,
-                    u->min_reclassified, u->max_reclassified, u->share, u->vs_full);
-        else
-            fprintf(f, "      \"update\": null,\n");
-        fprintf(f, "      \"frames\": [\n");
+        cJSON *L = cJSON_CreateObject();
+        cJSON_AddStringToObject(L, "level", lr[i].name);
+        cJSON_AddStringToObject(L, "title", lr[i].title);
+        core_json_count(L, "lights", lr[i].lights);
+        cJSON_AddNumberToObject(L, "max_depth", lr[i].depth);
+        cJSON *cl = cJSON_AddObjectToObject(L, "classification");
+        core_json_count(cl, "scene_triangles", c->scene_tris);
+        core_json_count(cl, "piece_triangles", c->piece_tris);
+        core_json_count(cl, "piece_vertices", c->piece_vertices);
+        core_json_real(cl, "ratio", c->scene_tris ? (double)c->piece_tris / c->scene_tris : 0, 4);
+        core_json_count(cl, "receivers", c->st.receivers);
+        core_json_count(cl, "lit", c->st.lit);
+        core_json_count(cl, "shadowed", c->st.shadowed);
+        core_json_count(cl, "split", c->st.split);
+        core_json_count(cl, "capped", c->st.capped);
+        core_json_count(cl, "silhouette_edges", c->st.silhouette_edges);
+        core_json_count(cl, "occluder_tests", c->st.occluder_tests);
+        core_json_count(cl, "rays", c->st.rays);
+        core_json_real(cl, "ms_1_thread", c->ms1, 3);
+        core_json_real(cl, "min_ms_1_thread", c->min1, 3);
+        core_json_real(cl, "max_ms_1_thread", c->max1, 3);
+        core_json_real(cl, "ms_all_threads", c->msn, 3);
+        core_json_real(cl, "min_ms_all_threads", c->minn, 3);
+        core_json_real(cl, "max_ms_all_threads", c->maxn, 3);
+        core_json_real(cl, "speedup", c->msn > 0 ? c->ms1 / c->msn : 0, 4);
+        cJSON_AddBoolToObject(cl, "identical", c->identical);
+        if (u->has) {
+            cJSON *up = cJSON_AddObjectToObject(L, "update");
+            core_json_count(up, "movers", u->movers);
+            core_json_count(up, "threads", 1);
+            core_json_real(up, "first_ms", u->first_ms, 3);
+            core_json_real(up, "median_ms", u->med_ms, 3);
+            core_json_real(up, "min_ms", u->min_ms, 3);
+            core_json_real(up, "max_ms", u->max_ms, 3);
+            core_json_count(up, "median_reclassified", u->med_reclassified);
+            core_json_count(up, "min_reclassified", u->min_reclassified);
+            core_json_count(up, "max_reclassified", u->max_reclassified);
+            core_json_real(up, "reclassified_share", u->share, 5);
+            core_json_real(up, "ratio_to_full_1_thread", u->vs_full, 5);
+        } else {
+            cJSON_AddNullToObject(L, "update");
+        }
+        cJSON *frames = cJSON_AddArrayToObject(L, "frames");
         for (int k = 0; k < lr[i].ncam; k++) {
             const frm_result *fr = &lr[i].frm[k];
-            fprintf(f, "        {\"camera\": ");
-            json_str(f, fr->camera);
-            fprintf(f,
-                    ", \"a_median_ms\": %.3f, \"a_min_ms\": %.3f, \"a_max_ms\": %.3f, "
-                    "\"b_median_ms\": %.3f, \"b_min_ms\": %.3f, \"b_max_ms\": %.3f, \"ratio_b_to_a\": %.4f, "
-                    "\"a_triangles\": %llu, \"b_triangles\": %llu, \"a_world_triangles\": %u, "
-                    "\"b_world_triangles\": %u, \"a_shadowed\": %s, \"b_shadowed\": %s, \"views\": %u, "
-                    "\"curved_windows\": %u}%s\n",
-                    fr->ms[0], fr->min[0], fr->max[0], fr->ms[1], fr->min[1], fr->max[1],
-                    fr->ms[0] > 0 ? fr->ms[1] / fr->ms[0] : 0, (unsigned long long)fr->tris[0],
-                    (unsigned long long)fr->tris[1], fr->world_tris[0], fr->world_tris[1],
-                    fr->shadowed[0] ? "true" : "false", fr->shadowed[1] ? "true" : "false", fr->views, fr->curved,
-                    k == lr[i].ncam - 1 ? "" : ",");
+            cJSON *f = cJSON_CreateObject();
+            cJSON_AddStringToObject(f, "camera", fr->camera);
+            core_json_real(f, "a_median_ms", fr->ms[0], 3);
+            core_json_real(f, "a_min_ms", fr->min[0], 3);
+            core_json_real(f, "a_max_ms", fr->max[0], 3);
+            core_json_real(f, "b_median_ms", fr->ms[1], 3);
+            core_json_real(f, "b_min_ms", fr->min[1], 3);
+            core_json_real(f, "b_max_ms", fr->max[1], 3);
+            core_json_real(f, "ratio_b_to_a", fr->ms[0] > 0 ? fr->ms[1] / fr->ms[0] : 0, 4);
+            core_json_count(f, "a_triangles", fr->tris[0]);
+            core_json_count(f, "b_triangles", fr->tris[1]);
+            core_json_count(f, "a_world_triangles", fr->world_tris[0]);
+            core_json_count(f, "b_world_triangles", fr->world_tris[1]);
+            cJSON_AddBoolToObject(f, "a_shadowed", fr->shadowed[0]);
+            cJSON_AddBoolToObject(f, "b_shadowed", fr->shadowed[1]);
+            core_json_count(f, "views", fr->views);
+            core_json_count(f, "curved_windows", fr->curved);
+            cJSON_AddItemToArray(frames, f);
         }
-        fprintf(f, "      ]\n    }%s\n", i == n - 1 ? "" : ",");
+        cJSON_AddItemToArray(levels, L);
     }
-    fprintf(f, "  ]\n}\n");
+    return doc;
 }
 
 int main(int argc, char **argv)
@@ -636,16 +653,9 @@ int main(int argc, char **argv)
             core_free(paths);
             return 2;
         }
-    FILE *jf = NULL;
-    if (o.json && !(jf = fopen(o.json, "w"))) {
-        fprintf(stderr, "mirage-bench-shadows --json: cannot write %s: %s\n", o.json, strerror(errno));
-        core_free(paths);
-        return 2;
-    }
     ray_thread_init();
     bench b = { .o = &o, .threads = core_cpu_count() };
     if (rdr_system_create(&(rdr_init){ 0 }, &b.sys)) {
-        if (jf) fclose(jf);
         core_free(paths);
         return 1;
     }
@@ -657,11 +667,11 @@ int main(int argc, char **argv)
         if ((rc = bench_level(&b, paths[n], &lr[n]))) break;
     if (!rc) {
         print_text(&b, lr, n);
-        if (jf) write_json(jf, &b, lr, n);
-    }
-    if (jf && fclose(jf)) {
-        fprintf(stderr, "mirage-bench-shadows --json: cannot write %s\n", o.json);
-        rc = 1;
+        if (o.json) {
+            cJSON *doc = json_doc(&b, lr, n);
+            if (core_json_write(o.json, doc) != CORE_OK) rc = 1;
+            cJSON_Delete(doc);
+        }
     }
     core_free(lr);
     core_free(paths);

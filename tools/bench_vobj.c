@@ -29,6 +29,15 @@
  * requests and rays per second; speed-up against 1 thread. Configurations are
  * interleaved round by round.
  *
+ * Part 3 (--part 3), request latency per camera on one thread: for each
+ * case and each shading (lit with shadows off, lit with shadows on, unlit),
+ * the view's requests are submitted to a one-thread vob_system at once, as
+ * the renderer submits a frame's, and polled for until all have landed;
+ * rounds repeat it. Per request: submit -> result (median, p90, max over
+ * every request of every round); per view: casts, paths, distinct vertices
+ * and bytes of the results. tools/bench_vobj.py puts these beside what
+ * `mirage render` and the reference cost for the same window pixels.
+ *
  * Prints text, --json writes the same numbers. It never fails on time.
  */
 #define _GNU_SOURCE /* RUSAGE_THREAD */
@@ -41,6 +50,7 @@
 #include <unistd.h>
 
 #include "core.h"
+#include "core_json.h"
 #include "core_math.h"
 #include "lvl.h"
 #include "ray.h"
@@ -166,7 +176,7 @@ static void level_free(level *L)
 /* The requests the renderer would submit for this view (rdr_draw.c's tree,
  * rdr_vobj.c's rdr__vo_request), with ids from *next_id. Returns the count;
  * *windows gets the curved-portal windows. */
-static uint32_t view_requests(level *L, const scn_view *v, uint32_t width, uint32_t height, bool lit,
+static uint32_t view_requests(level *L, const scn_view *v, uint32_t width, uint32_t height, bool lit, bool shadows,
                               uint64_t *next_id, vob_request *out, uint32_t max, uint32_t *windows)
 {
     const scn_scene *s = L->s;
@@ -205,6 +215,7 @@ static uint32_t view_requests(level *L, const scn_view *v, uint32_t width, uint3
             .spacing = spacing,
             .depth = depth - (int)parent->level,
             .lit = lit,
+            .shadows = lit && shadows,
             .method = VOB_MIRAGE,
         };
         memcpy(r.viewproj, parent->viewproj, sizeof r.viewproj);
@@ -316,6 +327,7 @@ static double time_packets(const ray_world *w, const ray_log *log, ray_hit *hits
 typedef struct bench_case {
     level *L;
     char camera[64];
+    scn_view view;
     // vob_trace_tile reads viewproj as cglm's mat4 (SSE loads): 16-byte aligned.
     _Alignas(16) vob_request req[MAX_REQ];
     uint32_t nreq, windows;
@@ -401,15 +413,78 @@ static double run_path(thread_run *tr, const path_step *steps, uint32_t nsteps, 
     return (double)(core_time_ns() - t_start) * 1e-9;
 }
 
+/* ---- part 3 ------------------------------------------------------------------------------- */
+typedef struct shading_cfg {
+    const char *name;
+    bool lit, shadows;
+} shading_cfg;
+
+static const shading_cfg k_shadings[] = { { "lit, shadows off", true, false },
+                                          { "lit, shadows on", true, true },
+                                          { "unlit", false, false } };
+
+typedef struct latency_row {
+    const bench_case *bc;
+    const shading_cfg *cfg;
+    uint32_t requests;          /* per round */
+    uint64_t casts, paths, vertices, triangles, bytes, refined, coarsened; /* per round */
+    double med, p90, max, view_ms; /* submit -> result; a whole view's requests, median round */
+} latency_row;
+
+/* The view's requests (already made for this shading) on a one-thread system,
+ * all submitted at once, polled until every one has landed; `rounds` times
+ * after one warm-up. */
+static void run_latency(vob_system *sys, const scn_pose *pose, const vob_request *req, uint32_t nreq, int rounds,
+                        latency_row *row)
+{
+    double *lat = core_calloc((size_t)nreq * (size_t)rounds + 1, sizeof *lat), *view = core_calloc((size_t)rounds, sizeof *view);
+    size_t nl = 0;
+    uint64_t sub_ns[MAX_REQ];
+    row->requests = nreq;
+    for (int r = -1; r < rounds; r++) {
+        uint64_t t0 = core_time_ns();
+        uint32_t sent = 0, got = 0;
+        row->casts = row->paths = row->vertices = row->triangles = row->bytes = row->refined = row->coarsened = 0;
+        while (got < nreq) {
+            while (sent < nreq && vob_system_submit(sys, &req[sent], pose, NULL, 0) == CORE_OK)
+                sub_ns[sent++] = core_time_ns();
+            vob_result *res = vob_system_poll(sys);
+            if (!res) {
+                sleep_us(100);
+                continue;
+            }
+            uint64_t k = res->request - req[0].id;
+            if (r >= 0 && k < sent) lat[nl++] = (double)(core_time_ns() - sub_ns[k]) * 1e-6;
+            row->casts += res->rays;
+            row->paths += res->paths;
+            row->vertices += res->vertex_count;
+            row->triangles += res->index_count / 3;
+            row->bytes += vob_result_bytes(res);
+            row->refined += res->refined_cells;
+            row->coarsened += res->coarsened_cells;
+            vob_result_free(res);
+            got++;
+        }
+        if (r >= 0) view[r] = ms_since(t0);
+    }
+    row->med = quantile(lat, nl, 0.5);
+    row->p90 = quantile(lat, nl, 0.9);
+    row->max = nl ? lat[nl - 1] : 0;
+    row->view_ms = quantile(view, (size_t)rounds, 0.5);
+    core_free(lat);
+    core_free(view);
+}
+
 /* ---- main --------------------------------------------------------------------------------- */
 static const char k_help[] =
-    "usage: mirage-bench-vobj [--case LEVEL:CAMERA]... [--size WxH] [--rounds N] [--shading lit|unlit]\n"
-    "                         [--threads 1,2,4] [--path LEVEL:CAMERA] [--steps N] [--path-rounds N]\n"
-    "                         [--json FILE]\n"
+    "usage: mirage-bench-vobj [--case LEVEL:CAMERA]... [--part 1|2|3]... [--size WxH] [--rounds N]\n"
+    "                         [--shading lit|unlit] [--threads 1,2,4] [--path LEVEL:CAMERA] [--steps N]\n"
+    "                         [--path-rounds N] [--json FILE]\n"
     "Part 1: virtual-object generation (one thread) against raw Embree casting the same rays.\n"
     "Part 2: submit->result latency and throughput of a vob_system per worker-thread count.\n"
-    "Defaults: funhouse:convex,concave,wavy and atrium:sphere,glass_wall; 1280x720; 7 rounds; lit;\n"
-    "threads 1,2,4; the path funhouse:tour in 60 steps, 3 rounds.\n";
+    "Part 3: submit->result latency of each case's requests on one thread, lit with shadows off and on, unlit.\n"
+    "Defaults: parts 1 and 2; funhouse:convex,concave,wavy and atrium:sphere,glass_wall; 1280x720;\n"
+    "7 rounds; lit; threads 1,2,4; the path funhouse:tour in 60 steps, 3 rounds.\n";
 
 static const char *const k_default_cases[] = { "funhouse:convex", "funhouse:concave", "funhouse:wavy",
                                                "atrium:sphere", "atrium:glass_wall" };
@@ -438,18 +513,292 @@ static bool split_case(const char *arg, char *lvl, size_t lsz, char *cam, size_t
     return true;
 }
 
+/* Option opt's "LEVEL:CAMERA": the level (loaded once) and its camera. Returns
+ * 0, 1 (the level failed to load, said) or 2 (a usage error, said). */
+static int resolve_case(level *levels, uint32_t *nlevels, const char *opt, const char *arg, level **L,
+                        const scn_camera **cam, char *cname, size_t csz)
+{
+    char lname[64];
+    if (!split_case(arg, lname, sizeof lname, cname, csz)) {
+        fprintf(stderr, "mirage-bench-vobj %s: \"%s\" is not LEVEL:CAMERA\n", opt, arg);
+        return 2;
+    }
+    if (!(*L = find_level(levels, nlevels, lname))) return 1;
+    if (!(*cam = scn_find_camera((*L)->s, cname))) {
+        fprintf(stderr, "mirage-bench-vobj: %s has no camera \"%s\"\n", (*L)->s->path, cname);
+        return 2;
+    }
+    return 0;
+}
+
+static double ratio(double a, double b) { return b > 0 ? a / b : 0.0; }
+
+/* Part 1's report, printed and into doc["generation"]. */
+static void report_generation(bench_case *cases, uint32_t ncase, int rounds, cJSON *doc)
+{
+    printf("Part 1: one thread. gen = trace every tile + assemble; ray_cast = the same rays replayed one by one;\n"
+           "packets = the same rays in packets of 16. efficiency = ray_cast time / gen time (target >= 60 %%).\n");
+    printf("%-9s %-10s %3s %4s %9s %9s %8s %8s %8s %9s %9s %9s %9s %6s %6s\n", "level", "camera", "win", "req",
+           "casts", "traced_vv", "gen_ms", "cast_ms", "pkt_ms", "Mcast/s", "raw_Mr/s", "Mvv/s", "Mmesh_v/s",
+           "eff", "pkt");
+    cJSON *gen = cJSON_AddObjectToObject(doc, "generation"), *jcases = cJSON_AddArrayToObject(gen, "cases");
+    double sum_gen = 0, sum_raw = 0, sum_pkt = 0, sum_gen_cpu = 0, sum_raw_cpu = 0;
+    uint64_t sum_casts = 0, sum_vv = 0, sum_mesh = 0, sum_grid = 0, sum_engine = 0, sum_mismatch = 0;
+    for (uint32_t c = 0; c < ncase; c++) {
+        bench_case *bc = &cases[c];
+        bc->gen_med = quantile(bc->gen_ms, (size_t)rounds, 0.5);
+        bc->raw_med = quantile(bc->raw_ms, (size_t)rounds, 0.5);
+        bc->pkt_med = quantile(bc->pkt_ms, (size_t)rounds, 0.5);
+        bc->asm_med = quantile(bc->asm_ms, (size_t)rounds, 0.5);
+        bc->user_med = quantile(bc->user_ms, (size_t)rounds, 0.5);
+        bc->sys_med = quantile(bc->sys_ms, (size_t)rounds, 0.5);
+        bc->gen_cpu_med = quantile(bc->gen_cpu, (size_t)rounds, 0.5);
+        bc->raw_cpu_med = quantile(bc->raw_cpu, (size_t)rounds, 0.5);
+        uint64_t casts = bc->log.cast_count + bc->log.occlusion_count;
+        double gen_s = bc->gen_med * 1e-3, raw_s = bc->raw_med * 1e-3, pkt_s = bc->pkt_med * 1e-3;
+        double cast_rate = ratio((double)casts, gen_s), raw_rate = ratio((double)casts, raw_s);
+        double pkt_rate = ratio((double)casts, pkt_s), vv_rate = ratio((double)bc->eye_rays, gen_s);
+        double mesh_rate = ratio((double)bc->tot.vertices, gen_s), grid_rate = ratio((double)bc->tot.grid_rays, gen_s);
+        double eff = ratio(bc->raw_med, bc->gen_med), eff_pkt = ratio(bc->pkt_med, bc->gen_med);
+        printf("%-9s %-10s %3u %4u %9llu %9llu %8.2f %8.2f %8.2f %9.3f %9.3f %9.3f %9.3f %5.1f%% %5.1f%%\n",
+               bc->L->name, bc->camera, bc->windows, bc->nreq, (unsigned long long)casts,
+               (unsigned long long)bc->eye_rays, bc->gen_med, bc->raw_med, bc->pkt_med, cast_rate * 1e-6,
+               raw_rate * 1e-6, vv_rate * 1e-6, mesh_rate * 1e-6, 100 * eff, 100 * eff_pkt);
+        cJSON *j = cJSON_CreateObject();
+        cJSON_AddStringToObject(j, "level", bc->L->name);
+        cJSON_AddStringToObject(j, "camera", bc->camera);
+        core_json_count(j, "windows", bc->windows);
+        core_json_count(j, "requests", bc->nreq);
+        core_json_count(j, "window_pixels", bc->pixels);
+        core_json_count(j, "casts", bc->log.cast_count);
+        core_json_count(j, "occlusion_casts", bc->log.occlusion_count);
+        core_json_count(j, "engine_rays", bc->tot.engine_rays);
+        core_json_count(j, "grid_rays", bc->tot.grid_rays);
+        core_json_count(j, "traced_vertices", bc->eye_rays);
+        core_json_count(j, "mesh_vertices", bc->tot.vertices);
+        core_json_count(j, "cells", bc->tot.cells);
+        core_json_count(j, "torn_cells", bc->tot.torn);
+        core_json_real(j, "gen_ms", bc->gen_med, 3);
+        core_json_real(j, "gen_ms_min", bc->gen_ms[0], 3);
+        core_json_real(j, "gen_ms_max", bc->gen_ms[rounds - 1], 3);
+        core_json_real(j, "ray_cast_ms", bc->raw_med, 3);
+        core_json_real(j, "ray_cast_ms_min", bc->raw_ms[0], 3);
+        core_json_real(j, "ray_cast_ms_max", bc->raw_ms[rounds - 1], 3);
+        core_json_real(j, "packets_ms", bc->pkt_med, 3);
+        core_json_real(j, "gen_casts_per_s", cast_rate, 0);
+        core_json_real(j, "raw_rays_per_s", raw_rate, 0);
+        core_json_real(j, "packet_rays_per_s", pkt_rate, 0);
+        core_json_real(j, "grid_rays_per_s", grid_rate, 0);
+        core_json_real(j, "traced_vertices_per_s", vv_rate, 0);
+        core_json_real(j, "mesh_vertices_per_s", mesh_rate, 0);
+        core_json_real(j, "efficiency", eff, 4);
+        core_json_real(j, "efficiency_vs_packets", eff_pkt, 4);
+        core_json_real(j, "traced_vertices_per_raw_ray", ratio(vv_rate, raw_rate), 4);
+        core_json_count(j, "packet_mismatches", bc->packet_mismatch);
+        core_json_real(j, "assemble_ms", bc->asm_med, 3);
+        core_json_real(j, "gen_cpu_user_ms", bc->user_med, 3);
+        core_json_real(j, "gen_cpu_sys_ms", bc->sys_med, 3);
+        core_json_real(j, "gen_cpu_ms", bc->gen_cpu_med, 3);
+        core_json_real(j, "ray_cast_cpu_ms", bc->raw_cpu_med, 3);
+        core_json_real(j, "efficiency_cpu", ratio(bc->raw_cpu_med, bc->gen_cpu_med), 4);
+        cJSON_AddItemToArray(jcases, j);
+        sum_gen += bc->gen_med;
+        sum_raw += bc->raw_med;
+        sum_pkt += bc->pkt_med;
+        sum_gen_cpu += bc->gen_cpu_med;
+        sum_raw_cpu += bc->raw_cpu_med;
+        sum_casts += casts;
+        sum_vv += bc->eye_rays;
+        sum_mesh += bc->tot.vertices;
+        sum_grid += bc->tot.grid_rays;
+        sum_engine += bc->tot.engine_rays;
+        sum_mismatch += bc->packet_mismatch;
+    }
+    double gs = sum_gen * 1e-3, rs = sum_raw * 1e-3, ps = sum_pkt * 1e-3;
+    double cast_rate = ratio((double)sum_casts, gs), raw_rate = ratio((double)sum_casts, rs);
+    double pkt_rate = ratio((double)sum_casts, ps), vv_rate = ratio((double)sum_vv, gs);
+    double mesh_rate = ratio((double)sum_mesh, gs);
+    printf("%-9s %-10s %3s %4s %9llu %9llu %8.2f %8.2f %8.2f %9.3f %9.3f %9.3f %9.3f %5.1f%% %5.1f%%\n", "all", "",
+           "", "", (unsigned long long)sum_casts, (unsigned long long)sum_vv, sum_gen, sum_raw, sum_pkt,
+           cast_rate * 1e-6, raw_rate * 1e-6, vv_rate * 1e-6, mesh_rate * 1e-6, 100 * ratio(sum_raw, sum_gen),
+           100 * ratio(sum_pkt, sum_gen));
+    printf("All cases: %.3f M virtual vertices/s traced (%.3f M mesh vertices/s) against %.3f M raw Embree "
+           "rays/s on the same rays (%.3f M/s in packets): one traced vertex per %.2f raw rays' time;\n"
+           "generation casts at %.1f %% of raw ray_cast speed (target >= 60 %%), %.1f %% of packets. "
+           "In thread CPU time (other processes' load left out): %.1f %%.\n"
+           "Engine-counted rays %llu of %llu casts; %llu packet hits differ from ray_cast.\n",
+           vv_rate * 1e-6, mesh_rate * 1e-6, raw_rate * 1e-6, pkt_rate * 1e-6, ratio(raw_rate, vv_rate),
+           100 * ratio(sum_raw, sum_gen), 100 * ratio(sum_pkt, sum_gen), 100 * ratio(sum_raw_cpu, sum_gen_cpu),
+           (unsigned long long)sum_engine, (unsigned long long)sum_casts, (unsigned long long)sum_mismatch);
+    cJSON *t = cJSON_AddObjectToObject(gen, "total");
+    core_json_count(t, "casts", sum_casts);
+    core_json_count(t, "engine_rays", sum_engine);
+    core_json_count(t, "grid_rays", sum_grid);
+    core_json_count(t, "traced_vertices", sum_vv);
+    core_json_count(t, "mesh_vertices", sum_mesh);
+    core_json_real(t, "gen_ms", sum_gen, 3);
+    core_json_real(t, "ray_cast_ms", sum_raw, 3);
+    core_json_real(t, "packets_ms", sum_pkt, 3);
+    core_json_real(t, "gen_casts_per_s", cast_rate, 0);
+    core_json_real(t, "raw_rays_per_s", raw_rate, 0);
+    core_json_real(t, "packet_rays_per_s", pkt_rate, 0);
+    core_json_real(t, "traced_vertices_per_s", vv_rate, 0);
+    core_json_real(t, "mesh_vertices_per_s", mesh_rate, 0);
+    core_json_real(t, "efficiency", ratio(sum_raw, sum_gen), 4);
+    core_json_real(t, "efficiency_vs_packets", ratio(sum_pkt, sum_gen), 4);
+    core_json_real(t, "traced_vertices_per_raw_ray", ratio(vv_rate, raw_rate), 4);
+    core_json_real(t, "gen_cpu_ms", sum_gen_cpu, 3);
+    core_json_real(t, "ray_cast_cpu_ms", sum_raw_cpu, 3);
+    core_json_real(t, "efficiency_cpu", ratio(sum_raw_cpu, sum_gen_cpu), 4);
+    core_json_real(t, "target_efficiency", 0.6, 2);
+
+    printf("\nWhere generation time goes (medians; user/sys: CPU time of the generating thread, sys mostly page\n"
+           "faults of fresh buffers; eff_cpu = ray_cast CPU time / gen CPU time):\n");
+    printf("%-9s %-10s %8s %9s %8s %8s %8s %9s %9s %9s %10s\n", "level", "camera", "gen_ms", "assem_ms", "user_ms",
+           "sys_ms", "eff_cpu", "grid_rays", "cells", "torn", "mesh_verts");
+    for (uint32_t c = 0; c < ncase; c++) {
+        const bench_case *bc = &cases[c];
+        printf("%-9s %-10s %8.2f %9.2f %8.1f %8.1f %7.1f%% %9llu %9llu %9llu %10llu\n", bc->L->name, bc->camera,
+               bc->gen_med, bc->asm_med, bc->user_med, bc->sys_med, 100 * ratio(bc->raw_cpu_med, bc->gen_cpu_med),
+               (unsigned long long)bc->tot.grid_rays, (unsigned long long)bc->tot.cells,
+               (unsigned long long)bc->tot.torn, (unsigned long long)bc->tot.vertices);
+    }
+}
+
+/* Part 2's report, printed and into doc["threads"]. */
+static void report_threads(thread_run *runs, uint32_t nthreads, const level *PL, const char *camera, uint32_t steps,
+                           double dur, uint32_t steps_with_windows, uint64_t path_requests, uint64_t path_pixels,
+                           int path_rounds, cJSON *doc)
+{
+    printf("\nPart 2: %s:%s, %u steps over %.1f s of the path (%u with curved windows), %llu requests "
+           "(%.0f window pixels each on average), %d rounds; submit -> result per request; speed-up = 1-thread "
+           "time / N-thread time.\n",
+           PL->name, camera, steps, dur, steps_with_windows, (unsigned long long)path_requests,
+           ratio((double)path_pixels, (double)path_requests), path_rounds);
+    printf("%7s %9s %10s %8s %8s %8s %9s %10s %8s\n", "threads", "requests", "seconds", "med_ms", "p90_ms",
+           "max_ms", "req/s", "Mrays/s", "speedup");
+    cJSON *th = cJSON_AddObjectToObject(doc, "threads");
+    cJSON_AddStringToObject(th, "level", PL->name);
+    cJSON_AddStringToObject(th, "path", camera);
+    core_json_count(th, "steps", steps);
+    core_json_count(th, "rounds", (uint64_t)path_rounds);
+    core_json_count(th, "requests_per_round", path_requests);
+    cJSON *res = cJSON_AddArrayToObject(th, "results");
+    double base_sec = 0, base_med = 0;
+    for (uint32_t t = 0; t < nthreads; t++) {
+        thread_run *tr = &runs[t];
+        tr->lat_med = quantile(tr->lat, tr->lat_count, 0.5);
+        tr->lat_p90 = quantile(tr->lat, tr->lat_count, 0.9);
+        tr->lat_max = tr->lat_count ? tr->lat[tr->lat_count - 1] : 0;
+        tr->sec_med = quantile(tr->seconds, (size_t)path_rounds, 0.5);
+        if (t == 0 || tr->threads == 1) {
+            base_sec = tr->sec_med;
+            base_med = tr->lat_med;
+        }
+    }
+    for (uint32_t t = 0; t < nthreads; t++) {
+        thread_run *tr = &runs[t];
+        double speedup = ratio(base_sec, tr->sec_med), rps = ratio((double)tr->requests, tr->sec_med);
+        double rays = ratio((double)tr->rays, tr->sec_med);
+        printf("%7u %9llu %10.3f %8.2f %8.2f %8.2f %9.1f %10.3f %7.2fx\n", tr->threads,
+               (unsigned long long)tr->requests, tr->sec_med, tr->lat_med, tr->lat_p90, tr->lat_max, rps,
+               rays * 1e-6, speedup);
+        cJSON *j = cJSON_CreateObject();
+        core_json_count(j, "threads", tr->threads);
+        core_json_count(j, "requests", tr->requests);
+        core_json_count(j, "rays", tr->rays);
+        core_json_count(j, "mesh_vertices", tr->vertices);
+        core_json_real(j, "seconds", tr->sec_med, 4);
+        core_json_real(j, "seconds_min", tr->seconds[0], 4);
+        core_json_real(j, "seconds_max", tr->seconds[path_rounds - 1], 4);
+        core_json_real(j, "latency_ms_median", tr->lat_med, 3);
+        core_json_real(j, "latency_ms_p90", tr->lat_p90, 3);
+        core_json_real(j, "latency_ms_max", tr->lat_max, 3);
+        core_json_real(j, "requests_per_s", rps, 2);
+        core_json_real(j, "rays_per_s", rays, 0);
+        core_json_real(j, "speedup", speedup, 4);
+        core_json_real(j, "latency_speedup", ratio(base_med, tr->lat_med), 4);
+        cJSON_AddItemToArray(res, j);
+    }
+}
+
+/* Part 3: every case in every shading on one thread; printed and into doc["latency"]. */
+static void part_latency(bench_case *cases, uint32_t ncase, uint32_t width, uint32_t height, int rounds,
+                         uint64_t *next_id, cJSON *doc)
+{
+    printf("\nPart 3: each view's requests submitted at once to a one-thread vob_system, %d rounds; submit -> "
+           "result per request (median, p90, max), the whole view's (median); the results' casts, paths, "
+           "distinct vertices, triangles and bytes.\n",
+           rounds);
+    printf("%-9s %-10s %-17s %4s %9s %8s %8s %8s %8s %8s %9s %9s %9s %9s\n", "level", "camera", "shading", "req",
+           "casts", "paths", "med_ms", "p90_ms", "max_ms", "view_ms", "vertices", "triangles", "MB", "coarsened");
+    cJSON *arr = cJSON_AddArrayToObject(doc, "latency");
+    vob_system *sys = NULL;
+    const level *sys_level = NULL;
+    for (uint32_t c = 0; c < ncase; c++) {
+        bench_case *bc = &cases[c];
+        if (bc->L != sys_level) {
+            vob_system_destroy(sys);
+            char err[512];
+            if (vob_system_create(bc->L->s, &(vob_system_desc){ .threads = 1 }, &sys, err, sizeof err)) {
+                fprintf(stderr, "%s: %s\n", bc->L->s->path, err);
+                return;
+            }
+            sys_level = bc->L;
+        }
+        for (size_t k = 0; k < CORE_COUNTOF(k_shadings); k++) {
+            const shading_cfg *cfg = &k_shadings[k];
+            _Alignas(16) vob_request req[MAX_REQ];
+            uint32_t windows, n = view_requests(bc->L, &bc->view, width, height, cfg->lit, cfg->shadows, next_id,
+                                                req, MAX_REQ, &windows);
+            latency_row row = { .bc = bc, .cfg = cfg };
+            if (n) run_latency(sys, &bc->L->pose, req, n, rounds, &row);
+            printf("%-9s %-10s %-17s %4u %9llu %8llu %8.1f %8.1f %8.1f %8.1f %9llu %9llu %9.2f %9llu\n", bc->L->name,
+                   bc->camera, cfg->name, n, (unsigned long long)row.casts, (unsigned long long)row.paths, row.med,
+                   row.p90, row.max, row.view_ms, (unsigned long long)row.vertices, (unsigned long long)row.triangles,
+                   (double)row.bytes / 1e6, (unsigned long long)row.coarsened);
+            cJSON *j = cJSON_CreateObject();
+            cJSON_AddStringToObject(j, "level", bc->L->name);
+            cJSON_AddStringToObject(j, "camera", bc->camera);
+            cJSON_AddStringToObject(j, "shading", cfg->lit ? "lit" : "unlit");
+            cJSON_AddBoolToObject(j, "shadows", cfg->shadows);
+            core_json_count(j, "requests", n);
+            core_json_count(j, "casts", row.casts);
+            core_json_count(j, "paths", row.paths);
+            core_json_count(j, "vertices", row.vertices);
+            core_json_count(j, "triangles", row.triangles);
+            core_json_count(j, "bytes", row.bytes);
+            core_json_count(j, "refined_cells", row.refined);
+            core_json_count(j, "coarsened_cells", row.coarsened);
+            core_json_real(j, "latency_ms_median", row.med, 3);
+            core_json_real(j, "latency_ms_p90", row.p90, 3);
+            core_json_real(j, "latency_ms_max", row.max, 3);
+            core_json_real(j, "view_ms", row.view_ms, 3);
+            cJSON_AddItemToArray(arr, j);
+        }
+    }
+    vob_system_destroy(sys);
+}
+
 int main(int argc, char **argv)
 {
     const char *case_args[MAX_CASES], *json = NULL, *path_arg = "funhouse:tour", *threads_arg = "1,2,4";
     uint32_t ncase_args = 0, width = 1280, height = 720, steps = 60;
     int rounds = 7, path_rounds = 3;
-    bool lit = true;
+    bool lit = true, part[4] = { false }, parts_given = false;
     for (int i = 1; i < argc; i++) {
         if (!strcmp(argv[i], "-h") || !strcmp(argv[i], "--help")) {
             fputs(k_help, stdout);
             return 0;
         } else if (!strcmp(argv[i], "--case") && i + 1 < argc) {
             if (ncase_args < MAX_CASES) case_args[ncase_args++] = argv[++i];
+        } else if (!strcmp(argv[i], "--part") && i + 1 < argc) {
+            int p = atoi(argv[++i]);
+            if (p < 1 || p > 3) {
+                fprintf(stderr, "mirage-bench-vobj --part: 1, 2 or 3\n");
+                return 2;
+            }
+            part[p] = parts_given = true;
         } else if (!strcmp(argv[i], "--size") && i + 1 < argc) {
             if (sscanf(argv[++i], "%ux%u", &width, &height) != 2 || !width || !height) {
                 fprintf(stderr, "mirage-bench-vobj --size: \"%s\" is not WIDTHxHEIGHT\n", argv[i]);
@@ -474,6 +823,7 @@ int main(int argc, char **argv)
             return 2;
         }
     }
+    if (!parts_given) part[1] = part[2] = true;
     if (rounds < 1 || rounds > 1000 || path_rounds < 1 || path_rounds > 100 || steps < 1 || steps > 10000) {
         fprintf(stderr, "mirage-bench-vobj: --rounds 1..1000, --path-rounds 1..100, --steps 1..10000\n");
         return 2;
@@ -510,27 +860,20 @@ int main(int argc, char **argv)
     path_step *path = NULL;
     thread_run runs[MAX_THREADS];
     memset(runs, 0, sizeof runs);
+    cJSON *doc = cJSON_CreateObject();
     for (uint32_t i = 0; i < ncase_args; i++) {
-        char lname[64], cname[64];
-        if (!split_case(case_args[i], lname, sizeof lname, cname, sizeof cname)) {
-            fprintf(stderr, "mirage-bench-vobj --case: \"%s\" is not LEVEL:CAMERA\n", case_args[i]);
-            rc = 2;
-            goto done;
-        }
-        level *L = find_level(levels, &nlevels, lname);
-        if (!L) goto done;
-        const scn_camera *cam = scn_find_camera(L->s, cname);
-        if (!cam) {
-            fprintf(stderr, "mirage-bench-vobj: %s has no camera \"%s\"\n", L->s->path, cname);
-            rc = 2;
-            goto done;
-        }
+        char cname[64];
+        level *L;
+        const scn_camera *cam;
+        if ((rc = resolve_case(levels, &nlevels, "--case", case_args[i], &L, &cam, cname, sizeof cname))) goto done;
+        rc = 1;
         bench_case *bc = &cases[ncase++];
         bc->L = L;
         snprintf(bc->camera, sizeof bc->camera, "%s", cname);
         scn_view view;
         scn_camera_view(cam, 0, &view);
-        bc->nreq = view_requests(L, &view, width, height, lit, &next_id, bc->req, MAX_REQ, &bc->windows);
+        bc->view = view;
+        bc->nreq = view_requests(L, &view, width, height, lit, false, &next_id, bc->req, MAX_REQ, &bc->windows);
         bc->gen_ms = core_calloc((size_t)rounds, sizeof(double));
         bc->raw_ms = core_calloc((size_t)rounds, sizeof(double));
         bc->pkt_ms = core_calloc((size_t)rounds, sizeof(double));
@@ -540,273 +883,115 @@ int main(int argc, char **argv)
         bc->gen_cpu = core_calloc((size_t)rounds, sizeof(double));
         bc->raw_cpu = core_calloc((size_t)rounds, sizeof(double));
     }
-
-    // ---- part 1: record each case's rays, then interleave gen / ray_cast / packets ----
-    core_progress prog;
-    core_progress_begin(&prog, "rays", (uint64_t)ncase);
-    for (uint32_t c = 0; c < ncase; c++) {
-        record_case(&cases[c], &hits, &hits_cap);
-        core_progress_step(&prog, c + 1);
-    }
-    core_progress_end(&prog);
-    const int warmup = 1;
-    core_progress_begin(&prog, "part 1", (uint64_t)(rounds + warmup));
-    for (int r = -warmup; r < rounds; r++) {
-        for (uint32_t c = 0; c < ncase; c++) {
-            bench_case *bc = &cases[c];
-            // Rotate the order of the three each round so that none always goes first.
-            for (int k = 0; k < 3; k++) {
-                int which = (k + (r + warmup)) % 3;
-                double ms, cpu = 0;
-                if (which == 0) ms = time_generation(&bc->L->ctx, bc->req, bc->nreq, &bc->tot);
-                else if (which == 1) ms = time_raw(bc->L->rays, &bc->log, &cpu);
-                else ms = time_packets(bc->L->rays, &bc->log, hits);
-                if (r < 0) continue;
-                (which == 0 ? bc->gen_ms : which == 1 ? bc->raw_ms : bc->pkt_ms)[r] = ms;
-                if (which == 0) {
-                    bc->asm_ms[r] = bc->tot.assemble_ms;
-                    bc->user_ms[r] = bc->tot.user_ms;
-                    bc->sys_ms[r] = bc->tot.sys_ms;
-                    bc->gen_cpu[r] = bc->tot.cpu_ms;
-                } else if (which == 1) {
-                    bc->raw_cpu[r] = cpu;
-                }
-            }
-        }
-        core_progress_step(&prog, (uint64_t)(r + warmup + 1));
-    }
-    core_progress_end(&prog);
-
-    // ---- part 2: a moving eye, one vob_system per thread count ----
-    char pl[64], pc[64];
-    if (!split_case(path_arg, pl, sizeof pl, pc, sizeof pc)) {
-        fprintf(stderr, "mirage-bench-vobj --path: \"%s\" is not LEVEL:CAMERA\n", path_arg);
-        rc = 2;
-        goto done;
-    }
-    level *PL = find_level(levels, &nlevels, pl);
-    if (!PL) goto done;
-    const scn_camera *pcam = scn_find_camera(PL->s, pc);
-    if (!pcam) {
-        fprintf(stderr, "mirage-bench-vobj: %s has no camera \"%s\"\n", PL->s->path, pc);
-        rc = 2;
-        goto done;
-    }
-    double dur = scn_camera_duration(pcam);
-    path = core_calloc(steps, sizeof *path);
-    uint64_t path_requests = 0, path_pixels = 0;
-    uint32_t steps_with_windows = 0;
-    for (uint32_t st = 0; st < steps; st++) {
-        scn_view v;
-        scn_camera_view(pcam, steps > 1 ? dur * (double)st / (double)(steps - 1) : 0.0, &v);
-        uint32_t windows;
-        path[st].nreq = view_requests(PL, &v, width, height, lit, &next_id, path[st].req, MAX_REQ, &windows);
-        path_requests += path[st].nreq;
-        steps_with_windows += path[st].nreq > 0;
-        for (uint32_t i = 0; i < path[st].nreq; i++) {
-            const vob_request *q = &path[st].req[i];
-            path_pixels += (uint64_t)(q->x1 - q->x0) * (uint64_t)(q->y1 - q->y0);
-        }
-    }
-    for (uint32_t t = 0; t < nthreads; t++) {
-        char err[512];
-        runs[t].threads = thread_counts[t];
-        if (vob_system_create(PL->s, &(vob_system_desc){ .threads = thread_counts[t] }, &runs[t].sys, err,
-                              sizeof err)) {
-            fprintf(stderr, "%s: %s\n", PL->s->path, err);
-            goto done;
-        }
-        runs[t].lat = core_calloc((size_t)(path_requests ? path_requests : 1) * (size_t)path_rounds, sizeof(double));
-        runs[t].seconds = core_calloc((size_t)path_rounds, sizeof(double));
-    }
-    core_progress_begin(&prog, "part 2", (uint64_t)(path_rounds + 1));
-    for (int r = -1; r < path_rounds; r++) {
-        for (uint32_t k = 0; k < nthreads; k++) {
-            thread_run *tr = &runs[(k + (uint32_t)(r + 1)) % nthreads];
-            size_t keep = tr->lat_count;
-            double sec = run_path(tr, path, steps, &PL->pose);
-            if (r < 0) {
-                tr->lat_count = keep; // warm-up round: not counted
-                continue;
-            }
-            tr->seconds[r] = sec;
-        }
-        core_progress_step(&prog, (uint64_t)(r + 2));
-    }
-    core_progress_end(&prog);
-
-    // ---- report ----
-    FILE *jf = json ? fopen(json, "w") : NULL;
-    if (json && !jf) fprintf(stderr, "mirage-bench-vobj: cannot write %s\n", json);
     printf("Mirage virtual-object benchmark: %ux%u, %s, Mirage placement, %d rounds (median of each), "
            "%ld cores, load average %.2f at the start\n",
            width, height, lit ? "lit" : "unlit", rounds, cores, load[0]);
-    printf("Part 1: one thread. gen = trace every tile + assemble; ray_cast = the same rays replayed one by one;\n"
-           "packets = the same rays in packets of 16. efficiency = ray_cast time / gen time (target >= 60 %%).\n");
-    printf("%-9s %-10s %3s %4s %9s %9s %8s %8s %8s %9s %9s %9s %9s %6s %6s\n", "level", "camera", "win", "req",
-           "casts", "traced_vv", "gen_ms", "cast_ms", "pkt_ms", "Mcast/s", "raw_Mr/s", "Mvv/s", "Mmesh_v/s",
-           "eff", "pkt");
-    if (jf)
-        fprintf(jf,
-                "{\n  \"width\": %u,\n  \"height\": %u,\n  \"shading\": \"%s\",\n  \"rounds\": %d,\n"
-                "  \"cores\": %ld,\n  \"load_average_start\": %.2f,\n  \"generation\": {\n    \"cases\": [\n",
-                width, height, lit ? "lit" : "unlit", rounds, cores, load[0]);
-    double sum_gen = 0, sum_raw = 0, sum_pkt = 0, sum_gen_cpu = 0, sum_raw_cpu = 0;
-    uint64_t sum_casts = 0, sum_vv = 0, sum_mesh = 0, sum_grid = 0, sum_engine = 0, sum_mismatch = 0;
-    for (uint32_t c = 0; c < ncase; c++) {
-        bench_case *bc = &cases[c];
-        bc->gen_med = quantile(bc->gen_ms, (size_t)rounds, 0.5);
-        bc->raw_med = quantile(bc->raw_ms, (size_t)rounds, 0.5);
-        bc->pkt_med = quantile(bc->pkt_ms, (size_t)rounds, 0.5);
-        bc->asm_med = quantile(bc->asm_ms, (size_t)rounds, 0.5);
-        bc->user_med = quantile(bc->user_ms, (size_t)rounds, 0.5);
-        bc->sys_med = quantile(bc->sys_ms, (size_t)rounds, 0.5);
-        bc->gen_cpu_med = quantile(bc->gen_cpu, (size_t)rounds, 0.5);
-        bc->raw_cpu_med = quantile(bc->raw_cpu, (size_t)rounds, 0.5);
-        uint64_t casts = bc->log.cast_count + bc->log.occlusion_count;
-        double gen_s = bc->gen_med * 1e-3, raw_s = bc->raw_med * 1e-3, pkt_s = bc->pkt_med * 1e-3;
-        double cast_rate = gen_s > 0 ? (double)casts / gen_s : 0, raw_rate = raw_s > 0 ? (double)casts / raw_s : 0;
-        double pkt_rate = pkt_s > 0 ? (double)casts / pkt_s : 0;
-        double vv_rate = gen_s > 0 ? (double)bc->eye_rays / gen_s : 0;
-        double mesh_rate = gen_s > 0 ? (double)bc->tot.vertices / gen_s : 0;
-        double grid_rate = gen_s > 0 ? (double)bc->tot.grid_rays / gen_s : 0;
-        double eff = bc->gen_med > 0 ? bc->raw_med / bc->gen_med : 0;
-        double eff_pkt = bc->gen_med > 0 ? bc->pkt_med / bc->gen_med : 0;
-        printf("%-9s %-10s %3u %4u %9llu %9llu %8.2f %8.2f %8.2f %9.3f %9.3f %9.3f %9.3f %5.1f%% %5.1f%%\n",
-               bc->L->name, bc->camera, bc->windows, bc->nreq, (unsigned long long)casts,
-               (unsigned long long)bc->eye_rays, bc->gen_med, bc->raw_med, bc->pkt_med, cast_rate * 1e-6,
-               raw_rate * 1e-6, vv_rate * 1e-6, mesh_rate * 1e-6, 100 * eff, 100 * eff_pkt);
-        if (jf)
-            fprintf(jf,
-                    "      {\"level\": \"%s\", \"camera\": \"%s\", \"windows\": %u, \"requests\": %u, "
-                    "\"window_pixels\": %llu, \"casts\": %llu, \"occlusion_casts\": %llu, \"engine_rays\": %llu, "
-                    "\"grid_rays\": %llu, \"traced_vertices\": %llu, \"mesh_vertices\": %llu, \"cells\": %llu, "
-                    "\"torn_cells\": %llu, \"gen_ms\": %.3f, \"gen_ms_min\": %.3f, \"gen_ms_max\": %.3f, "
-                    "\"ray_cast_ms\": %.3f, \"ray_cast_ms_min\": %.3f, \"ray_cast_ms_max\": %.3f, "
-                    "\"packets_ms\": %.3f, \"gen_casts_per_s\": %.0f, \"raw_rays_per_s\": %.0f, "
-                    "\"packet_rays_per_s\": %.0f, \"grid_rays_per_s\": %.0f, \"traced_vertices_per_s\": %.0f, "
-                    "\"mesh_vertices_per_s\": %.0f, \"efficiency\": %.4f, \"efficiency_vs_packets\": %.4f, "
-                    "\"traced_vertices_per_raw_ray\": %.4f, \"packet_mismatches\": %llu, \"assemble_ms\": %.3f, "
-                    "\"gen_cpu_user_ms\": %.3f, \"gen_cpu_sys_ms\": %.3f, \"gen_cpu_ms\": %.3f, \"ray_cast_cpu_ms\": %.3f, "
-                    "\"efficiency_cpu\": %.4f}%s\n",
-                    bc->L->name, bc->camera, bc->windows, bc->nreq, (unsigned long long)bc->pixels,
-                    (unsigned long long)bc->log.cast_count, (unsigned long long)bc->log.occlusion_count,
-                    (unsigned long long)bc->tot.engine_rays, (unsigned long long)bc->tot.grid_rays,
-                    (unsigned long long)bc->eye_rays, (unsigned long long)bc->tot.vertices,
-                    (unsigned long long)bc->tot.cells, (unsigned long long)bc->tot.torn, bc->gen_med,
-                    bc->gen_ms[0], bc->gen_ms[rounds - 1], bc->raw_med, bc->raw_ms[0], bc->raw_ms[rounds - 1],
-                    bc->pkt_med, cast_rate, raw_rate, pkt_rate, grid_rate, vv_rate, mesh_rate, eff, eff_pkt,
-                    raw_rate > 0 ? vv_rate / raw_rate : 0.0, (unsigned long long)bc->packet_mismatch,
-                    bc->asm_med, bc->user_med, bc->sys_med, bc->gen_cpu_med, bc->raw_cpu_med,
-                    bc->gen_cpu_med > 0 ? bc->raw_cpu_med / bc->gen_cpu_med : 0.0, c + 1 < ncase ? "," : "");
-        sum_gen += bc->gen_med;
-        sum_raw += bc->raw_med;
-        sum_pkt += bc->pkt_med;
-        sum_gen_cpu += bc->gen_cpu_med;
-        sum_raw_cpu += bc->raw_cpu_med;
-        sum_casts += casts;
-        sum_vv += bc->eye_rays;
-        sum_mesh += bc->tot.vertices;
-        sum_grid += bc->tot.grid_rays;
-        sum_engine += bc->tot.engine_rays;
-        sum_mismatch += bc->packet_mismatch;
-    }
-    {
-        double gs = sum_gen * 1e-3, rs = sum_raw * 1e-3, ps = sum_pkt * 1e-3;
-        double cast_rate = gs > 0 ? (double)sum_casts / gs : 0, raw_rate = rs > 0 ? (double)sum_casts / rs : 0;
-        double pkt_rate = ps > 0 ? (double)sum_casts / ps : 0, vv_rate = gs > 0 ? (double)sum_vv / gs : 0;
-        double mesh_rate = gs > 0 ? (double)sum_mesh / gs : 0;
-        printf("%-9s %-10s %3s %4s %9llu %9llu %8.2f %8.2f %8.2f %9.3f %9.3f %9.3f %9.3f %5.1f%% %5.1f%%\n",
-               "all", "", "", "", (unsigned long long)sum_casts, (unsigned long long)sum_vv, sum_gen, sum_raw,
-               sum_pkt, cast_rate * 1e-6, raw_rate * 1e-6, vv_rate * 1e-6, mesh_rate * 1e-6,
-               sum_gen > 0 ? 100 * sum_raw / sum_gen : 0.0, sum_gen > 0 ? 100 * sum_pkt / sum_gen : 0.0);
-        printf("All cases: %.3f M virtual vertices/s traced (%.3f M mesh vertices/s) against %.3f M raw Embree "
-               "rays/s on the same rays (%.3f M/s in packets): one traced vertex per %.2f raw rays' time;\n"
-               "generation casts at %.1f %% of raw ray_cast speed (target >= 60 %%), %.1f %% of packets. "
-               "In thread CPU time (other processes' load left out): %.1f %%.\n"
-               "Engine-counted rays %llu of %llu casts; %llu packet hits differ from ray_cast.\n",
-               vv_rate * 1e-6, mesh_rate * 1e-6, raw_rate * 1e-6, pkt_rate * 1e-6,
-               vv_rate > 0 ? raw_rate / vv_rate : 0.0, sum_gen > 0 ? 100 * sum_raw / sum_gen : 0.0,
-               sum_gen > 0 ? 100 * sum_pkt / sum_gen : 0.0, sum_gen_cpu > 0 ? 100 * sum_raw_cpu / sum_gen_cpu : 0.0,
-               (unsigned long long)sum_engine, (unsigned long long)sum_casts, (unsigned long long)sum_mismatch);
-        if (jf)
-            fprintf(jf,
-                    "    ],\n    \"total\": {\"casts\": %llu, \"engine_rays\": %llu, \"grid_rays\": %llu, "
-                    "\"traced_vertices\": %llu, \"mesh_vertices\": %llu, \"gen_ms\": %.3f, \"ray_cast_ms\": %.3f, "
-                    "\"packets_ms\": %.3f, \"gen_casts_per_s\": %.0f, \"raw_rays_per_s\": %.0f, "
-                    "\"packet_rays_per_s\": %.0f, \"traced_vertices_per_s\": %.0f, \"mesh_vertices_per_s\": %.0f, "
-                    "\"efficiency\": %.4f, \"efficiency_vs_packets\": %.4f, \"traced_vertices_per_raw_ray\": %.4f, "
-                    "\"gen_cpu_ms\": %.3f, \"ray_cast_cpu_ms\": %.3f, \"efficiency_cpu\": %.4f, "
-                    "\"target_efficiency\": 0.6}\n  },\n",
-                    (unsigned long long)sum_casts, (unsigned long long)sum_engine, (unsigned long long)sum_grid,
-                    (unsigned long long)sum_vv, (unsigned long long)sum_mesh, sum_gen, sum_raw, sum_pkt, cast_rate,
-                    raw_rate, pkt_rate, vv_rate, mesh_rate, sum_gen > 0 ? sum_raw / sum_gen : 0.0,
-                    sum_gen > 0 ? sum_pkt / sum_gen : 0.0, raw_rate > 0 ? vv_rate / raw_rate : 0.0, sum_gen_cpu,
-                    sum_raw_cpu, sum_gen_cpu > 0 ? sum_raw_cpu / sum_gen_cpu : 0.0);
-    }
+    core_json_count(doc, "width", width);
+    core_json_count(doc, "height", height);
+    cJSON_AddStringToObject(doc, "shading", lit ? "lit" : "unlit");
+    core_json_count(doc, "rounds", (uint64_t)rounds);
+    core_json_count(doc, "cores", (uint64_t)cores);
+    core_json_real(doc, "load_average_start", load[0], 2);
 
-    printf("\nWhere generation time goes (medians; user/sys: CPU time of the generating thread, sys mostly page\n"
-           "faults of fresh buffers; eff_cpu = ray_cast CPU time / gen CPU time):\n");
-    printf("%-9s %-10s %8s %9s %8s %8s %8s %9s %9s %9s %10s\n", "level", "camera", "gen_ms", "assem_ms", "user_ms",
-           "sys_ms", "eff_cpu", "grid_rays", "cells", "torn", "mesh_verts");
-    for (uint32_t c = 0; c < ncase; c++) {
-        const bench_case *bc = &cases[c];
-        printf("%-9s %-10s %8.2f %9.2f %8.1f %8.1f %7.1f%% %9llu %9llu %9llu %10llu\n", bc->L->name, bc->camera,
-               bc->gen_med, bc->asm_med, bc->user_med, bc->sys_med,
-               bc->gen_cpu_med > 0 ? 100 * bc->raw_cpu_med / bc->gen_cpu_med : 0.0, (unsigned long long)bc->tot.grid_rays,
-               (unsigned long long)bc->tot.cells, (unsigned long long)bc->tot.torn,
-               (unsigned long long)bc->tot.vertices);
-    }
-
-    printf("\nPart 2: %s:%s, %u steps over %.1f s of the path (%u with curved windows), %llu requests "
-           "(%.0f window pixels each on average), %d rounds; submit -> result per request; speed-up = 1-thread "
-           "time / N-thread time.\n",
-           PL->name, pc, steps, dur, steps_with_windows, (unsigned long long)path_requests,
-           path_requests ? (double)path_pixels / (double)path_requests : 0.0, path_rounds);
-    printf("%7s %9s %10s %8s %8s %8s %9s %10s %8s\n", "threads", "requests", "seconds", "med_ms", "p90_ms",
-           "max_ms", "req/s", "Mrays/s", "speedup");
-    if (jf)
-        fprintf(jf,
-                "  \"threads\": {\n    \"level\": \"%s\",\n    \"path\": \"%s\",\n    \"steps\": %u,\n"
-                "    \"rounds\": %d,\n    \"requests_per_round\": %llu,\n    \"results\": [\n",
-                PL->name, pc, steps, path_rounds, (unsigned long long)path_requests);
-    double base_sec = 0, base_med = 0;
-    for (uint32_t t = 0; t < nthreads; t++) {
-        thread_run *tr = &runs[t];
-        tr->lat_med = quantile(tr->lat, tr->lat_count, 0.5);
-        tr->lat_p90 = quantile(tr->lat, tr->lat_count, 0.9);
-        tr->lat_max = tr->lat_count ? tr->lat[tr->lat_count - 1] : 0;
-        tr->sec_med = quantile(tr->seconds, (size_t)path_rounds, 0.5);
-        if (t == 0 || tr->threads == 1) {
-            base_sec = tr->sec_med;
-            base_med = tr->lat_med;
+    core_progress prog;
+    if (part[1]) {
+        // Record each case's rays, then interleave gen / ray_cast / packets.
+        core_progress_begin(&prog, "rays", (uint64_t)ncase);
+        for (uint32_t c = 0; c < ncase; c++) {
+            record_case(&cases[c], &hits, &hits_cap);
+            core_progress_step(&prog, c + 1);
         }
+        core_progress_end(&prog);
+        const int warmup = 1;
+        core_progress_begin(&prog, "part 1", (uint64_t)(rounds + warmup));
+        for (int r = -warmup; r < rounds; r++) {
+            for (uint32_t c = 0; c < ncase; c++) {
+                bench_case *bc = &cases[c];
+                // Rotate the order of the three each round so that none always goes first.
+                for (int k = 0; k < 3; k++) {
+                    int which = (k + (r + warmup)) % 3;
+                    double ms, cpu = 0;
+                    if (which == 0) ms = time_generation(&bc->L->ctx, bc->req, bc->nreq, &bc->tot);
+                    else if (which == 1) ms = time_raw(bc->L->rays, &bc->log, &cpu);
+                    else ms = time_packets(bc->L->rays, &bc->log, hits);
+                    if (r < 0) continue;
+                    (which == 0 ? bc->gen_ms : which == 1 ? bc->raw_ms : bc->pkt_ms)[r] = ms;
+                    if (which == 0) {
+                        bc->asm_ms[r] = bc->tot.assemble_ms;
+                        bc->user_ms[r] = bc->tot.user_ms;
+                        bc->sys_ms[r] = bc->tot.sys_ms;
+                        bc->gen_cpu[r] = bc->tot.cpu_ms;
+                    } else if (which == 1) {
+                        bc->raw_cpu[r] = cpu;
+                    }
+                }
+            }
+            core_progress_step(&prog, (uint64_t)(r + warmup + 1));
+        }
+        core_progress_end(&prog);
+        report_generation(cases, ncase, rounds, doc);
     }
-    for (uint32_t t = 0; t < nthreads; t++) {
-        thread_run *tr = &runs[t];
-        double speedup = tr->sec_med > 0 ? base_sec / tr->sec_med : 0;
-        double rps = tr->sec_med > 0 ? (double)tr->requests / tr->sec_med : 0;
-        double rays = tr->sec_med > 0 ? (double)tr->rays / tr->sec_med : 0;
-        printf("%7u %9llu %10.3f %8.2f %8.2f %8.2f %9.1f %10.3f %7.2fx\n", tr->threads,
-               (unsigned long long)tr->requests, tr->sec_med, tr->lat_med, tr->lat_p90, tr->lat_max, rps,
-               rays * 1e-6, speedup);
-        if (jf)
-            fprintf(jf,
-                    "      {\"threads\": %u, \"requests\": %llu, \"rays\": %llu, \"mesh_vertices\": %llu, "
-                    "\"seconds\": %.4f, \"seconds_min\": %.4f, \"seconds_max\": %.4f, \"latency_ms_median\": %.3f, "
-                    "\"latency_ms_p90\": %.3f, \"latency_ms_max\": %.3f, \"requests_per_s\": %.2f, "
-                    "\"rays_per_s\": %.0f, \"speedup\": %.4f, \"latency_speedup\": %.4f}%s\n",
-                    tr->threads, (unsigned long long)tr->requests, (unsigned long long)tr->rays,
-                    (unsigned long long)tr->vertices, tr->sec_med, tr->seconds[0], tr->seconds[path_rounds - 1],
-                    tr->lat_med, tr->lat_p90, tr->lat_max, rps, rays, speedup,
-                    tr->lat_med > 0 ? base_med / tr->lat_med : 0.0, t + 1 < nthreads ? "," : "");
+
+    if (part[2]) {
+        // A moving eye, one vob_system per thread count.
+        char pc[64];
+        level *PL;
+        const scn_camera *pcam;
+        if ((rc = resolve_case(levels, &nlevels, "--path", path_arg, &PL, &pcam, pc, sizeof pc))) goto done;
+        rc = 1;
+        double dur = scn_camera_duration(pcam);
+        path = core_calloc(steps, sizeof *path);
+        uint64_t path_requests = 0, path_pixels = 0;
+        uint32_t steps_with_windows = 0;
+        for (uint32_t st = 0; st < steps; st++) {
+            scn_view v;
+            scn_camera_view(pcam, steps > 1 ? dur * (double)st / (double)(steps - 1) : 0.0, &v);
+            uint32_t windows;
+            path[st].nreq =
+                view_requests(PL, &v, width, height, lit, false, &next_id, path[st].req, MAX_REQ, &windows);
+            path_requests += path[st].nreq;
+            steps_with_windows += path[st].nreq > 0;
+            for (uint32_t i = 0; i < path[st].nreq; i++) {
+                const vob_request *q = &path[st].req[i];
+                path_pixels += (uint64_t)(q->x1 - q->x0) * (uint64_t)(q->y1 - q->y0);
+            }
+        }
+        for (uint32_t t = 0; t < nthreads; t++) {
+            char err[512];
+            runs[t].threads = thread_counts[t];
+            if (vob_system_create(PL->s, &(vob_system_desc){ .threads = thread_counts[t] }, &runs[t].sys, err,
+                                  sizeof err)) {
+                fprintf(stderr, "%s: %s\n", PL->s->path, err);
+                goto done;
+            }
+            runs[t].lat =
+                core_calloc((size_t)(path_requests ? path_requests : 1) * (size_t)path_rounds, sizeof(double));
+            runs[t].seconds = core_calloc((size_t)path_rounds, sizeof(double));
+        }
+        core_progress_begin(&prog, "part 2", (uint64_t)(path_rounds + 1));
+        for (int r = -1; r < path_rounds; r++) {
+            for (uint32_t k = 0; k < nthreads; k++) {
+                thread_run *tr = &runs[(k + (uint32_t)(r + 1)) % nthreads];
+                size_t keep = tr->lat_count;
+                double sec = run_path(tr, path, steps, &PL->pose);
+                if (r < 0) {
+                    tr->lat_count = keep; // warm-up round: not counted
+                    continue;
+                }
+                tr->seconds[r] = sec;
+            }
+            core_progress_step(&prog, (uint64_t)(r + 2));
+        }
+        core_progress_end(&prog);
+        report_threads(runs, nthreads, PL, pc, steps, dur, steps_with_windows, path_requests, path_pixels,
+                       path_rounds, doc);
     }
-    if (jf) {
-        fprintf(jf, "    ]\n  }\n}\n");
-        fclose(jf);
-    }
+
+    if (part[3]) part_latency(cases, ncase, width, height, rounds, &next_id, doc);
     rc = 0;
+    if (json && core_json_write(json, doc) != CORE_OK) rc = 1;
 done:
+    cJSON_Delete(doc);
     for (uint32_t t = 0; t < nthreads; t++) {
         vob_system_destroy(runs[t].sys);
         core_free(runs[t].lat);

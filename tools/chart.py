@@ -7,9 +7,12 @@ Reads what exists of
   build/accuracy.json   (tests/test_accuracy.py)   -> speed_accuracy.png: per method (mirage, paper),
                          mean FLIP in the curved-mirror and glass windows against rays cast and
                          against regeneration time, one point per camera and shading
-  bench/vobj.json       (mirage-bench-vobj)        -> vobj_efficiency.png: generation against raw
+  bench/vobj.json       (tools/bench_vobj.py)      -> vobj_cost.png: per camera and shading, FLIP
+                         against the --aa 4 truth over the curved/glass window pixels against
+                         casts per window pixel, and bytes per window pixel, before -> after
+  bench/vobj_gen.json   (mirage-bench-vobj)        -> vobj_efficiency.png: generation against raw
                          Embree on the same rays, per camera (target 60 %)
-  bench/vobj.json, bench/regen.json                -> speedup.png: speed-up against worker threads
+  bench/vobj_gen.json, bench/regen.json            -> speedup.png: speed-up against worker threads
                          (regeneration time and latency, and the window's regeneration latency)
   bench/frames.json, bench/frames_unlit.json (mirage-bench-frames) -> frames.png: frame time of
                          each configuration over flat, per camera
@@ -77,6 +80,47 @@ def speed_accuracy(acc):
                        "ylabel": "mean FLIP, curved + glass windows", "xlog": True, "series": series,
                        "hlines": [{"y": acc.get("thresholds", {}).get("curved", 0.05), "label": "curved target"}]})
     return {"title": "Speed against accuracy (%s, every camera, lit and unlit)" % acc.get("size", ""),
+            "panels": panels}
+
+
+def vobj_cost(doc):
+    """Cost against accuracy per camera and shading: one point for this build, one for the baseline."""
+    rows = doc.get("rows", [])
+    if not rows:
+        return None
+    series = []
+    for which, label in (("before", "before (%s)" % (doc.get("baseline") or "baseline")), ("after", "this build")):
+        xs, ys, bx, by = [], [], [], []
+        for r in rows:
+            m = r.get(which)
+            if not m or m.get("casts_per_px") is None:
+                continue
+            f = m.get("flip", {}).get(r.get("kind", "curved"))
+            if f is None:
+                continue
+            xs.append(m["casts_per_px"])
+            ys.append(f)
+            bx.append(m["casts_per_px"])
+            by.append(m["bytes_per_px"])
+        if xs:
+            series.append((label, xs, ys, bx, by))
+    if not series:
+        return None
+    ref = [(r["reference_casts_per_px"], r["reference_flip"].get(r.get("kind", "curved")))
+           for r in rows if r.get("reference_casts_per_px") and r.get("reference_flip")]
+    ref = [(x, y) for x, y in ref if y is not None]
+    panels = [
+        {"kind": "xy", "title": "accuracy against cost", "xlabel": "casts per curved/glass window pixel",
+         "ylabel": "mean FLIP against the --aa 4 truth", "xlog": True,
+         "series": [{"label": l, "x": xs, "y": ys, "line": False} for l, xs, ys, _, _ in series] +
+                   [{"label": "reference tracer, 1 sample per pixel", "x": [x for x, _ in ref],
+                     "y": [y for _, y in ref], "line": False}],
+         "hlines": []},
+        {"kind": "xy", "title": "what a virtual object weighs", "xlabel": "casts per window pixel",
+         "ylabel": "GPU bytes per window pixel", "xlog": True, "ylog": True,
+         "series": [{"label": l, "x": bx, "y": by, "line": False} for l, _, _, bx, by in series], "hlines": []},
+    ]
+    return {"title": "Virtual objects: cost and accuracy per camera and shading (%s)" % doc.get("size", ""),
             "panels": panels}
 
 
@@ -185,6 +229,8 @@ def draw_mpl(fig_spec, path):
                     ax.scatter(s["x"], s["y"], color=COLOURS[i % len(COLOURS)], label=s["label"], s=22)
             if p.get("xlog"):
                 ax.set_xscale("log")
+            if p.get("ylog"):
+                ax.set_yscale("log")
         else:
             n, cats = len(p["series"]), p["categories"]
             w = 0.8 / max(n, 1)
@@ -427,11 +473,12 @@ def main():
 
     def b(name):
         return load(os.path.join(a.bench, name))
-    acc, vobj, regen = load(a.accuracy), b("vobj.json"), b("regen.json")
+    acc, vobj, cost, regen = load(a.accuracy), b("vobj_gen.json"), b("vobj.json"), b("regen.json")
     charts = [
         ("speed_accuracy.png", speed_accuracy(acc) if acc else None, a.accuracy),
-        ("vobj_efficiency.png", vobj_efficiency(vobj) if vobj else None, "vobj.json"),
-        ("speedup.png", speedup(vobj, regen), "vobj.json or regen.json"),
+        ("vobj_cost.png", vobj_cost(cost) if cost else None, "vobj.json"),
+        ("vobj_efficiency.png", vobj_efficiency(vobj) if vobj and vobj.get("generation") else None, "vobj_gen.json"),
+        ("speedup.png", speedup(vobj, regen), "vobj_gen.json or regen.json"),
         ("frames.png", frames(b("frames.json"), b("frames_unlit.json")), "frames.json"),
         ("regen.png", regen_chart(regen) if regen else None, "regen.json"),
     ]

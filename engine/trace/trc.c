@@ -277,8 +277,12 @@ void trc_primary(const scn_view *v, uint32_t width, uint32_t height, float px, f
 /* ---- Whitted radiance ------------------------------------------------------------------------ */
 static void background(const trc_ctx *c, float out[3]) { memcpy(out, c->scene->background, 3 * sizeof(float)); }
 
+static float max3(const float v[3]) { return fmaxf(v[0], fmaxf(v[1], v[2])); }
+
+/* weight: what the caller multiplies the result by; a branch whose weight
+ * would fall below the context's min_weight is left out. */
 static void radiance(const trc_ctx *c, const float org[3], const float dir[3], float tmin, float tnear, int events,
-                     float out[3])
+                     float weight, float out[3])
 {
     trc_surface s;
     float t0 = tmin;
@@ -305,11 +309,12 @@ static void radiance(const trc_ctx *c, const float org[3], const float dir[3], f
         float own[3];
         trc_shade(c, &s, to_viewer, own);
         for (int k = 0; k < 3; k++) out[k] = (1 - m->ks[k]) * own[k];
-        if (events >= c->max_depth) return;
+        float w = weight * max3(m->ks);
+        if (events >= c->max_depth || w < c->min_weight) return;
         trc_bounce b;
         trc_reflect(&s, dir, &b);
         float r[3];
-        radiance(c, b.org, b.dir, 0, 0, events + 1, r);
+        radiance(c, b.org, b.dir, 0, 0, events + 1, w, r);
         for (int k = 0; k < 3; k++) out[k] += m->ks[k] * r[k];
         return;
     }
@@ -318,24 +323,27 @@ static void radiance(const trc_ctx *c, const float org[3], const float dir[3], f
     if (events >= c->max_depth) return;
     trc_bounce t;
     trc_refract(c, &s, dir, &t);
-    float r[3];
-    radiance(c, t.org, t.dir, 0, 0, events + 1, r);
-    if (t.total) {
-        memcpy(out, r, sizeof r);
-        return;
+    float r[3], wt = t.total ? 1.0f : c->lit ? 1.0f - t.fresnel : 1.0f;
+    float w = weight * wt * (t.total ? 1.0f : max3(m->tf));
+    if (w >= c->min_weight) {
+        radiance(c, t.org, t.dir, 0, 0, events + 1, w, r);
+        if (t.total) {
+            memcpy(out, r, sizeof r);
+            return;
+        }
+        for (int k = 0; k < 3; k++) out[k] = wt * m->tf[k] * r[k];
     }
-    float wt = c->lit ? 1.0f - t.fresnel : 1.0f;
-    for (int k = 0; k < 3; k++) out[k] = wt * m->tf[k] * r[k];
-    if (!c->lit) return;
+    if (!c->lit || t.total || weight * t.fresnel < c->min_weight) return;
     trc_bounce b;
     trc_reflect(&s, dir, &b);
-    radiance(c, b.org, b.dir, 0, 0, events + 1, r);
+    radiance(c, b.org, b.dir, 0, 0, events + 1, weight * t.fresnel, r);
     for (int k = 0; k < 3; k++) out[k] += t.fresnel * r[k];
 }
 
-void trc_radiance(const trc_ctx *c, const float org[3], const float dir[3], float tmin, int events, float out[3])
+void trc_radiance(const trc_ctx *c, const float org[3], const float dir[3], float tmin, int events, float weight,
+                  float out[3])
 {
-    radiance(c, org, dir, tmin, 0, events, out);
+    radiance(c, org, dir, tmin, 0, events, weight, out);
 }
 
 /* ---- the reference renderer ---------------------------------------------------------------------- */
@@ -413,7 +421,7 @@ static int render_rows(void *arg)
                     float org[3], dir[3], tnear, col[3];
                     float px = (float)x + ((float)sx + 0.5f) / (float)aa, py = (float)y + ((float)sy + 0.5f) / (float)aa;
                     trc_primary(j->v, d->width, d->height, px, py, org, dir, &tnear);
-                    radiance(j->c, org, dir, 0, tnear, 0, col);
+                    radiance(j->c, org, dir, 0, tnear, 0, 1.0f, col);
                     for (int k = 0; k < 3; k++) sum[k] += col[k];
                 }
             size_t i = (size_t)y * d->width + x;

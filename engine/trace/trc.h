@@ -4,7 +4,7 @@
  *
  * The shading model is the raster's exactly (DESIGN §1, shaders/scene.frag):
  * Blinn-Phong from point lights with intensity / d^2, ambient x Kd, Kd x
- * texel (texels bilinear, repeat, no mipmaps, sampled from the scene's
+ * texel (texels bilinear at the finest level, repeat, sampled from the scene's
  * texture array; sRGB-decoded before filtering when lit, raw when unlit),
  * Ke, two-sided normals facing the viewer; mirrors (1 - Ks) own + Ks
  * reflected; glass (1 - F) Tf refracted + F reflected lit (Schlick), Tf
@@ -34,6 +34,8 @@ typedef struct trc_ctx {
     bool lit;                /* lit or unlit shading */
     bool shadows;            /* lit only: trace shadow rays to each light */
     int max_depth;           /* specular events along a path, 0..SCN_MAX_DEPTH */
+    float min_weight;        /* branches (reflections, refractions) whose weight in the result falls
+                              * below this are left out; 0, the reference's: none */
 } trc_ctx;
 
 /* What a ray hit, in world space at the context's pose. */
@@ -91,8 +93,10 @@ void trc_glass_reflect(const trc_ctx *c, const trc_surface *s, const float dir[3
 void trc_primary(const scn_view *v, uint32_t width, uint32_t height, float px, float py, float org[3],
                  float dir[3], float *tnear);
 
-/* Whitted radiance (linear) of a ray with `events` specular events behind it. */
-void trc_radiance(const trc_ctx *c, const float org[3], const float dir[3], float tmin, int events, float out[3]);
+/* Whitted radiance (linear) of a ray with `events` specular events behind it,
+ * whose result the caller multiplies by `weight` (1 for a pixel's ray). */
+void trc_radiance(const trc_ctx *c, const float org[3], const float dir[3], float tmin, int events, float weight,
+                  float out[3]);
 
 /* ---- the reference renderer --------------------------------------------------------- */
 typedef struct trc_image_desc {

@@ -64,6 +64,7 @@
 #define VOB_MAX_RAYS (1u << 24)    /* casts per request, refinement included, at most (see above) */
 #define VOB_MAX_GRID (1u << 18)    /* grid rays per request, at most (vob_request_check) */
 #define VOB_MAX_SPACING 64         /* pixels between grid rays, at most */
+#define VOB_MIN_WEIGHT (1.0f / 256) /* a Fresnel branch weighing less in the pixel is not traced */
 
 typedef enum vob_method { VOB_MIRAGE, VOB_PAPER } vob_method;
 

@@ -134,7 +134,6 @@ static void mesh_quad(mesh *m, int part, const vob_vertex v[4])
     mesh_tri(m, part, i[0], i[2], i[3]);
 }
 
-
 /* A vertex drawn at virtual position eye + dir * length with hit h's attributes. */
 static void vertex_of(const vob_request *r, const vob_hit *h, const float dir[3], vob_vertex *out)
 {
@@ -308,13 +307,39 @@ static void choose_refined(const vob_request *r, vob_tile *t, const cell_kind ki
         }
 }
 
+/* The tile's rays at one per pixel, traced once each: a ray on the border
+ * of two refined cells serves both, a grid corner is the grid's own. */
+typedef struct fine_grid {
+    uint32_t fw, fh, s;           /* (ni - 1) s + 1 by (nj - 1) s + 1 rays, s pixels per grid cell */
+    vob_hit *hits;
+    uint8_t *traced;
+} fine_grid;
+
+static const vob_hit *fine_at(const vob_ctx *c, const vob_request *r, const float inv[16], vob_tile *t,
+                              fine_grid *f, uint32_t a, uint32_t b)
+{
+    if (a % f->s == 0 && b % f->s == 0) return &t->hits[(b / f->s) * (VOB_TILE + 1) + a / f->s];
+    if (!f->hits) {
+        f->hits = core_malloc((size_t)f->fw * f->fh * sizeof *f->hits);
+        f->traced = core_calloc((size_t)f->fw * f->fh, 1);
+    }
+    size_t k = (size_t)b * f->fw + a;
+    if (!f->traced[k]) {
+        float x = (float)r->x0 + 0.5f + (float)(t->i0 * f->s + a), y = (float)r->y0 + 0.5f + (float)(t->j0 * f->s + b);
+        vob__trace_at(c, r, inv, x, y, &f->hits[k], &t->rays);
+        f->traced[k] = 1;
+        t->paths++;
+    }
+    return &f->hits[k];
+}
+
 void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16], vob_tile *t)
 {
     vob_scene_info si = { .scene = c->scene, .tri_object = c->scene->tri_object };
     uint32_t s = r->spacing ? r->spacing : 1;
     mesh m = { 0 };
-    // A torn cell again at one ray per pixel: (s + 1)^2 rays, its corners reused.
-    vob_hit *sub = s > 1 ? core_malloc((size_t)(s + 1) * (s + 1) * sizeof *sub) : NULL;
+    // Torn cells again at one ray per pixel.
+    fine_grid fg = { .fw = (t->ni - 1) * s + 1, .fh = (t->nj - 1) * s + 1, .s = s };
     const uint32_t w = VOB_TILE + 1;
     cell_kind kinds[VOB_TILE][VOB_TILE];
     bool refined[VOB_TILE][VOB_TILE];
@@ -342,20 +367,12 @@ void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16],
                 emit_cell(r, inv, q, kind, x, y, (float)s, &m, PART_COARSE);
             if (!refine) continue;
             t->refined_cells++;
-            for (uint32_t b = 0; b <= s; b++)
-                for (uint32_t a = 0; a <= s; a++) {
-                    vob_hit *h = &sub[b * (s + 1) + a];
-                    if ((a == 0 || a == s) && (b == 0 || b == s)) {
-                        *h = *q[a == 0 ? (b == 0 ? 0 : 3) : (b == 0 ? 1 : 2)];
-                    } else {
-                        vob__trace_at(c, r, inv, x + (float)a, y + (float)b, h, &t->rays);
-                        t->paths++;
-                    }
-                }
             for (uint32_t b = 0; b < s; b++)
                 for (uint32_t a = 0; a < s; a++) {
-                    const vob_hit *sq[4] = { &sub[b * (s + 1) + a], &sub[b * (s + 1) + a + 1],
-                                             &sub[(b + 1) * (s + 1) + a + 1], &sub[(b + 1) * (s + 1) + a] };
+                    uint32_t fa = i * s + a, fb = j * s + b;
+                    const vob_hit *sq[4] = { fine_at(c, r, inv, t, &fg, fa, fb), fine_at(c, r, inv, t, &fg, fa + 1, fb),
+                                             fine_at(c, r, inv, t, &fg, fa + 1, fb + 1),
+                                             fine_at(c, r, inv, t, &fg, fa, fb + 1) };
                     float fx = x + (float)a, fy = y + (float)b;
                     emit_cell(r, inv, sq, classify(&si, sq), fx, fy, 1.0f, &m, PART_FINE);
                     // The main layer's refined cell lies over its coarse one:
@@ -375,7 +392,8 @@ void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16],
                         emit_skirt(&si, r, inv, sq[3], sq[2], fx, fy + 1, fx + 1, fy + 1, 0, 1, &m);
                 }
         }
-    core_free(sub);
+    core_free(fg.hits);
+    core_free(fg.traced);
     // One index array: the coarse triangles, then the fine ones over them.
     size_t nc = m.icount[PART_COARSE], nf = m.icount[PART_FINE];
     t->indices = core_malloc((nc + nf ? nc + nf : 1) * sizeof *t->indices);
@@ -499,31 +517,36 @@ vob_result *vob_assemble(const vob_ctx *c, const vob_request *r, const vob_tile 
         m.idx[PART_COARSE] = NULL;
         mesh_free(&m);
     } else {
-        // The tiles' vertices one after the other; every coarse piece first,
-        // then the fine ones drawn over them.
-        size_t nv = 0, ni = 0;
-        for (uint32_t t = 0; t < tile_count; t++) {
-            nv += tiles[t].vertex_count;
-            ni += tiles[t].coarse_count + tiles[t].fine_count;
-        }
-        res->vertices = core_malloc((nv ? nv : 1) * sizeof *res->vertices);
-        res->indices = core_malloc((ni ? ni : 1) * sizeof *res->indices);
+        // One mesh of all the tiles' vertices (a ray on the edge between two
+        // tiles is traced by both, bit for bit alike, and stored once);
+        // every coarse piece first, then the fine ones drawn over them.
+        size_t ni = 0, nv = 0;
         uint32_t *base = core_malloc((tile_count ? tile_count : 1) * sizeof *base);
         for (uint32_t t = 0; t < tile_count; t++) {
-            base[t] = res->vertex_count;
-            if (tiles[t].vertex_count)
-                memcpy(res->vertices + res->vertex_count, tiles[t].vertices,
-                       tiles[t].vertex_count * sizeof *res->vertices);
-            res->vertex_count += tiles[t].vertex_count;
+            ni += tiles[t].coarse_count + tiles[t].fine_count;
+            base[t] = (uint32_t)nv;
+            nv += tiles[t].vertex_count;
         }
+        mesh m = { 0 };
+        uint32_t *remap = core_malloc((nv ? nv : 1) * sizeof *remap);
+        for (uint32_t t = 0; t < tile_count; t++)
+            for (uint32_t k = 0; k < tiles[t].vertex_count; k++)
+                remap[base[t] + k] = mesh_vertex(&m, &tiles[t].vertices[k]);
+        res->indices = core_malloc((ni ? ni : 1) * sizeof *res->indices);
         for (int pass = 0; pass < 2; pass++)
             for (uint32_t t = 0; t < tile_count; t++) {
                 const vob_tile *tile = &tiles[t];
                 uint32_t from = pass ? tile->coarse_count : 0;
                 uint32_t n = pass ? tile->fine_count : tile->coarse_count;
-                for (uint32_t k = 0; k < n; k++) res->indices[res->index_count++] = base[t] + tile->indices[from + k];
+                for (uint32_t k = 0; k < n; k++)
+                    res->indices[res->index_count++] = remap[base[t] + tile->indices[from + k]];
             }
         core_free(base);
+        core_free(remap);
+        res->vertices = m.v;
+        res->vertex_count = (uint32_t)m.count;
+        m.v = NULL;
+        mesh_free(&m);
     }
     res->assemble_ms = (double)(core_time_ns() - t0) * 1e-6;
     return res;

@@ -180,13 +180,14 @@ static void trace(const vob_ctx *c, const trc_ctx *tc, const vob_request *r, con
             sig = hash_u32(hash_u32(sig, c->tri_portal[cur.tri]), 2);
         } else {
             trc_refract(tc, &cur, d, &b);
-            if (!b.total && r->lit && !first && events + 1 <= r->depth) {
+            float branch = fmaxf(out->weight[0], fmaxf(out->weight[1], out->weight[2])) * b.fresnel;
+            if (!b.total && r->lit && !first && events + 1 <= r->depth && branch >= tc->min_weight) {
                 // Past the portal itself, glass's Fresnel reflection has no
                 // sheet of its own: it is traced here and carried as colour.
                 trc_bounce rb;
                 trc_reflect(&cur, d, &rb);
                 float rad[3];
-                trc_radiance(tc, rb.org, rb.dir, 0, events + 1, rad);
+                trc_radiance(tc, rb.org, rb.dir, 0, events + 1, branch, rad);
                 for (int k = 0; k < 3; k++) out->add[k] += out->weight[k] * b.fresnel * rad[k];
             }
             if (!b.total) {
@@ -247,7 +248,7 @@ static void viewproj_inverse(const vob_request *r, mat4 inv)
 static trc_ctx trace_ctx(const vob_ctx *c, const vob_request *r)
 {
     return (trc_ctx){ .scene = c->scene, .rays = c->rays, .pose = c->pose, .lit = r->lit, .shadows = r->lit && r->shadows,
-                      .max_depth = r->depth };
+                      .max_depth = r->depth, .min_weight = VOB_MIN_WEIGHT };
 }
 
 void vob_trace_ray(const vob_ctx *c, const vob_request *r, float px, float py, vob_hit *out, uint64_t *rays)

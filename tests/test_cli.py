@@ -151,7 +151,7 @@ STATS_KEYS = ["method", "width", "height", "portals_visible", "portal_pixels", "
               "virtual_vertices", "triangles_drawn", "regen_ms", "draw_ms", "total_ms",
               "portal_pixels_planar", "portal_pixels_curved", "portal_pixels_glass"]
 VOBJ_KEYS = ["vobj_rays", "vobj_paths", "vobj_vertices", "vobj_triangles", "vobj_bytes", "vobj_layers"]
-VOB_VERTEX_BYTES = 84  # engine/vobj/vob.h: struct vob_vertex
+VOB_VERTEX_BYTES = 92  # engine/vobj/vob.h: struct vob_vertex (its size is asserted there)
 
 
 def define(c):

@@ -4,7 +4,10 @@
 Every shipped level's named cameras are rendered lit at 480x270 four ways:
 the raster (lit and shadow polygons from engine/shadow; virtual objects take
 shadow rays at their hits) and the Embree reference (shadow rays), each with
---shadows on and off, on the frames before their rounding to 8 bits. A
+--shadows on and off, on the frames before their rounding to 8 bits, both at
+--aa 2: the same 4 samples per pixel on both sides, textures sampled alike,
+so that the two shadow methods are compared and not two texture filters
+(one sample per pixel, the raster mipmaps and the reference does not). A
 pixel is in shadow where switching shadows on darkens it by more than
 SHADOW_STEP in some channel; the same rule on both sides gives two shadow
 masks, and their edges (pixels whose 4-neighbours differ) are compared:
@@ -41,6 +44,7 @@ SRC = os.environ.get("MIRAGE_SOURCE", os.path.join(os.path.dirname(os.path.abspa
 BIN = os.environ.get("MIRAGE_BIN", os.path.join(SRC, "build", "engine", "app", "mirage"))
 LEVELS = ["gallery", "cornell-sphere", "funhouse", "atrium"]
 SIZE = "480x270"
+AA = "2"
 SHADOW_STEP = 0.01   # sRGB-encoded units: a light blocked moves a pixel more than this,
 SHADOW_SHARE = 0.05  # and more than this share of its unshadowed value
 REACH = 2            # pixels
@@ -104,7 +108,7 @@ def main():
                 for method in ("raster", "raytrace"):
                     for sh in ("on", "off"):
                         path = os.path.join(tmp, "%s_%s.pfm" % (method, sh))
-                        args = [lvl, "--camera", cam, "--size", SIZE, "--shading", "lit", "--shadows", sh,
+                        args = [lvl, "--camera", cam, "--size", SIZE, "--aa", AA, "--shading", "lit", "--shadows", sh,
                                 "-o", os.path.join(tmp, "x.png"), "--float", path]
                         if method == "raytrace":
                             args += ["--method", "raytrace"]

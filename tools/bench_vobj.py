@@ -43,7 +43,7 @@ CASES = ["funhouse:concave", "funhouse:convex", "funhouse:wavy", "funhouse:focus
          "atrium:glass_wall", "atrium:tour"]
 SHADINGS = [("lit", "off"), ("lit", "on"), ("unlit", "off")]
 TARGET = {"curved": 1.0, "glass": 2.5}
-VOB_VERTEX_BYTES = 84  # what an older build's triangle-list vertex weighs (engine/vobj/vob.h)
+VOB_VERTEX_BYTES = 92  # what an older build's triangle-list vertex weighs (engine/vobj/vob.h)
 
 
 def run(cmd):
@@ -84,7 +84,7 @@ def measure_build(binary, common, tmp, name, flip, truth, mask, px):
     if "vobj_paths" in st:
         m.update(paths=st["vobj_paths"], vertices=st["vobj_vertices"], triangles=st["vobj_triangles"],
                  bytes=st["vobj_bytes"], coarsened_cells=st.get("coarsened_cells", 0))
-    else:  # an older build: a triangle list of 84-byte vertices, its length in virtual_vertices
+    else:  # an older build: a triangle list of 92-byte vertices, its length in virtual_vertices
         m.update(paths=None, vertices=st["virtual_vertices"], triangles=st["virtual_vertices"] // 3,
                  bytes=st["virtual_vertices"] * VOB_VERTEX_BYTES)
     for k in ("paths", "vertices", "bytes"):

@@ -158,7 +158,7 @@ typedef struct vob_tile {
 /* Frees a tile's mesh (not the tile). */
 void vob_tile_release(vob_tile *t);
 
-/* A vertex of a virtual object, as the raster draws it (84 bytes). */
+/* A vertex of a virtual object, as the raster draws it (92 bytes). */
 struct vob_vertex {
     float vpos[3];                /* virtual position: eye + dir * length */
     float rpos[3];                /* real position (lighting) */
@@ -170,6 +170,7 @@ struct vob_vertex {
     float add[3];
     uint32_t lights[2];           /* vob_hit.lights, low word first */
 };
+_Static_assert(sizeof(struct vob_vertex) == 92, "vob_vertex: 23 words, no padding (meshes compare them bytewise)");
 
 typedef struct vob_result {
     uint64_t request, window, pose_version;

@@ -486,6 +486,77 @@ T_TEST(lit_output_is_blinn_phong_with_inverse_square_falloff_in_srgb)
     gpu_assert_no_validation_messages();
 }
 
+/* ---- texture filtering ------------------------------------------------------------------- */
+/* The gallery's grazing view at 320x180, unlit: its floor and walls are
+ * textures minified many times. The raster's one sample per pixel, mipmapped
+ * and (where asked) anisotropically filtered, must come closer to each
+ * pixel's integral (the tracer at 8 x 8 samples) than the point sample the
+ * tracer takes at one per pixel, and anisotropy closer than none. */
+static double grazing_psnr(scn_scene *g, const scn_view *v, uint32_t anisotropy, const img *truth)
+{
+    rdr_system *sys = NULL;
+    T_ASSERT_EQ(rdr_system_create(&(rdr_init){ .validation = true, .require_validation = true, .anisotropy = anisotropy },
+                                  &sys),
+                CORE_OK);
+    rdr_world *w = NULL;
+    rdr_offscreen *off = NULL;
+    T_ASSERT_EQ(rdr_world_create(sys, g, &w), CORE_OK);
+    T_ASSERT_EQ(rdr_offscreen_create(sys, 320, 180, 1, &off), CORE_OK);
+    scn_pose pose;
+    scn_pose_init(&pose, g);
+    img got = { 320, 180, core_malloc(320 * 180 * 4) };
+    rdr_stats st;
+    const rdr_settings set = { .method = RDR_METHOD_VOBJ, .shading = RDR_SHADING_UNLIT, .depth = 0 };
+    T_ASSERT_EQ(rdr_offscreen_render(off, w, v, &pose, &set, got.px, &st), CORE_OK);
+    T_ASSERT_EQ(st.anisotropy, (float)anisotropy);
+    double p = img_psnr(&got, truth);
+    uint32_t n = 0;
+    T_ASSERT(rdr_system_validation(sys, &n));
+    T_ASSERT_EQ(n, 0);
+    img_free(&got);
+    scn_pose_deinit(&pose);
+    rdr_offscreen_destroy(off);
+    rdr_world_destroy(w);
+    rdr_system_destroy(sys);
+    return p;
+}
+
+T_TEST(mipmaps_and_anisotropy_bring_a_minified_floor_closer_to_its_integral)
+{
+    gpu_sys();
+    char path[SCN_PATH_MAX], err[1024];
+    scn_scene *g = NULL;
+    T_ASSERT_EQ(lvl_resolve("gallery", path, sizeof path, err, sizeof err), CORE_OK);
+    T_ASSERT_EQ(lvl_load(path, &g, err, sizeof err), CORE_OK);
+    scn_view v;
+    scn_camera_view(scn_find_camera(g, "grazing"), 0, &v);
+    ray_world *rays = NULL;
+    T_ASSERT_EQ(ray_world_create(g, 0, &rays, err, sizeof err), CORE_OK);
+    ray_thread_init();
+    scn_pose pose;
+    scn_pose_init(&pose, g);
+    trc_ctx tc = { .scene = g, .rays = rays, .pose = &pose, .lit = false, .max_depth = 0 };
+    img truth = { 320, 180, core_malloc(320 * 180 * 4) }, point = { 320, 180, core_malloc(320 * 180 * 4) };
+    trc_image_stats ts;
+    T_ASSERT_EQ(trc_render(&tc, &v, &(trc_image_desc){ .width = 320, .height = 180, .aa = 8, .rgba = truth.px }, &ts),
+                CORE_OK);
+    T_ASSERT_EQ(trc_render(&tc, &v, &(trc_image_desc){ .width = 320, .height = 180, .aa = 1, .rgba = point.px }, &ts),
+                CORE_OK);
+    // Depth 0: mirrors show their own share, so only the filtering differs.
+    double p_point = img_psnr(&point, &truth), p_mip = grazing_psnr(g, &v, 1, &truth),
+           p_aniso = grazing_psnr(g, &v, 16, &truth);
+    printf("# grazing, PSNR against 8 x 8 samples: point sample %.2f dB, trilinear %.2f dB, 16x anisotropic %.2f dB\n",
+           p_point, p_mip, p_aniso);
+    T_ASSERT(p_mip > p_point + 1.0);
+    T_ASSERT(p_aniso > p_mip + 0.05); // measured +0.13 dB: the floor at a grazing angle
+    img_free(&truth);
+    img_free(&point);
+    scn_pose_deinit(&pose);
+    ray_world_destroy(rays);
+    scn_destroy(g);
+    gpu_assert_no_validation_messages();
+}
+
 /* ---- golden images: the shipped gallery must not drift ------------------------------ */
 T_TEST(gallery_cameras_match_their_golden_images)
 {

@@ -42,6 +42,8 @@ static const char k_render_help[] =
     "  --float FILE.pfm        the frame before its rounding to 8 bits (PFM, for comparisons)\n"
     "  --threads N             tracing threads (raytrace: default all cores; virtual objects:\n"
     "                          default all but one)\n"
+    "  --anisotropy N          anisotropic texture filtering, 1..16 (default: the device's most,\n"
+    "                          none on a CPU rasteriser such as lavapipe, where it doubles frame time)\n"
     "  --validation            enable the Vulkan validation layer (also MIRAGE_VALIDATION=1)\n"
     "  -h, --help              this text\n";
 
@@ -54,7 +56,7 @@ typedef struct render_opts {
     rdr_settings set;
     bool depth_given, raytrace, shadows;
     const char *mask, *pfm;
-    long aa, frames, threads, spacing;
+    long aa, frames, threads, spacing, anisotropy;
     double fps, time;
     bool validation;
 } render_opts;
@@ -112,6 +114,8 @@ static int parse(int argc, char **argv, render_opts *o)
             NEXT(); o->pfm = v;
         } else if (!strcmp(a, "--threads")) {
             NEXT(); if (!app_parse_int(a, v, 1, 64, &o->threads)) return APP_EXIT_USAGE;
+        } else if (!strcmp(a, "--anisotropy")) {
+            NEXT(); if (!app_parse_int(a, v, 1, 16, &o->anisotropy)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--depth")) {
             NEXT(); if (!app_parse_int(a, v, 0, SCN_MAX_DEPTH, &l)) return APP_EXIT_USAGE;
             o->set.depth = (int)l; o->depth_given = true;
@@ -231,6 +235,7 @@ static bool write_stats(const char *path, const render_opts *o, const rdr_stats 
         core_json_count(j, "coarsened_cells", st->coarsened_cells);
     }
     if (!o->raytrace) {
+        core_json_real(j, "anisotropy", st->anisotropy, 0);
         core_json_real(j, "regen_ms", st->regen_ms, 3);
         core_json_real(j, "record_ms", st->record_ms, 3);
     }
@@ -292,7 +297,8 @@ int app_render_main(int argc, char **argv)
         }
         if (o.mask) mask = core_malloc((size_t)o.width * o.height);
     } else {
-        if (rdr_system_create(&(rdr_init){ .validation = o.validation, .require_validation = o.validation },
+        if (rdr_system_create(&(rdr_init){ .validation = o.validation, .require_validation = o.validation,
+                                           .anisotropy = (uint32_t)o.anisotropy },
                               &sys))
             goto done;
         if (rdr_world_create(sys, s, &world)) goto done;

@@ -42,6 +42,8 @@ static const char k_walk_help[] =
     "                       again on a thread of their own whenever a mover moves\n"
     "  --vobj mirage|paper  placement for curved portals and glass (default mirage)\n"
     "  --threads N          virtual-object worker threads (default: all cores but one)\n"
+    "  --anisotropy N       anisotropic texture filtering, 1..16 (default: the device's most;\n"
+    "                       none on a CPU rasteriser such as lavapipe, where it doubles frame time)\n"
     "  --fov DEG            vertical field of view (default 70)\n"
     "  --camera NAME        start at a level camera instead of the spawn\n"
     "  --frames N           scripted run: N frames at a fixed 1/60 s step, then exit\n"
@@ -73,7 +75,7 @@ typedef struct walk_opts {
     const char *level, *camera, *script, *shot_dir, *stats;
     uint32_t width, height;
     bool fullscreen, vsync, validation, depth_given, shadows;
-    long frames, threads;
+    long frames, threads, anisotropy;
     double fov;
     rdr_settings set;
 } walk_opts;
@@ -128,6 +130,8 @@ static int parse(int argc, char **argv, walk_opts *o)
             }
         } else if (!strcmp(a, "--threads")) {
             NEXT(); if (!app_parse_int(a, v, 1, 64, &o->threads)) return APP_EXIT_USAGE;
+        } else if (!strcmp(a, "--anisotropy")) {
+            NEXT(); if (!app_parse_int(a, v, 1, 16, &o->anisotropy)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--fov")) {
             NEXT(); if (!app_parse_float(a, v, 1, 179, &o->fov)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--camera")) {
@@ -281,7 +285,9 @@ static int no_display(const walk_opts *o, scn_scene *s, const scn_view *view, co
     scn_pose pose;
     scn_pose_init(&pose, s);
     int rc = APP_EXIT_FAIL;
-    if (rdr_system_create(&(rdr_init){ .validation = o->validation, .require_validation = o->validation }, &sys))
+    if (rdr_system_create(&(rdr_init){ .validation = o->validation, .require_validation = o->validation,
+                                       .anisotropy = (uint32_t)o->anisotropy },
+                          &sys))
         goto done;
     if (rdr_world_create(sys, s, &world) || rdr_offscreen_create(sys, o->width, o->height, 1, &off)) goto done;
     if (!(vsys = app_vobj_start(world, s, &(app_vobj_desc){ .threads = (uint32_t)o->threads, .sync = true }))) goto done;
@@ -428,7 +434,7 @@ static bool walk_open(walk *w)
     }
     if (rdr_system_create(&(rdr_init){ .validation = w->o.validation, .require_validation = w->o.validation,
                                        .instance_extensions = exts, .instance_extension_count = next,
-                                       .window = true },
+                                       .window = true, .anisotropy = (uint32_t)w->o.anisotropy },
                           &w->sys))
         return false;
     if (rdr_world_create(w->sys, w->s, &w->world)) return false;
@@ -555,8 +561,9 @@ static void walk_overlay(const walk *w, char lines[OVERLAY_LINES][160], rdr_over
     snprintf(lines[1], 160, "portals %u drawn (%u views), depth %u of %d%s; pixels: planar %u, curved %u, glass %u",
              st->portals_visible, st->portal_nodes, st->depth_reached, set->depth, st->truncated ? ", cut" : "",
              st->portal_pixels_planar, st->portal_pixels_curved, st->portal_pixels_glass);
-    snprintf(lines[2], 160, "%s, %s, %llu triangles", set->method == RDR_METHOD_FLAT ? "flat" : "vobj",
-             set->shading == RDR_SHADING_UNLIT ? "unlit" : "lit", (unsigned long long)st->triangles_drawn);
+    snprintf(lines[2], 160, "%s, %s, %llu triangles, textures trilinear x%.0f anisotropic",
+             set->method == RDR_METHOD_FLAT ? "flat" : "vobj", set->shading == RDR_SHADING_UNLIT ? "unlit" : "lit",
+             (unsigned long long)st->triangles_drawn, (double)st->anisotropy);
     snprintf(lines[3], 160, "at %.2f %.2f %.2f  yaw %.0f", (double)w->player.feet[0], (double)w->player.feet[1],
              (double)w->player.feet[2], (double)w->player.yaw_deg);
     snprintf(lines[4], 160, "virtual objects: %u windows%s, %u hidden, regeneration latency %u frames %.0f ms",

@@ -75,6 +75,7 @@ typedef struct rdr_stats {
     double handoff_ms;         /* time spent handing requests over and taking results (locks) */
     /* world geometry */
     uint32_t world_triangles;  /* in the buffers drawn (shadow pieces when shadowed) */
+    float anisotropy;          /* of the textures' filtering in this frame (1: none; supersampled: 1) */
     bool shadowed;             /* the world carries lit/shadow pieces */
     uint64_t shadow_pose;      /* the pose version they were classified at */
     bool geometry_swapped;     /* new world geometry went in this frame */
@@ -96,6 +97,8 @@ typedef struct rdr_init {
     const char *const *instance_extensions; /* window: from SDL */
     uint32_t instance_extension_count;
     bool window;               /* enable presentation */
+    uint32_t anisotropy;       /* textures' anisotropic filtering, 1..16 (0: the device's most, 16 at the
+                                * most; 1, none, on a CPU rasteriser, where it doubles frame time) */
 } rdr_init;
 
 typedef struct rdr_system rdr_system;
@@ -107,6 +110,8 @@ typedef struct rdr_window rdr_window;
 int rdr_system_create(const rdr_init *init, rdr_system **out);
 void rdr_system_destroy(rdr_system *sys);
 const char *rdr_system_device_name(const rdr_system *sys);
+/* The anisotropy textures are filtered with (1: none), as resolved at create. */
+float rdr_system_anisotropy(const rdr_system *sys);
 /* Whether the validation layer is loaded; *messages gets the count of
  * warnings and errors it reported so far. */
 bool rdr_system_validation(const rdr_system *sys, uint32_t *messages);

@@ -367,6 +367,7 @@ void rdr__record(rdr_world *w, rdr_slot *slot, gpu_frames *frames, VkCommandBuff
     uint64_t t0 = core_time_ns();
     const scn_scene *s = w->scene;
     memset(stats, 0, sizeof *stats);
+    stats->anisotropy = slot->exact_textures ? 1.0f : w->sys->anisotropy;
     rec r = { .w = w, .slot = slot, .cmd = cmd, .t = t, .set = settings, .pose = pose, .stats = stats };
     r.pipes = rdr__pipes(w, t->color_format, settings->shading == RDR_SHADING_UNLIT);
     rdr__geometry_swap(w, frames, stats);

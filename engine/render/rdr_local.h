@@ -39,6 +39,7 @@ typedef struct rdr_draw_pc {
 
 struct rdr_system {
     gpu_device *dev;
+    float anisotropy;      /* the filtered sampler's (1: none), resolved at create */
 };
 
 enum rdr_pipe {

@@ -31,9 +31,18 @@ int rdr_system_create(const rdr_init *init, rdr_system **out)
     if (err) return err;
     rdr_system *sys = core_calloc(1, sizeof *sys);
     sys->dev = dev;
+    // Anisotropic filtering where the device offers it, by default the most
+    // it offers (16 at the most), except on a CPU rasteriser: there
+    // (lavapipe) any anisotropy doubles a textured frame's time.
+    float most = CORE_MIN(dev->max_anisotropy, 16.0f);
+    float want = init->anisotropy ? (float)init->anisotropy
+                 : dev->props.deviceType == VK_PHYSICAL_DEVICE_TYPE_CPU ? 1.0f : most;
+    sys->anisotropy = CORE_MAX(CORE_MIN(want, most), 1.0f);
     *out = sys;
     return CORE_OK;
 }
+
+float rdr_system_anisotropy(const rdr_system *sys) { return sys->anisotropy; }
 
 void rdr_system_destroy(rdr_system *sys)
 {
@@ -321,13 +330,13 @@ int rdr_world_create(rdr_system *sys, const scn_scene *scene, rdr_world **out)
         rdr_world_destroy(w);
         return err;
     }
-    // Two samplers. Filtered (trilinear, anisotropic where the device offers
-    // it): where one sample stands for a whole pixel, as in the walkthrough,
+    // Two samplers. Filtered (trilinear, anisotropic as the system says):
+    // where one sample stands for a whole pixel, as in the walkthrough,
     // textures are prefiltered as a real-time renderer filters them. Exact
     // (bilinear, level 0): supersampled frames (--aa N > 1) estimate each
     // pixel's integral from N x N point samples, the reference tracer's own
     // estimator, so that the two differ only by what the methods do (scn.h).
-    float aniso = CORE_MIN(dev->max_anisotropy, 16.0f);
+    float aniso = sys->anisotropy;
     for (int exact = 0; exact < 2; exact++)
         GPU_CHECK(vkCreateSampler(dev->device,
                                   &(VkSamplerCreateInfo){

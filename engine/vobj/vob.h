@@ -148,11 +148,13 @@ typedef struct vob_tile {
     uint32_t coarsened_cells;     /* torn cells left coarse: refinement would exceed the tile's casts */
     vob_hit hits[VOB_TILE_RAYS];  /* row-major, ni x nj used */
     /* Its piece of the mesh (Mirage's placement), indexed: distinct vertices,
-     * then coarse_count indices of the coarse cells' triangles followed by
-     * fine_count of the refined cells' (drawn over them). malloc'd. */
+     * the first edge_vertices of them on the tile's border (where the next
+     * tile holds the same rays), then coarse_count indices of the coarse
+     * cells' triangles followed by fine_count of the refined cells' (drawn
+     * over them). malloc'd. */
     vob_vertex *vertices;
     uint32_t *indices;
-    uint32_t vertex_count, coarse_count, fine_count;
+    uint32_t vertex_count, edge_vertices, coarse_count, fine_count;
 } vob_tile;
 
 /* Frees a tile's mesh (not the tile). */

@@ -63,6 +63,9 @@ enum { PART_COARSE, PART_FINE };
 typedef struct mesh {
     vob_vertex *v;
     size_t count, cap;
+    uint8_t *edge;                /* per vertex: it lies on the tile's border (NULL: not kept) */
+    size_t edge_cap;
+    float ex0, ex1, ey0, ey1;     /* the tile's border, pixel coordinates */
     uint32_t *slot;               /* open addressing: vertex index + 1, 0 empty */
     size_t slots;                 /* a power of two, at least twice count */
     uint32_t *idx[2];
@@ -72,6 +75,7 @@ typedef struct mesh {
 static void mesh_free(mesh *m)
 {
     core_free(m->v);
+    core_free(m->edge);
     core_free(m->slot);
     core_free(m->idx[0]);
     core_free(m->idx[1]);
@@ -96,6 +100,17 @@ static void mesh_rehash(mesh *m)
         while (m->slot[h]) h = (h + 1) & (m->slots - 1);
         m->slot[h] = (uint32_t)i + 1;
     }
+}
+
+/* Room for n vertices without growing or rehashing. */
+static void mesh_reserve(mesh *m, size_t n)
+{
+    m->v = core_grow(m->v, sizeof *m->v, n ? n : 1, &m->cap);
+    size_t want = 256;
+    while (want < 2 * n) want *= 2;
+    if (want <= m->slots) return;
+    m->slots = want / 2; // mesh_rehash doubles it
+    mesh_rehash(m);
 }
 
 /* The index of vertex v in the mesh (added if new), or NO_VERTEX when it is
@@ -125,11 +140,19 @@ static void mesh_tri(mesh *m, int part, uint32_t a, uint32_t b, uint32_t c)
     m->icount[part] += 3;
 }
 
-/* Two triangles over four vertices, (0 1 2) and (0 2 3). */
-static void mesh_quad(mesh *m, int part, const vob_vertex v[4])
+/* Two triangles over four vertices, (0 1 2) and (0 2 3), at screen
+ * positions (px, py): those on the tile's border are marked, since the next
+ * tile holds the same rays there. */
+static void mesh_quad(mesh *m, int part, const vob_vertex v[4], const float px[4], const float py[4])
 {
     uint32_t i[4];
-    for (int k = 0; k < 4; k++) i[k] = mesh_vertex(m, &v[k]);
+    for (int k = 0; k < 4; k++) {
+        i[k] = mesh_vertex(m, &v[k]);
+        if (i[k] == NO_VERTEX) continue;
+        m->edge = core_grow(m->edge, 1, m->count, &m->edge_cap);
+        if (i[k] + 1 == m->count) m->edge[i[k]] = 0; // new
+        m->edge[i[k]] |= px[k] == m->ex0 || px[k] == m->ex1 || py[k] == m->ey0 || py[k] == m->ey1;
+    }
     mesh_tri(m, part, i[0], i[1], i[2]);
     mesh_tri(m, part, i[0], i[2], i[3]);
 }
@@ -190,12 +213,14 @@ static cell_kind classify(const vob_scene_info *si, const vob_hit *const q[4])
     return CELL_SMOOTH;
 }
 
-/* Two triangles whose vertices are the four rays. */
-static void emit_smooth(const vob_request *r, const vob_hit *const q[4], mesh *m, int part)
+/* Two triangles whose vertices are the four rays (cell corners (x, y), s pixels apart). */
+static void emit_smooth(const vob_request *r, const vob_hit *const q[4], float x, float y, float s, mesh *m,
+                        int part)
 {
     vob_vertex v[4];
+    const float px[4] = { x, x + s, x + s, x }, py[4] = { y, y, y + s, y + s };
     for (int k = 0; k < 4; k++) vertex_of(r, q[k], q[k]->dir, &v[k]);
-    mesh_quad(m, part, v);
+    mesh_quad(m, part, v, px, py);
 }
 
 /* A quad of screen positions (px, py) all showing hit `own`. */
@@ -208,7 +233,7 @@ static void emit_flat(const vob_request *r, const float inv[16], const vob_hit *
         vob__direction(r, inv, px[k], py[k], d);
         vertex_of(r, own, d, &v[k]);
     }
-    mesh_quad(m, part, v);
+    mesh_quad(m, part, v, px, py);
 }
 
 /* Four quadrants, each of one ray: its corner's, or the nearest that met the portal. */
@@ -234,7 +259,7 @@ static void emit_cell(const vob_request *r, const float inv[16], const vob_hit *
                       float y, float s, mesh *m, int part)
 {
     if (kind == CELL_TORN) emit_quadrants(r, inv, q, x, y, s, m, part);
-    else if (kind != CELL_EMPTY) emit_smooth(r, q, m, part);
+    else if (kind != CELL_EMPTY) emit_smooth(r, q, x, y, s, m, part);
 }
 
 #define SKIRT_PX (1.0f / 64.0f)
@@ -262,7 +287,7 @@ static void emit_skirt(const vob_scene_info *si, const vob_request *r, const flo
             vob__direction(r, inv, px[k], py[k], d);
             vertex_of(r, own[k], d, &v[k]);
         }
-        mesh_quad(m, PART_FINE, v);
+        mesh_quad(m, PART_FINE, v, px, py);
         return;
     }
     float mx = (ax + bx) * 0.5f, my = (ay + by) * 0.5f;
@@ -338,6 +363,10 @@ void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16],
     vob_scene_info si = { .scene = c->scene, .tri_object = c->scene->tri_object };
     uint32_t s = r->spacing ? r->spacing : 1;
     mesh m = { 0 };
+    m.ex0 = (float)r->x0 + 0.5f + (float)(t->i0 * s);
+    m.ex1 = m.ex0 + (float)((t->ni - 1) * s);
+    m.ey0 = (float)r->y0 + 0.5f + (float)(t->j0 * s);
+    m.ey1 = m.ey0 + (float)((t->nj - 1) * s);
     // Torn cells again at one ray per pixel.
     fine_grid fg = { .fw = (t->ni - 1) * s + 1, .fh = (t->nj - 1) * s + 1, .s = s };
     const uint32_t w = VOB_TILE + 1;
@@ -394,16 +423,28 @@ void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16],
         }
     core_free(fg.hits);
     core_free(fg.traced);
-    // One index array: the coarse triangles, then the fine ones over them.
+    // The vertices on the tile's border first (assembly looks for them in
+    // the other tiles), then one index array: the coarse triangles, then the
+    // fine ones over them.
+    uint32_t *order = core_malloc((m.count ? m.count : 1) * sizeof *order);
+    t->vertices = core_malloc((m.count ? m.count : 1) * sizeof *t->vertices);
+    t->vertex_count = (uint32_t)m.count;
+    t->edge_vertices = 0;
+    uint32_t next = 0;
+    for (int pass = 0; pass < 2; pass++)
+        for (size_t k = 0; k < m.count; k++)
+            if (m.edge[k] == !pass) {
+                order[k] = next++;
+                t->vertices[order[k]] = m.v[k];
+                t->edge_vertices += !pass;
+            }
     size_t nc = m.icount[PART_COARSE], nf = m.icount[PART_FINE];
     t->indices = core_malloc((nc + nf ? nc + nf : 1) * sizeof *t->indices);
-    if (nc) memcpy(t->indices, m.idx[PART_COARSE], nc * sizeof *t->indices);
-    if (nf) memcpy(t->indices + nc, m.idx[PART_FINE], nf * sizeof *t->indices);
+    for (size_t k = 0; k < nc; k++) t->indices[k] = order[m.idx[PART_COARSE][k]];
+    for (size_t k = 0; k < nf; k++) t->indices[nc + k] = order[m.idx[PART_FINE][k]];
     t->coarse_count = (uint32_t)nc;
     t->fine_count = (uint32_t)nf;
-    t->vertices = m.v;
-    t->vertex_count = (uint32_t)m.count;
-    m.v = NULL;
+    core_free(order);
     mesh_free(&m);
 }
 
@@ -413,7 +454,7 @@ void vob_tile_release(vob_tile *t)
     core_free(t->indices);
     t->vertices = NULL;
     t->indices = NULL;
-    t->vertex_count = t->coarse_count = t->fine_count = 0;
+    t->vertex_count = t->edge_vertices = t->coarse_count = t->fine_count = 0;
 }
 
 typedef struct vertex_claim {
@@ -517,21 +558,33 @@ vob_result *vob_assemble(const vob_ctx *c, const vob_request *r, const vob_tile 
         m.idx[PART_COARSE] = NULL;
         mesh_free(&m);
     } else {
-        // One mesh of all the tiles' vertices (a ray on the edge between two
-        // tiles is traced by both, bit for bit alike, and stored once);
-        // every coarse piece first, then the fine ones drawn over them.
-        size_t ni = 0, nv = 0;
+        // All the tiles' vertices in one array. A ray on the border between
+        // two tiles is traced by both, bit for bit alike: the vertices on a
+        // tile's border are stored once (the rest are its own). Then every
+        // coarse piece, then the fine ones drawn over them.
+        size_t ni = 0, nv = 0, ne = 0;
         uint32_t *base = core_malloc((tile_count ? tile_count : 1) * sizeof *base);
         for (uint32_t t = 0; t < tile_count; t++) {
             ni += tiles[t].coarse_count + tiles[t].fine_count;
             base[t] = (uint32_t)nv;
             nv += tiles[t].vertex_count;
+            ne += tiles[t].edge_vertices;
         }
         mesh m = { 0 };
+        mesh_reserve(&m, ne);
+        m.v = core_grow(m.v, sizeof *m.v, nv ? nv : 1, &m.cap);
         uint32_t *remap = core_malloc((nv ? nv : 1) * sizeof *remap);
-        for (uint32_t t = 0; t < tile_count; t++)
-            for (uint32_t k = 0; k < tiles[t].vertex_count; k++)
-                remap[base[t] + k] = mesh_vertex(&m, &tiles[t].vertices[k]);
+        for (uint32_t t = 0; t < tile_count; t++) {
+            const vob_tile *tile = &tiles[t];
+            for (uint32_t k = 0; k < tile->edge_vertices; k++) remap[base[t] + k] = mesh_vertex(&m, &tile->vertices[k]);
+        }
+        for (uint32_t t = 0; t < tile_count; t++) {
+            const vob_tile *tile = &tiles[t];
+            uint32_t own = tile->vertex_count - tile->edge_vertices;
+            if (own) memcpy(m.v + m.count, tile->vertices + tile->edge_vertices, own * sizeof *m.v);
+            for (uint32_t k = 0; k < own; k++) remap[base[t] + tile->edge_vertices + k] = (uint32_t)(m.count + k);
+            m.count += own;
+        }
         res->indices = core_malloc((ni ? ni : 1) * sizeof *res->indices);
         for (int pass = 0; pass < 2; pass++)
             for (uint32_t t = 0; t < tile_count; t++) {

@@ -188,6 +188,8 @@ def define(c):
         ("--method envmap", ["render", "gallery", "-o", "x.png", "--method", "envmap"],
          ["--method", "envmap", "not in this build yet"]),
         ("--vobj foo", ["render", "gallery", "-o", "x.png", "--vobj", "foo"], ["--vobj", "foo"]),
+        ("--anisotropy 17", ["render", "gallery", "-o", "x.png", "--anisotropy", "17"], ["--anisotropy", "17"]),
+        ("walk --anisotropy 0", ["walk", "gallery", "--anisotropy", "0"], ["--anisotropy", "0"]),
         ("--mask without raytrace", ["render", "gallery", "-o", "x.png", "--mask", "m.png"], ["--mask", "raytrace"]),
         ("--shadows maybe", ["render", "gallery", "-o", "x.png", "--shadows", "maybe"],
          ["--shadows", "maybe", "not on or off"]),
@@ -375,6 +377,12 @@ def define(c):
             check(st["vobj_bytes"] == want, "%s: vobj_bytes %d, its vertices and indices are %d" %
                   (cam, st["vobj_bytes"], want))
             check(st["vobj_layers"] >= (2 if kind == "glass" else 1), "%s: %d layers" % (cam, st["vobj_layers"]))
+        # The texture filter the frame used: as asked, and none for supersampled frames.
+        for args, want in ((["--anisotropy", "4"], 4), (["--anisotropy", "4", "--aa", "2"], 1)):
+            r.ok("render", "gallery", "--camera", "grazing", "--size", "64x36", "-o", "an.png", "--stats", "an.json",
+                 *args)
+            st = stats(c.path("an.json"))
+            check(st.get("anisotropy") == want, "%s: anisotropy %r, expected %d" % (args, st.get("anisotropy"), want))
 
     @c.case("render --method flat: portals_visible 0")
     def _():

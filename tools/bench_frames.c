@@ -33,15 +33,16 @@ static int cmp_double(const void *a, const void *b)
 
 static const char k_help[] =
     "usage: mirage-bench-frames [LEVEL] [--cameras a,b,c] [--size WxH] [--rounds N]\n"
-    "                           [--shading lit|unlit] [--json FILE]\n"
+    "                           [--shading lit|unlit] [--anisotropy N] [--json FILE]\n"
     "Median frame time (submit to fence, no read-back) of flat vs mirrors at depth 0, 1, 3.\n"
-    "Defaults: gallery, cameras corridor,hall,grazing, 1280x720, 15 rounds, lit.\n";
+    "Defaults: gallery, cameras corridor,hall,grazing, 1280x720, 15 rounds, lit, the device's\n"
+    "anisotropy (as mirage walk).\n";
 
 int main(int argc, char **argv)
 {
     const char *level = "gallery", *cams_arg = "corridor,hall,grazing", *json = NULL;
     uint32_t width = 1280, height = 720;
-    int rounds = 15;
+    int rounds = 15, anisotropy = 0;
     rdr_shading shading = RDR_SHADING_LIT;
     for (int i = 1; i < argc; i++) {
         if (!strcmp(argv[i], "-h") || !strcmp(argv[i], "--help")) {
@@ -63,6 +64,12 @@ int main(int argc, char **argv)
         } else if (!strcmp(argv[i], "--shading") && i + 1 < argc) {
             i++;
             shading = !strcmp(argv[i], "unlit") ? RDR_SHADING_UNLIT : RDR_SHADING_LIT;
+        } else if (!strcmp(argv[i], "--anisotropy") && i + 1 < argc) {
+            anisotropy = atoi(argv[++i]);
+            if (anisotropy < 1 || anisotropy > 16) {
+                fprintf(stderr, "mirage-bench-frames --anisotropy: 1..16\n");
+                return 2;
+            }
         } else if (!strcmp(argv[i], "--json") && i + 1 < argc) {
             json = argv[++i];
         } else if (argv[i][0] == '-') {
@@ -102,7 +109,7 @@ int main(int argc, char **argv)
     rdr_system *sys = NULL;
     rdr_world *w = NULL;
     rdr_offscreen *off = NULL;
-    if (rdr_system_create(&(rdr_init){ 0 }, &sys) || rdr_world_create(sys, s, &w) ||
+    if (rdr_system_create(&(rdr_init){ .anisotropy = (uint32_t)anisotropy }, &sys) || rdr_world_create(sys, s, &w) ||
         rdr_offscreen_create(sys, width, height, 1, &off)) {
         rdr_offscreen_destroy(off);
         rdr_world_destroy(w);
@@ -136,8 +143,10 @@ int main(int argc, char **argv)
     }
     core_progress_end(&prog);
 
-    printf("Mirage frame benchmark: %s, %ux%u, %s, %d rounds (median of each), device %s\n", s->name, width,
-           height, shading == RDR_SHADING_LIT ? "lit" : "unlit", rounds, rdr_system_device_name(sys));
+    printf("Mirage frame benchmark: %s, %ux%u, %s, %d rounds (median of each), textures x%.0f anisotropic, "
+           "device %s\n",
+           s->name, width, height, shading == RDR_SHADING_LIT ? "lit" : "unlit", rounds,
+           (double)rdr_system_anisotropy(sys), rdr_system_device_name(sys));
     printf("%-10s %-7s %10s %8s %9s %11s %6s\n", "camera", "config", "median_ms", "fps", "vs_flat",
            "triangles", "views");
     cJSON *doc = cJSON_CreateObject();
@@ -147,6 +156,7 @@ int main(int argc, char **argv)
     cJSON_AddStringToObject(doc, "shading", shading == RDR_SHADING_LIT ? "lit" : "unlit");
     core_json_count(doc, "rounds", (uint64_t)rounds);
     cJSON_AddStringToObject(doc, "device", rdr_system_device_name(sys));
+    core_json_real(doc, "anisotropy", rdr_system_anisotropy(sys), 0);
     cJSON *results = cJSON_AddArrayToObject(doc, "results");
     for (int c = 0; c < ncam; c++) {
         double med[MAX_CFG];

@@ -42,8 +42,8 @@ static const char k_render_help[] =
     "  --float FILE.pfm        the frame before its rounding to 8 bits (PFM, for comparisons)\n"
     "  --threads N             tracing threads (raytrace: default all cores; virtual objects:\n"
     "                          default all but one)\n"
-    "  --anisotropy N          anisotropic texture filtering, 1..16 (default: the device's most,\n"
-    "                          none on a CPU rasteriser such as lavapipe, where it doubles frame time)\n"
+    "  --anisotropy N          anisotropic texture filtering, 1..16 (default: the device's most;\n"
+    "                          1 is cheaper on a CPU rasteriser such as lavapipe)\n"
     "  --validation            enable the Vulkan validation layer (also MIRAGE_VALIDATION=1)\n"
     "  -h, --help              this text\n";
 

@@ -43,7 +43,7 @@ static const char k_walk_help[] =
     "  --vobj mirage|paper  placement for curved portals and glass (default mirage)\n"
     "  --threads N          virtual-object worker threads (default: all cores but one)\n"
     "  --anisotropy N       anisotropic texture filtering, 1..16 (default: the device's most;\n"
-    "                       none on a CPU rasteriser such as lavapipe, where it doubles frame time)\n"
+    "                       1 is cheaper on a CPU rasteriser such as lavapipe)\n"
     "  --fov DEG            vertical field of view (default 70)\n"
     "  --camera NAME        start at a level camera instead of the spawn\n"
     "  --frames N           scripted run: N frames at a fixed 1/60 s step, then exit\n"

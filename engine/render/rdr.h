@@ -97,8 +97,8 @@ typedef struct rdr_init {
     const char *const *instance_extensions; /* window: from SDL */
     uint32_t instance_extension_count;
     bool window;               /* enable presentation */
-    uint32_t anisotropy;       /* textures' anisotropic filtering, 1..16 (0: the device's most, 16 at the
-                                * most; 1, none, on a CPU rasteriser, where it doubles frame time) */
+    uint32_t anisotropy;       /* textures' anisotropic filtering, 1..16 (0: the device's most, 16 at
+                                * the most; 1: none) */
 } rdr_init;
 
 typedef struct rdr_system rdr_system;

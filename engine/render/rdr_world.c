@@ -32,11 +32,10 @@ int rdr_system_create(const rdr_init *init, rdr_system **out)
     rdr_system *sys = core_calloc(1, sizeof *sys);
     sys->dev = dev;
     // Anisotropic filtering where the device offers it, by default the most
-    // it offers (16 at the most), except on a CPU rasteriser: there
-    // (lavapipe) any anisotropy doubles a textured frame's time.
+    // it offers (16 at the most). On lavapipe it doubles a textured frame's
+    // time, but a mirror's minified floor needs it (README, Textures).
     float most = CORE_MIN(dev->max_anisotropy, 16.0f);
-    float want = init->anisotropy ? (float)init->anisotropy
-                 : dev->props.deviceType == VK_PHYSICAL_DEVICE_TYPE_CPU ? 1.0f : most;
+    float want = init->anisotropy ? (float)init->anisotropy : most;
     sys->anisotropy = CORE_MAX(CORE_MIN(want, most), 1.0f);
     *out = sys;
     return CORE_OK;

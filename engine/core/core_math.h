@@ -12,6 +12,7 @@
 #include <cglm/cglm.h>
 #include <math.h>
 #include <stdbool.h>
+#include <stddef.h>
 
 #define CORE_NEAR 0.01f
 #define CORE_FAR 10000.0f
@@ -81,6 +82,14 @@ static inline void core_yaw_pitch_dir(float yaw_deg, float pitch_deg, vec3 out)
 static inline bool core_vec3_finite(const vec3 v)
 {
     return isfinite(v[0]) && isfinite(v[1]) && isfinite(v[2]);
+}
+
+/* Whether all n floats from v are finite. */
+static inline bool core_finite_n(const float *v, size_t n)
+{
+    for (size_t i = 0; i < n; i++)
+        if (!isfinite(v[i])) return false;
+    return true;
 }
 
 #endif

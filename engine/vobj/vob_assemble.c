@@ -47,12 +47,11 @@ uint64_t vob_result_bytes(const vob_result *r)
     return (uint64_t)r->vertex_count * sizeof(vob_vertex) + (uint64_t)r->index_count * sizeof(uint32_t);
 }
 
-static bool finite3(const float *v) { return isfinite(v[0]) && isfinite(v[1]) && isfinite(v[2]); }
-
 static bool vertex_ok(const vob_vertex *v)
 {
-    return finite3(v->vpos) && finite3(v->rpos) && finite3(v->normal) && isfinite(v->uv[0]) &&
-           isfinite(v->uv[1]) && finite3(v->to_viewer) && finite3(v->weight) && finite3(v->add);
+    return core_vec3_finite(v->vpos) && core_vec3_finite(v->rpos) && core_vec3_finite(v->normal) &&
+           core_finite_n(v->uv, 2) && core_vec3_finite(v->to_viewer) && core_vec3_finite(v->weight) &&
+           core_vec3_finite(v->add);
 }
 
 /* An indexed mesh under construction: distinct vertices (found again by

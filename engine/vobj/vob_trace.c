@@ -29,13 +29,6 @@ void vob_grid_size(const vob_request *r, uint32_t *nx, uint32_t *ny)
     *ny = (h + s - 1) / s + 1;
 }
 
-static bool finite_n(const float *v, int n)
-{
-    for (int i = 0; i < n; i++)
-        if (!isfinite(v[i])) return false;
-    return true;
-}
-
 int vob_request_check(const scn_scene *s, const vob_request *r, char *err, size_t err_size)
 {
 #define BAD(...) do { snprintf(err, err_size, __VA_ARGS__); return CORE_EINVAL; } while (0)
@@ -47,7 +40,7 @@ int vob_request_check(const scn_scene *s, const vob_request *r, char *err, size_
             r->y0, r->x1, r->y1, r->width, r->height);
     if (r->portal >= s->portal_count)
         BAD("request %llu: portal %u of %u", (unsigned long long)r->id, r->portal, s->portal_count);
-    if (!finite_n(r->eye, 3) || !finite_n(r->viewproj, 16) || !finite_n(r->clip_plane, 4))
+    if (!core_finite_n(r->eye, 3) || !core_finite_n(r->viewproj, 16) || !core_finite_n(r->clip_plane, 4))
         BAD("request %llu: eye, view-projection or clip plane not finite", (unsigned long long)r->id);
     if (r->spacing < 1 || r->spacing > VOB_MAX_SPACING)
         BAD("request %llu: spacing %u (1..%d)", (unsigned long long)r->id, r->spacing, VOB_MAX_SPACING);
@@ -64,7 +57,7 @@ int vob_request_check(const scn_scene *s, const vob_request *r, char *err, size_
     mat4 vp, inv;
     memcpy(vp, r->viewproj, sizeof vp);
     glm_mat4_inv(vp, inv);
-    if (!finite_n((const float *)inv, 16) || fabsf(glm_mat4_det(vp)) < 1e-30f)
+    if (!core_finite_n((const float *)inv, 16) || fabsf(glm_mat4_det(vp)) < 1e-30f)
         BAD("request %llu: the view-projection has no inverse", (unsigned long long)r->id);
     return CORE_OK;
 #undef BAD

@@ -29,6 +29,8 @@ test_trace = executable('test_trace', 'test_trace.c', dependencies: [trace_dep])
 test('trace', test_trace, protocol: 'tap', suite: 'embree', env: test_env, timeout: 120)
 test_vobj = executable('test_vobj', 'test_vobj.c', dependencies: [vobj_dep, level_dep])
 test('vobj', test_vobj, protocol: 'tap', suite: 'embree', env: test_env, timeout: 120)
+test_optics = executable('test_optics', 'test_optics.c', dependencies: [vobj_dep, level_dep])
+test('optics', test_optics, protocol: 'tap', suite: 'embree', env: test_env, timeout: 120)
 test_shadow = executable('test_shadow', 'test_shadow.c', dependencies: [shadow_dep])
 test('shadow', test_shadow, protocol: 'tap', suite: 'embree', env: test_env, timeout: 120)
 

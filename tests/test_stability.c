@@ -568,7 +568,7 @@ static void check_pose(const pose *p, pose_check *pc)
                 vob_request r = {
                     .id = 1, .window = portal, .scene_hash = s->content_hash, .pose_version = L->pose.version,
                     .portal = portal, .x0 = 0, .y0 = 0, .x1 = CW, .y1 = CH, .width = CW, .height = CH,
-                    .spacing = CSPACING, .depth = s->max_depth, .lit = p->lit,
+                    .spacing = CSPACING, .tolerance = VOB_DEFAULT_TOLERANCE, .depth = s->max_depth, .lit = p->lit,
                     .method = m ? VOB_PAPER : VOB_MIRAGE, .layer = (vob_layer)layer,
                 };
                 memcpy(r.eye, p->v.eye, sizeof r.eye);
@@ -576,23 +576,20 @@ static void check_pose(const pose *p, pose_check *pc)
                 const char *mname = m ? "paper" : "mirage";
                 uint32_t nt = vob_tile_count(&r);
                 vob_tile *tiles = core_malloc((nt ? nt : 1) * sizeof *tiles);
-                uint32_t cells = 0, torn = 0, coarse = 0;
+                uint32_t dropped = 0;
                 for (uint32_t t = 0; t < nt; t++) {
                     vob_trace_tile(&L->vc, &r, t, &tiles[t]);
+                    vob_mesh_tile(&L->vc, &r, &tiles[t]);
                     for (uint32_t k = 0; k < tiles[t].nj; k++)
                         for (uint32_t i = 0; i < tiles[t].ni; i++)
                             check_hit(&tiles[t].hits[k * (VOB_TILE + 1) + i], pname, layer, pc);
-                    cells += tiles[t].cells;
-                    torn += tiles[t].torn_cells;
-                    coarse += tiles[t].coarse_count;
+                    dropped += tiles[t].dropped;
                 }
-                // Mirage's placement: a smooth cell is 2 triangles, a torn one 4
-                // quadrants of 2; a triangle with a non-finite vertex would be
-                // dropped (a hole), so the counts must come out exact.
-                if (!m && layer == VOB_LAYER_MAIN && coarse != 6 * (cells - torn) + 24 * torn) {
+                // A triangle with a non-finite vertex is dropped (a hole).
+                if (dropped) {
                     pc->dropped++;
-                    bad(pc, "%s %s layer %d: %u coarse vertices for %u cells (%u torn): triangles dropped", pname,
-                        mname, layer, coarse, cells, torn);
+                    bad(pc, "%s %s layer %d: %u triangles dropped for non-finite vertices", pname, mname, layer,
+                        dropped);
                 }
                 vob_result *res = vob_assemble(&L->vc, &r, tiles, nt);
                 check_vertices(res, p->v.eye, s->material_count, pname, mname, layer, pc);

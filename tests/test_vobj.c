@@ -11,6 +11,7 @@
 #include "ray.h"
 #include "t.h"
 #include "vob.h"
+#include "shd.h"
 
 static struct {
     scn_scene *s;
@@ -53,7 +54,8 @@ static vob_request concave_request(uint32_t w, uint32_t h, uint32_t spacing)
     glm_mat4_mul(proj, view, vp);
     vob_request r = { .id = 1, .window = 1, .scene_hash = g.s->content_hash, .portal = g.concave,
                       .x0 = 0, .y0 = 0, .x1 = (int32_t)w, .y1 = (int32_t)h, .width = w, .height = h,
-                      .spacing = spacing, .depth = g.s->max_depth, .method = VOB_MIRAGE };
+                      .spacing = spacing, .tolerance = VOB_DEFAULT_TOLERANCE, .depth = g.s->max_depth,
+                      .method = VOB_MIRAGE };
     memcpy(r.eye, g.view.eye, sizeof r.eye);
     memcpy(r.viewproj, vp, sizeof r.viewproj);
     return r;
@@ -64,7 +66,10 @@ static vob_result *generate(const vob_request *r)
 {
     uint32_t n = vob_tile_count(r);
     vob_tile *tiles = core_malloc((n ? n : 1) * sizeof *tiles);
-    for (uint32_t t = 0; t < n; t++) vob_trace_tile(&g.vc, r, t, &tiles[t]);
+    for (uint32_t t = 0; t < n; t++) {
+        vob_trace_tile(&g.vc, r, t, &tiles[t]);
+        vob_mesh_tile(&g.vc, r, &tiles[t]);
+    }
     vob_result *res = vob_assemble(&g.vc, r, tiles, n);
     for (uint32_t t = 0; t < n; t++) vob_tile_release(&tiles[t]);
     core_free(tiles);
@@ -163,21 +168,23 @@ T_TEST(a_tight_cast_budget_coarsens_the_request_instead_of_growing_it)
     r.max_rays = 1; // no refinement at all: the grid's own casts
     vob_result *grid = generate(&r);
     T_ASSERT_EQ(grid->refined_cells, 0);
-    T_ASSERT_EQ(grid->coarsened_cells, grid->torn_cells);
+    // Every cell that asks for refinement (the torn ones, and those whose
+    // error asks) is refined without a budget, coarsened with none.
+    T_ASSERT_EQ(free_run->coarsened_cells, 0);
+    T_ASSERT_EQ(grid->coarsened_cells, free_run->refined_cells);
+    T_ASSERT(free_run->refined_cells >= free_run->torn_cells);
     T_ASSERT(free_run->rays > grid->rays * 5 / 4); // refinement matters here
     uint64_t budget = grid->rays + (free_run->rays - grid->rays) / 2;
     r.max_rays = (uint32_t)budget;
     vob_result *tight = generate(&r);
-    printf("# casts: %llu free (%u of %u torn cells refined), %llu grid only, %llu with a budget of %llu "
+    printf("# casts: %llu free (%u cells refined, %u torn), %llu grid only, %llu with a budget of %llu "
            "(%u refined, %u coarsened)\n",
            (unsigned long long)free_run->rays, free_run->refined_cells, free_run->torn_cells,
            (unsigned long long)grid->rays, (unsigned long long)tight->rays, (unsigned long long)budget,
            tight->refined_cells, tight->coarsened_cells);
-    T_ASSERT_EQ(free_run->coarsened_cells, 0);
-    T_ASSERT_EQ(free_run->refined_cells, free_run->torn_cells);
     T_ASSERT(tight->coarsened_cells > 0);
     T_ASSERT(tight->refined_cells > 0);
-    T_ASSERT_EQ(tight->refined_cells + tight->coarsened_cells, tight->torn_cells);
+    T_ASSERT_EQ(tight->refined_cells + tight->coarsened_cells, free_run->refined_cells);
     // Estimated at the grid paths' mean cost: within a tenth of the budget.
     T_ASSERT(tight->rays <= budget + budget / 10);
     T_ASSERT(tight->rays > grid->rays);
@@ -216,6 +223,260 @@ T_TEST(a_result_that_finds_the_result_queue_full_is_reported_lost)
     vob_result_free(res);
     T_ASSERT(vob_system_poll(v) == NULL);
     vob_system_destroy(v);
+}
+
+/* Traces a request's tiles on this thread and meshes them. */
+static vob_tile *trace_all(const vob_ctx *c, const vob_request *r, uint32_t *count)
+{
+    uint32_t n = vob_tile_count(r);
+    vob_tile *tiles = core_malloc((n ? n : 1) * sizeof *tiles);
+    for (uint32_t t = 0; t < n; t++) {
+        vob_trace_tile(c, r, t, &tiles[t]);
+        vob_mesh_tile(c, r, &tiles[t]);
+    }
+    *count = n;
+    return tiles;
+}
+
+static void release_all(vob_tile *tiles, uint32_t n)
+{
+    for (uint32_t t = 0; t < n; t++) vob_tile_release(&tiles[t]);
+    core_free(tiles);
+}
+
+static uint64_t fnv64(const uint8_t *p, size_t n)
+{
+    uint64_t h = 1469598103934665603ull;
+    for (size_t i = 0; i < n; i++) h = (h ^ p[i]) * 1099511628211ull;
+    return h;
+}
+
+/* The blob's trailing checksum, made right again after a deliberate edit. */
+static void reseal(uint8_t *b, size_t len)
+{
+    uint64_t h = fnv64(b, len - 8);
+    for (int i = 0; i < 8; i++) b[len - 8 + i] = (uint8_t)(h >> (8 * i));
+}
+
+T_TEST(a_tile_blob_round_trips_bit_for_bit_and_meshes_the_same)
+{
+    vob_request r = concave_request(320, 180, 2);
+    uint32_t n;
+    vob_tile *tiles = trace_all(&g.vc, &r, &n);
+    uint32_t with_fine = 0;
+    size_t bytes = 0;
+    for (uint32_t t = 0; t < n; t++) {
+        const vob_tile *a = &tiles[t];
+        size_t len = vob_tile_blob_size(a);
+        uint8_t *buf = core_malloc(len);
+        T_ASSERT_EQ(vob_tile_write(a, buf), len);
+        bytes += len;
+        vob_tile b;
+        char err[256] = "";
+        T_ASSERT_EQ(vob_tile_read(g.s, &r, t, buf, len, &b, err, sizeof err), CORE_OK);
+        // The hits, bit for bit, and the counts.
+        T_ASSERT(!memcmp(a->hits, b.hits, sizeof a->hits));
+        T_ASSERT_EQ(b.fine_count, a->fine_count);
+        for (uint32_t k = 0; k < a->fine_count; k++) {
+            T_ASSERT(a->fine[k].a == b.fine[k].a && a->fine[k].b == b.fine[k].b);
+            T_ASSERT(!memcmp(&a->fine[k].hit, &b.fine[k].hit, sizeof a->fine[k].hit));
+        }
+        T_ASSERT_EQ(b.rays, a->rays);
+        T_ASSERT_EQ(b.refined, a->refined);
+        T_ASSERT_EQ(b.paths, a->paths);
+        with_fine += a->fine_count > 0;
+        // Meshing the received hits gives the same piece.
+        vob_mesh_tile(&g.vc, &r, &b);
+        T_ASSERT_EQ(b.vertex_count, a->vertex_count);
+        T_ASSERT_EQ(b.index_count, a->index_count);
+        T_ASSERT_EQ(b.edge_vertices, a->edge_vertices);
+        T_ASSERT(!memcmp(a->vertices, b.vertices, a->vertex_count * sizeof *a->vertices));
+        T_ASSERT(!memcmp(a->indices, b.indices, a->index_count * sizeof *a->indices));
+        vob_tile_release(&b);
+        core_free(buf);
+    }
+    printf("# %u tiles, %u with refinement rays, %zu blob bytes\n", n, with_fine, bytes);
+    T_ASSERT(with_fine > 0); // the refinement part of the format is exercised
+    release_all(tiles, n);
+}
+
+T_TEST(a_truncated_corrupted_or_foreign_tile_blob_is_refused)
+{
+    vob_request r = concave_request(320, 180, 2);
+    uint32_t n;
+    vob_tile *tiles = trace_all(&g.vc, &r, &n);
+    uint32_t t = 0;
+    while (t < n && !tiles[t].fine_count) t++; // one with refinement rays
+    T_ASSERT(t < n);
+    size_t len = vob_tile_blob_size(&tiles[t]);
+    uint8_t *good = core_malloc(len), *b = core_malloc(len);
+    vob_tile_write(&tiles[t], good);
+    vob_tile out;
+    char err[256];
+    // Every truncation.
+    for (size_t cut = 0; cut < len; cut += 1 + cut / 16) {
+        T_ASSERT_EQ(vob_tile_read(g.s, &r, t, good, cut, &out, err, sizeof err), CORE_EINVAL);
+        T_ASSERT(out.fine == NULL && out.vertices == NULL); // nothing kept
+    }
+    printf("# truncated: %s\n", err);
+    // Every single flipped byte.
+    uint32_t refused = 0;
+    for (size_t k = 0; k < len; k++) {
+        memcpy(b, good, len);
+        b[k] ^= 0x5a;
+        refused += vob_tile_read(g.s, &r, t, b, len, &out, err, sizeof err) == CORE_EINVAL;
+    }
+    T_ASSERT_EQ(refused, len);
+    printf("# corrupted: %s\n", err);
+    // Another request's, or another tile's.
+    vob_request other = r;
+    other.id = 99;
+    T_ASSERT_EQ(vob_tile_read(g.s, &other, t, good, len, &out, err, sizeof err), CORE_EINVAL);
+    T_ASSERT_STR_CONTAINS(err, "request");
+    T_ASSERT_EQ(vob_tile_read(g.s, &r, t + 1, good, len, &out, err, sizeof err), CORE_EINVAL);
+    // Sealed anew (a hostile sender computes the checksum too): a receiver
+    // triangle outside the scene, a refinement ray out of place.
+    memcpy(b, good, len);
+    size_t first_hit = len - 8 - (size_t)tiles[t].fine_count * (4 + 116) - (size_t)tiles[t].ni * tiles[t].nj * 116;
+    uint32_t bad_tri = g.s->tri_count + 5;
+    bool surface = b[first_hit] == VOB_SURFACE;
+    for (size_t k = first_hit; !surface && k + 116 <= len; k += 116) {
+        first_hit = k;
+        surface = b[k] == VOB_SURFACE;
+    }
+    T_ASSERT(surface);
+    memcpy(b + first_hit + 4, &bad_tri, 4);
+    reseal(b, len);
+    T_ASSERT_EQ(vob_tile_read(g.s, &r, t, b, len, &out, err, sizeof err), CORE_EINVAL);
+    printf("# hostile receiver: %s\n", err);
+    memcpy(b, good, len);
+    size_t fine0 = len - 8 - (size_t)tiles[t].fine_count * (4 + 116);
+    b[fine0] = 0, b[fine0 + 1] = 0, b[fine0 + 2] = 0, b[fine0 + 3] = 0; // a lattice position
+    reseal(b, len);
+    T_ASSERT_EQ(vob_tile_read(g.s, &r, t, b, len, &out, err, sizeof err), CORE_EINVAL);
+    printf("# hostile refinement: %s\n", err);
+    core_free(good);
+    core_free(b);
+    release_all(tiles, n);
+}
+
+/* Every receiver object whose image covers a 2 x 2 block of pixels (traced
+ * at every pixel) holds a lattice ray of the virtual object: nothing that
+ * size falls between rays unnoticed. */
+T_TEST(no_receiver_two_pixels_wide_falls_between_the_lattice_rays)
+{
+    vob_request r = concave_request(320, 180, 2);
+    uint32_t w = r.width, h = r.height;
+    uint32_t *obj = core_malloc((size_t)w * h * sizeof *obj);
+    for (uint32_t y = 0; y < h; y++)
+        for (uint32_t x = 0; x < w; x++) {
+            vob_hit hit;
+            vob_trace_ray(&g.vc, &r, (float)x + 0.5f, (float)y + 0.5f, &hit, NULL);
+            obj[y * w + x] = hit.status == VOB_SURFACE ? g.s->tri_object[hit.tri] : UINT32_MAX;
+        }
+    uint8_t *big = core_calloc(g.s->object_count, 1), *seen = core_calloc(g.s->object_count, 1);
+    for (uint32_t y = 0; y + 1 < h; y++)
+        for (uint32_t x = 0; x + 1 < w; x++) {
+            uint32_t o = obj[y * w + x];
+            if (o != UINT32_MAX && obj[y * w + x + 1] == o && obj[(y + 1) * w + x] == o && obj[(y + 1) * w + x + 1] == o)
+                big[o] = 1;
+        }
+    uint32_t n;
+    vob_tile *tiles = trace_all(&g.vc, &r, &n);
+    for (uint32_t t = 0; t < n; t++)
+        for (uint32_t k = 0; k < VOB_TILE_RAYS; k++) {
+            const vob_hit *hh = &tiles[t].hits[k];
+            if (k % (VOB_TILE + 1) < tiles[t].ni && k / (VOB_TILE + 1) < tiles[t].nj && hh->status == VOB_SURFACE)
+                seen[g.s->tri_object[hh->tri]] = 1;
+        }
+    uint32_t objects = 0, small = 0;
+    for (uint32_t o = 0; o < g.s->object_count; o++) {
+        objects += big[o];
+        if (big[o] && !seen[o]) T_FAIL("object %s covers 2x2 pixels but no lattice ray", g.s->objects[o].name);
+    }
+    // The check has teeth: at spacing 8 some object seen at every pixel is missed.
+    r.spacing = 8;
+    release_all(tiles, n);
+    tiles = trace_all(&g.vc, &r, &n);
+    memset(seen, 0, g.s->object_count);
+    for (uint32_t t = 0; t < n; t++)
+        for (uint32_t k = 0; k < VOB_TILE_RAYS; k++) {
+            const vob_hit *hh = &tiles[t].hits[k];
+            if (k % (VOB_TILE + 1) < tiles[t].ni && k / (VOB_TILE + 1) < tiles[t].nj && hh->status == VOB_SURFACE)
+                seen[g.s->tri_object[hh->tri]] = 1;
+        }
+    for (uint32_t o = 0; o < g.s->object_count; o++) small += big[o] && !seen[o];
+    printf("# %u objects 2x2 pixels or larger in the mirror, all held at spacing 2; %u missed at spacing 8\n", objects,
+           small);
+    T_ASSERT(objects > 3);
+    T_ASSERT(small > 0);
+    release_all(tiles, n);
+    core_free(big);
+    core_free(seen);
+    core_free(obj);
+}
+
+/* Lit with shadows: the lights of the classified pieces, or shadow rays. */
+T_TEST(lights_come_from_the_classification_when_the_request_names_it)
+{
+    vob_request r = concave_request(320, 180, 2);
+    r.lit = r.shadows = true;
+    shd_mesh m;
+    shd_stats ss;
+    T_ASSERT_EQ(shd_compute(g.s, &g.pose, g.rw, 1, &m, &ss), CORE_OK);
+    vob_shadow *sh = vob_shadow_create(g.s, &m);
+    shd_mesh_free(&m);
+    vob_ctx c = g.vc;
+    c.shadow = sh;
+    vob_result *rays = generate(&r); // no version named: shadow rays
+    T_ASSERT(!rays->shadow_pieces);
+    r.shadow_version = vob_shadow_version(sh);
+    uint32_t n;
+    vob_tile *tiles = trace_all(&c, &r, &n);
+    vob_result *pieces = vob_assemble(&c, &r, tiles, n);
+    T_ASSERT(pieces->shadow_pieces);
+    r.shadow_version ^= 1; // a classification the worker does not hold: shadow rays
+    vob_result *other = vob_assemble(&c, &r, tiles, 0);
+    T_ASSERT(!other->shadow_pieces);
+    vob_tile t0;
+    vob_trace_tile(&c, &r, 0, &t0);
+    T_ASSERT(!t0.shadow_pieces);
+    vob_tile_release(&t0);
+    // The same lights at the lattice's hits, but for a few near piece edges
+    // (lights behind the receiver light nothing either way: shadow rays
+    // leave them set, the pieces clear them).
+    r.shadow_version ^= 1;
+    uint32_t hits = 0, agree = 0;
+    for (uint32_t t = 0; t < n; t++) {
+        vob_tile tr;
+        vob_request rr = r;
+        rr.shadow_version = 0;
+        vob_trace_tile(&g.vc, &rr, t, &tr);
+        for (uint32_t k = 0; k < VOB_TILE_RAYS; k++) {
+            if (k % (VOB_TILE + 1) >= tr.ni || k / (VOB_TILE + 1) >= tr.nj || tr.hits[k].status != VOB_SURFACE) continue;
+            const vob_hit *hh = &tr.hits[k];
+            float nv = glm_vec3_dot((float *)hh->normal, (float *)hh->to_viewer) < 0 ? -1.0f : 1.0f;
+            uint64_t front = 0;
+            for (uint32_t li = 0; li < g.s->light_count && li < 64; li++) {
+                vec3 L;
+                glm_vec3_sub((float *)g.s->lights[li].position, (float *)hh->pos, L);
+                if (nv * glm_vec3_dot((float *)hh->normal, L) > 0) front |= 1ull << li;
+            }
+            hits++;
+            agree += (hh->lights & front) == (tiles[t].hits[k].lights & front);
+        }
+        vob_tile_release(&tr);
+    }
+    printf("# lights: %u of %u lattice hits agree; casts %llu with pieces, %llu with shadow rays\n", agree, hits,
+           (unsigned long long)pieces->rays, (unsigned long long)rays->rays);
+    T_ASSERT(hits > 1000);
+    T_ASSERT(agree >= hits - hits / 100);
+    T_ASSERT(pieces->rays * 2 < rays->rays);
+    vob_result_free(rays);
+    vob_result_free(pieces);
+    vob_result_free(other);
+    release_all(tiles, n);
+    vob_shadow_free(sh);
 }
 
 static void teardown(void)

@@ -259,7 +259,10 @@ static vob_result *generate(const vob_ctx *c, const vob_request *r)
 {
     uint32_t n = vob_tile_count(r);
     vob_tile *tiles = core_malloc((n ? n : 1) * sizeof *tiles);
-    for (uint32_t i = 0; i < n; i++) vob_trace_tile(c, r, i, &tiles[i]);
+    for (uint32_t i = 0; i < n; i++) {
+        vob_trace_tile(c, r, i, &tiles[i]);
+        vob_mesh_tile(c, r, &tiles[i]);
+    }
     vob_result *res = vob_assemble(c, r, tiles, n);
     for (uint32_t i = 0; i < n; i++) vob_tile_release(&tiles[i]);
     core_free(tiles);

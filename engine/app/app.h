@@ -59,7 +59,9 @@ bool app_write_gray_png(const char *path, const uint8_t *gray, uint32_t w, uint3
 /* How a world gets its virtual objects; zeros are the defaults. */
 typedef struct app_vobj_desc {
     uint32_t threads;        /* local regeneration threads (0: all cores but one) */
-    uint32_t spacing;        /* pixels between grid rays, at least (0: 2) */
+    uint32_t spacing;        /* pixels between lattice rays, at least (0: 2) */
+    float tolerance;         /* tau, pixels of screen error a cell may show (0: VOB_DEFAULT_TOLERANCE;
+                              * negative: none, the fixed grid) */
     bool sync;               /* every frame waits for current objects (mirage render) */
 } app_vobj_desc;
 /* Starts the local virtual-object workers for a world and connects them.

@@ -227,7 +227,8 @@ vob_system *app_vobj_start(rdr_world *w, const scn_scene *s, const app_vobj_desc
         fprintf(stderr, "%s: %s\n", s->path, err);
         return NULL;
     }
-    rdr_world_set_vobj(w, &(rdr_vobj_desc){ .system = v, .sync = d->sync, .spacing = d->spacing });
+    rdr_world_set_vobj(w, &(rdr_vobj_desc){ .system = v, .sync = d->sync, .spacing = d->spacing,
+                                            .tolerance = d->tolerance });
     return v;
 }
 

@@ -27,11 +27,15 @@ static const char k_render_help[] =
     "                          (envmap is not in this build yet)\n"
     "  --vobj mirage|paper     placement for curved portals and glass: Mirage's ray grid\n"
     "                          (default) or the paper's nearest-vertex snapping\n"
-    "  --spacing N             pixels between the eye rays of a virtual object (default 2)\n"
+    "  --spacing N             pixels between a virtual object's lattice rays (default 2: no\n"
+    "                          object 2 pixels wide falls between them)\n"
+    "  --tolerance PX          screen error a virtual object's cell may show, in pixels\n"
+    "                          (default 0.5; 0: the fixed lattice, no merging)\n"
     "  --shading lit|unlit     lit: Blinn-Phong, sRGB output (default); unlit: Kd x texel, raw\n"
     "  --shadows on|off        lit shadows (default on): the raster splits polygons along\n"
     "                          shadow edges and classifies them from each light (virtual\n"
-    "                          objects: shadow rays at their hits); raytrace: shadow rays\n"
+    "                          objects: the same pieces' lights at their hits); raytrace:\n"
+    "                          shadow rays\n"
     "  --depth N               maximum specular events along a path (default: level's, else 3; 0..8)\n"
     "  --aa N                  N x N supersampling (default 1)\n"
     "  --time SECONDS          pose of moving objects at that time (default 0)\n"
@@ -57,6 +61,7 @@ typedef struct render_opts {
     bool depth_given, raytrace, shadows;
     const char *mask, *pfm;
     long aa, frames, threads, spacing, anisotropy;
+    double tolerance;
     double fps, time;
     bool validation;
 } render_opts;
@@ -65,6 +70,7 @@ typedef struct render_opts {
 static int parse(int argc, char **argv, render_opts *o)
 {
     *o = (render_opts){ .width = 1280, .height = 720, .aa = 1, .frames = 0, .fps = 30, .spacing = 2,
+                        .tolerance = VOB_DEFAULT_TOLERANCE,
                         .set = { .method = RDR_METHOD_VOBJ, .shading = RDR_SHADING_LIT, .depth = 3 },
                         .shadows = true };
     o->validation = app_validation_wanted();
@@ -104,6 +110,8 @@ static int parse(int argc, char **argv, render_opts *o)
             }
         } else if (!strcmp(a, "--spacing")) {
             NEXT(); if (!app_parse_int(a, v, 1, 64, &o->spacing)) return APP_EXIT_USAGE;
+        } else if (!strcmp(a, "--tolerance")) {
+            NEXT(); if (!app_parse_float(a, v, 0, VOB_MAX_TOLERANCE, &o->tolerance)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--shading")) {
             NEXT(); if (!app_parse_shading(a, v, &o->set.shading)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--shadows")) {
@@ -222,6 +230,10 @@ static bool write_stats(const char *path, const render_opts *o, const rdr_stats 
     if (vobj) {
         cJSON_AddStringToObject(j, "vobj", o->set.vobj == VOB_PAPER ? "paper" : "mirage");
         core_json_count(j, "vobj_windows", st->vobj_windows);
+        core_json_real(j, "vobj_tolerance_px", o->tolerance, 3);
+        core_json_count(j, "vobj_leaves", st->leaves);
+        cJSON_AddBoolToObject(j, "vobj_shadow_pieces", st->shadow_pieces_results > 0 &&
+                                                           st->shadow_pieces_results == st->results);
         core_json_count(j, "vobj_rays", st->rays);
         core_json_count(j, "vobj_paths", st->paths);
         core_json_count(j, "vobj_vertices", st->vobj_vertices);
@@ -306,7 +318,9 @@ int app_render_main(int argc, char **argv)
         // Supersampled frames trace their virtual objects at the same density per output pixel.
         vsys = app_vobj_start(world, s,
                               &(app_vobj_desc){ .threads = (uint32_t)o.threads,
-                                                .spacing = (uint32_t)(o.spacing * o.aa), .sync = true });
+                                                .spacing = (uint32_t)(o.spacing * o.aa),
+                                                .tolerance = o.tolerance > 0 ? (float)(o.tolerance * o.aa) : -1,
+                                                .sync = true });
         if (!vsys) goto done;
         if (o.set.shadows) {
             shadows = app_shadows_start(world, s, (uint32_t)(o.threads > 0 ? o.threads : core_cpu_count()), false);

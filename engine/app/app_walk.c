@@ -42,6 +42,8 @@ static const char k_walk_help[] =
     "                       again on a thread of their own whenever a mover moves\n"
     "  --vobj mirage|paper  placement for curved portals and glass (default mirage)\n"
     "  --threads N          virtual-object worker threads (default: all cores but one)\n"
+    "  --tolerance PX       screen error a virtual object's cell may show (default 0.5;\n"
+    "                       0: the fixed lattice)\n"
     "  --anisotropy N       anisotropic texture filtering, 1..16 (default: the device's most;\n"
     "                       1 is cheaper on a CPU rasteriser such as lavapipe)\n"
     "  --fov DEG            vertical field of view (default 70)\n"
@@ -76,6 +78,7 @@ typedef struct walk_opts {
     uint32_t width, height;
     bool fullscreen, vsync, validation, depth_given, shadows;
     long frames, threads, anisotropy;
+    double tolerance;
     double fov;
     rdr_settings set;
 } walk_opts;
@@ -96,6 +99,7 @@ typedef struct script {
 static int parse(int argc, char **argv, walk_opts *o)
 {
     *o = (walk_opts){ .width = 1280, .height = 720, .vsync = true, .fov = 70, .shadows = true,
+                      .tolerance = VOB_DEFAULT_TOLERANCE,
                       .set = { .method = RDR_METHOD_VOBJ, .shading = RDR_SHADING_LIT, .depth = 3 } };
     o->validation = app_validation_wanted();
     for (int i = 1; i < argc; i++) {
@@ -132,6 +136,8 @@ static int parse(int argc, char **argv, walk_opts *o)
             NEXT(); if (!app_parse_int(a, v, 1, 64, &o->threads)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--anisotropy")) {
             NEXT(); if (!app_parse_int(a, v, 1, 16, &o->anisotropy)) return APP_EXIT_USAGE;
+        } else if (!strcmp(a, "--tolerance")) {
+            NEXT(); if (!app_parse_float(a, v, 0, VOB_MAX_TOLERANCE, &o->tolerance)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--fov")) {
             NEXT(); if (!app_parse_float(a, v, 1, 179, &o->fov)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--camera")) {
@@ -290,7 +296,10 @@ static int no_display(const walk_opts *o, scn_scene *s, const scn_view *view, co
                           &sys))
         goto done;
     if (rdr_world_create(sys, s, &world) || rdr_offscreen_create(sys, o->width, o->height, 1, &off)) goto done;
-    if (!(vsys = app_vobj_start(world, s, &(app_vobj_desc){ .threads = (uint32_t)o->threads, .sync = true }))) goto done;
+    if (!(vsys = app_vobj_start(world, s,
+                                &(app_vobj_desc){ .threads = (uint32_t)o->threads, .sync = true,
+                                                  .tolerance = o->tolerance > 0 ? (float)o->tolerance : -1 })))
+        goto done;
     rdr_settings set = o->set;
     set.shadows = o->shadows && set.shading == RDR_SHADING_LIT;
     if (set.shadows && !(shadows = app_shadows_start(world, s, core_cpu_count(), false))) goto done;
@@ -439,7 +448,9 @@ static bool walk_open(walk *w)
         return false;
     if (rdr_world_create(w->sys, w->s, &w->world)) return false;
     // Virtual objects regenerate on worker threads; frames never wait for them.
-    if (!(w->vsys = app_vobj_start(w->world, w->s, &(app_vobj_desc){ .threads = (uint32_t)w->o.threads })))
+    if (!(w->vsys = app_vobj_start(w->world, w->s,
+                                   &(app_vobj_desc){ .threads = (uint32_t)w->o.threads,
+                                                     .tolerance = w->o.tolerance > 0 ? (float)w->o.tolerance : -1 })))
         return false;
     int dw, dh;
     SDL_Vulkan_GetDrawableSize(w->win, &dw, &dh);

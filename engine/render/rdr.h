@@ -62,6 +62,8 @@ typedef struct rdr_stats {
     uint64_t paths;            /* paths those results traced (grid and refinement) */
     uint32_t refined_cells, coarsened_cells; /* of those results: torn cells refined, left coarse */
     uint32_t results;          /* results that landed this frame */
+    uint32_t leaves;           /* of those results: cells drawn, after merging and refinement */
+    uint32_t shadow_pieces_results; /* of those, results whose lights came from the classification */
     uint32_t lost;             /* requests whose results were dropped, asked again */
     uint64_t upload_bytes;     /* result bytes copied to the GPU this frame */
     uint32_t requests;         /* requests submitted this frame */
@@ -84,8 +86,10 @@ typedef struct rdr_stats {
 /* Where a world's virtual objects come from. */
 typedef struct rdr_vobj_desc {
     vob_system *system;        /* NULL: curved portals show their own share only */
-    uint32_t spacing;          /* pixels between grid rays at least (0: 2) */
-    uint32_t max_rays;         /* per window (0: 65536); the spacing grows past it */
+    uint32_t spacing;          /* pixels between lattice rays at least (0: 2) */
+    float tolerance;           /* tau: screen error a cell may show, pixels (0: VOB_DEFAULT_TOLERANCE;
+                                * negative: none, the fixed grid) */
+    uint32_t max_rays;         /* lattice rays per window (0: VOB_MAX_GRID); the spacing grows past it */
     bool sync;                 /* wait for current virtual objects every frame (mirage render) */
     uint64_t upload_budget;    /* bytes of results copied to the GPU per frame at most (0: 32 MiB); a
                                 * larger result is copied in slices over frames and swapped in whole */

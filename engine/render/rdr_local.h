@@ -140,6 +140,7 @@ struct rdr_world {
     gpu_buffer vo_upload;       /* the first pending result's new buffer (0: not started) */
     uint64_t vo_upload_done;    /* bytes of it copied so far */
     uint64_t vo_next_id, frame_serial;
+    uint64_t vo_shadow_version; /* of the pieces the workers hold (0: none) */
     double last_latency_ms;
     uint32_t last_latency_frames;
     VkShaderModule vs_vobj, fs_vobj;

@@ -111,6 +111,8 @@ static void land(rdr_world *w, gpu_frames *frames, const vob_result *res, gpu_bu
     st->cells += res->cells;
     st->refined_cells += res->refined_cells;
     st->coarsened_cells += res->coarsened_cells;
+    st->leaves += res->leaves;
+    st->shadow_pieces_results += res->shadow_pieces;
     st->regen_ms += res->trace_ms + res->assemble_ms;
 }
 
@@ -224,6 +226,7 @@ static bool same_view(const vob_request *a, const vob_request *b)
 {
     if (a->portal != b->portal || a->x0 != b->x0 || a->y0 != b->y0 || a->x1 != b->x1 || a->y1 != b->y1 ||
         a->width != b->width || a->height != b->height || a->spacing != b->spacing || a->depth != b->depth ||
+        a->tolerance != b->tolerance ||
         a->lit != b->lit || a->shadows != b->shadows || a->method != b->method || a->pose_version != b->pose_version)
         return false;
     for (int k = 0; k < 3; k++)
@@ -246,12 +249,14 @@ void rdr__vo_request(rdr_world *w, const rdr_target *t, const scn_pose *pose, co
         const scn_portal *p = &s->portals[w->curved[n->curved].portal];
         rdr_vo_entry *e = entry_for(w, n->key);
         e->last_used = w->frame_serial;
-        uint64_t area = (uint64_t)(n->rect.x1 - n->rect.x0) * (uint64_t)(n->rect.y1 - n->rect.y0);
         if (n->rect.x1 <= n->rect.x0 || n->rect.y1 <= n->rect.y0) continue; // no pixel: nothing to ask
-        uint32_t max_rays = w->vo.max_rays ? w->vo.max_rays : 65536;
+        uint32_t max_rays = w->vo.max_rays ? w->vo.max_rays : VOB_MAX_GRID;
         uint32_t spacing = w->vo.spacing ? w->vo.spacing : 2;
         // Ray density follows the window's size on screen, within the budget.
-        while ((uint64_t)spacing * spacing * max_rays < area) spacing++;
+        uint32_t ww = (uint32_t)(n->rect.x1 - n->rect.x0), wh = (uint32_t)(n->rect.y1 - n->rect.y0);
+        while ((uint64_t)((ww + spacing - 1) / spacing + 1) * ((wh + spacing - 1) / spacing + 1) > max_rays &&
+               spacing < VOB_MAX_SPACING)
+            spacing++;
         vob_request r = {
             .window = n->key,
             .scene_hash = s->content_hash,
@@ -264,11 +269,15 @@ void rdr__vo_request(rdr_world *w, const rdr_target *t, const scn_pose *pose, co
             .width = t->width,
             .height = t->height,
             .spacing = spacing,
+            .tolerance = w->vo.tolerance > 0 ? w->vo.tolerance : w->vo.tolerance < 0 ? 0 : VOB_DEFAULT_TOLERANCE,
             .depth = set->depth - (int)parent->level,
             .lit = set->shading == RDR_SHADING_LIT,
             .shadows = set->shading == RDR_SHADING_LIT && set->shadows,
             .method = set->vobj,
         };
+        // Lights from the pieces the world is drawn with, when they are of this pose.
+        if (r.shadows && w->geometry_shadowed && w->geometry_pose == pose->version)
+            r.shadow_version = w->vo_shadow_version;
         memcpy(r.viewproj, parent->viewproj, sizeof r.viewproj);
         int layers = (p->kind == SCN_MAT_GLASS && r.lit) ? 2 : 1;
         for (int L = 0; L < layers; L++) {

@@ -74,6 +74,7 @@ struct rdr_geometry {
     uint32_t tri_count;
     uint32_t *first_piece;     /* NULL: one piece per scene triangle */
     uint64_t pose_version;
+    vob_shadow *shadow;        /* the pieces' lookup, for virtual objects' lights (NULL: unshadowed) */
 };
 
 static uint32_t vkey_hash(const vkey *k)
@@ -129,6 +130,7 @@ rdr_geometry *rdr_geometry_build(const scn_scene *s, const shd_mesh *m)
         g->first_piece = core_malloc((s->tri_count + 1) * sizeof *g->first_piece);
         memcpy(g->first_piece, m->first_piece, (s->tri_count + 1) * sizeof *g->first_piece);
         g->pose_version = m->pose_version;
+        g->shadow = vob_shadow_create(s, m);
     }
     return g;
 }
@@ -139,6 +141,7 @@ void rdr_geometry_free(rdr_geometry *g)
     core_free(g->vertices);
     core_free(g->indices);
     core_free(g->first_piece);
+    vob_shadow_free(g->shadow);
     core_free(g);
 }
 
@@ -208,6 +211,11 @@ static int geometry_install(rdr_world *w, rdr_geometry *g, gpu_frames *frames)
     w->geometry_tris = g->tri_count;
     w->geometry_pose = g->pose_version;
     w->geometry_shadowed = w->first_piece != NULL;
+    // The virtual objects' workers take the same pieces for their lights.
+    w->vo_shadow_version = vob_shadow_version(g->shadow);
+    if (w->vo.system) vob_system_set_shadow(w->vo.system, g->shadow);
+    else vob_shadow_free(g->shadow);
+    g->shadow = NULL;
     rdr_geometry_free(g);
     return CORE_OK;
 }

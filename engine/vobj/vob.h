@@ -24,26 +24,50 @@
  *    the real connectivity (the paper is silent on the others: they are left
  *    out).
  *
- * Where a cell is torn and the grid is coarser than a pixel, the tile traces
- * the cell's pixel-centre rays too and adds the cell again at one ray per
- * pixel, drawn over the coarse version (which fills any crack where a fine
- * cell meets a coarse one): density goes where the mapping needs it. A
- * cell is never refined for its texture: the raster mipmaps textures, and
- * a smooth cell's interpolated uv gives the sampler the derivatives its
- * receiver really has on screen.
+ * Density follows the error (the tolerance, tau pixels). The grid is a
+ * lattice of rays `spacing` pixels apart (2 by default: a receiver whose
+ * image is 2 pixels wide or more always holds a lattice ray, so nothing of
+ * that size falls between rays unnoticed). Meshing then makes cells as
+ * large as the error allows: a square of 2^k lattice cells (up to a tile)
+ * becomes one cell of two triangles when every lattice ray inside it lies on
+ * the cell's sheet, its receiver point is within tau pixels on screen of the
+ * point the cell's triangles show there (the receiver-space difference
+ * mapped through the cell's screen-space Jacobian), and its path length
+ * within the depth-jump bound of theirs. The other way, a lattice cell is
+ * traced again at one ray per pixel (refined) where it is torn, or where its
+ * 2 x 2 parent's error, a quarter of it predicted per halving, would still
+ * exceed tau; refinement stops at one ray per pixel. Cells of every size
+ * tile the window exactly, with no overlap: their corners are pixel centres
+ * (or pixel corners) that the rasteriser snaps exactly, so a corner on a
+ * larger neighbour's edge lies on it and no crack opens there. Tolerance 0
+ * is the fixed grid (no merging, refinement where torn only). A cell is
+ * never refined for its texture: the raster mipmaps textures, and a smooth
+ * cell's interpolated uv gives the sampler the derivatives its receiver
+ * really has on screen.
+ *
+ * The work is a line, trace -> hits -> mesh: a tile traces its lattice rays,
+ * decides from them (vob_cell.c, pure) which cells to refine and traces
+ * those rays too, and ends as plain hits (vob_tile_write makes them one
+ * flat blob, the form a worker PC sends). Meshing (vob_mesh_tile) is a pure
+ * function of a tile's hits, and assembly of a request's meshed tiles, so
+ * the mesh is the same whoever traced them.
  *
  * A request's casts are bounded: each of its tiles may spend max_rays /
- * tile count casts (VOB_MAX_RAYS at most), its grid first; a torn cell
- * whose refinement would not fit, at the mean cost of the tile's grid paths,
+ * tile count casts (VOB_MAX_RAYS at most), its lattice first; a cell whose
+ * refinement would not fit, at the mean cost of the tile's lattice paths,
  * stays coarse (a "coarsened" cell) instead of the request growing. The
- * decision is the tile's own, so the mesh does not depend on who traced
- * which tile.
+ * decision is the tile's own.
  *
- * Work is cut into tiles of 8 x 8 cells (PAPER.md §2's task unit of 8 x 8
- * rays; a tile traces the 9 x 9 rays at its cells' corners, sharing its last
- * row and column with the next tiles). A tile's result is its hits and its
- * piece of the mesh; assembly puts a request's tiles together and gives the
- * same mesh whoever traced them (local threads today, worker daemons next).
+ * Lights: a lit request with shadows takes each hit's lights from the
+ * classified lit and shadow piece (engine/shadow) that contains it, when
+ * the context holds the classification the request names (shadow_version);
+ * otherwise it casts shadow rays. The result says which it did. Both agree
+ * except on receivers whose cutting was capped; the pieces also agree with
+ * the world the raster draws.
+ *
+ * Work is cut into tiles of 8 x 8 lattice cells (PAPER.md §2's task unit of
+ * 8 x 8 rays; a tile traces the 9 x 9 rays at its cells' corners, sharing
+ * its last row and column with the next tiles).
  * Requests, tiles and results are plain data, no pointers into the engine,
  * so that they can cross a network.
  *
@@ -65,6 +89,8 @@
 #define VOB_MAX_GRID (1u << 18)    /* grid rays per request, at most (vob_request_check) */
 #define VOB_MAX_SPACING 64         /* pixels between grid rays, at most */
 #define VOB_MIN_WEIGHT (1.0f / 256) /* a Fresnel branch weighing less in the pixel is not traced */
+#define VOB_DEFAULT_TOLERANCE 0.5f /* pixels of screen error a cell may show (tau) */
+#define VOB_MAX_TOLERANCE 64.0f
 
 typedef enum vob_method { VOB_MIRAGE, VOB_PAPER } vob_method;
 
@@ -83,7 +109,9 @@ typedef struct vob_request {
     float clip_plane[4];          /* the node's clip plane (0 = none): rays start beyond it */
     int32_t x0, y0, x1, y1;       /* the window in pixels */
     uint32_t width, height;       /* the target */
-    uint32_t spacing;             /* pixels between grid rays (>= 1) */
+    uint32_t spacing;             /* pixels between lattice rays (>= 1) */
+    float tolerance;              /* tau: screen error in pixels a cell may show (0: the fixed grid) */
+    uint64_t shadow_version;      /* the classification its lights come from (vob_shadow_version; 0: shadow rays) */
     uint32_t max_rays;            /* casts it may spend, refinement included (0: VOB_MAX_RAYS, the most) */
     int32_t depth;                /* specular events allowed, the portal's own included */
     bool lit;                     /* lit weights (Fresnel) or unlit (Tf only) */
@@ -99,7 +127,8 @@ void vob_grid_size(const vob_request *r, uint32_t *nx, uint32_t *ny);
 uint32_t vob_tile_count(const vob_request *r);
 /* Whether a request may be traced for scene s: a window of at least one
  * pixel inside its target, a portal of the scene, finite eye, matrix and
- * clip plane, spacing 1..VOB_MAX_SPACING, at most VOB_MAX_GRID grid rays,
+ * clip plane, spacing 1..VOB_MAX_SPACING, tolerance 0..VOB_MAX_TOLERANCE,
+ * at most VOB_MAX_GRID grid rays,
  * max_rays at most VOB_MAX_RAYS, depth 0..SCN_MAX_DEPTH, known method and
  * layer. Returns 0, or CORE_EINVAL
  * with the first problem in err. Requests may come from anywhere (a
@@ -134,6 +163,13 @@ typedef struct vob_hit {
 
 #define VOB_TILE_RAYS ((VOB_TILE + 1) * (VOB_TILE + 1))
 
+/* A refinement ray of a tile, at fine position (a, b): pixel
+ * (x0 + 0.5 + i0 * spacing + a, y0 + 0.5 + j0 * spacing + b). */
+typedef struct vob_fine_hit {
+    uint16_t a, b;
+    vob_hit hit;
+} vob_fine_hit;
+
 typedef struct vob_vertex vob_vertex;
 
 typedef struct vob_tile {
@@ -142,22 +178,27 @@ typedef struct vob_tile {
     uint32_t i0, j0;              /* its first cell (= first corner ray) in the grid */
     uint32_t ni, nj;              /* corner rays traced across and down (<= VOB_TILE + 1) */
     uint64_t rays;                /* ray casts it took */
-    uint32_t paths;               /* paths traced: its grid rays, then refinement's */
-    uint32_t cells, torn_cells;   /* cells that meet the portal; of those, torn */
-    uint32_t refined_cells;       /* torn cells traced again at one ray per pixel */
-    uint32_t coarsened_cells;     /* torn cells left coarse: refinement would exceed the tile's casts */
-    vob_hit hits[VOB_TILE_RAYS];  /* row-major, ni x nj used */
-    /* Its piece of the mesh (Mirage's placement), indexed: distinct vertices,
-     * the first edge_vertices of them on the tile's border (where the next
-     * tile holds the same rays), then coarse_count indices of the coarse
-     * cells' triangles followed by fine_count of the refined cells' (drawn
-     * over them). malloc'd. */
+    uint32_t paths;               /* paths traced: its lattice rays, then refinement's */
+    uint32_t cells, torn_cells;   /* lattice cells that meet the portal; of those, torn */
+    uint32_t refined_cells;       /* cells traced again at one ray per pixel */
+    uint32_t coarsened_cells;     /* cells left coarse: refinement would exceed the tile's casts */
+    uint64_t refined;             /* bit j * VOB_TILE + i: cell (i, j) is refined */
+    bool shadow_pieces;           /* lights came from the classification, not shadow rays */
+    vob_hit hits[VOB_TILE_RAYS];  /* the lattice, row-major, ni x nj used */
+    vob_fine_hit *fine;           /* the refined cells' other rays, row-major by (b, a); malloc'd */
+    uint32_t fine_count;
+    /* Its piece of the mesh (Mirage's placement; vob_mesh_tile), indexed:
+     * distinct vertices, the first edge_vertices of them on the tile's
+     * border (where the next tile holds the same rays), then index_count
+     * indices of its triangles. leaves: the cells drawn (merged, lattice,
+     * refined or quadrants); dropped: triangles left out for a non-finite
+     * vertex (none, ever, from a sound tracer). malloc'd. */
     vob_vertex *vertices;
     uint32_t *indices;
-    uint32_t vertex_count, edge_vertices, coarse_count, fine_count;
+    uint32_t vertex_count, edge_vertices, index_count, leaves, dropped;
 } vob_tile;
 
-/* Frees a tile's mesh (not the tile). */
+/* Frees a tile's refinement hits and mesh (not the tile). */
 void vob_tile_release(vob_tile *t);
 
 /* A vertex of a virtual object, as the raster draws it (92 bytes). */
@@ -185,6 +226,9 @@ typedef struct vob_result {
     uint32_t grid_rays;           /* eye rays of the grid */
     uint32_t torn_cells, cells;   /* cells split into quadrants, all cells */
     uint32_t refined_cells, coarsened_cells;
+    uint32_t leaves;              /* cells drawn, after merging and refinement */
+    uint32_t dropped;             /* triangles left out for a non-finite vertex */
+    bool shadow_pieces;           /* its lights came from the classification (every tile) */
     double trace_ms, assemble_ms;
 } vob_result;
 
@@ -198,22 +242,56 @@ typedef struct vob_ctx {
     const ray_world *rays;        /* posed at the request's pose */
     const scn_pose *pose;
     const uint32_t *tri_portal;   /* per triangle: its portal + 1, 0 for none (vob_tri_portals) */
+    const struct vob_shadow *shadow; /* the classification held (may be NULL) */
 } vob_ctx;
 
 /* Per scene triangle, the portal it belongs to plus one (0: none). Caller frees. */
 uint32_t *vob_tri_portals(const scn_scene *s);
 
-/* Traces tile `index` of a checked request (vob_request_check) and, for
- * Mirage's placement, builds its cells' mesh (release it with
- * vob_tile_release). */
+/* Traces tile `index` of a checked request (vob_request_check): its
+ * lattice and (Mirage's placement) its refined cells' rays. Release it with
+ * vob_tile_release. */
 void vob_trace_tile(const vob_ctx *c, const vob_request *r, uint32_t index, vob_tile *out);
+/* Builds a traced tile's piece of the mesh from its hits alone (Mirage's
+ * placement; nothing for the paper's). Pure: no rays. */
+void vob_mesh_tile(const vob_ctx *c, const vob_request *r, vob_tile *t);
 /* Traces one grid ray (exposed for tests). */
 void vob_trace_ray(const vob_ctx *c, const vob_request *r, float px, float py, vob_hit *out, uint64_t *rays);
 
-/* Builds the virtual object from all of a request's tiles (tiles[i].index == i);
+/* Builds the virtual object from all of a request's meshed tiles (tiles[i].index == i);
  * the tiles keep their own memory. Returns a result the caller frees with
  * vob_result_free. */
 vob_result *vob_assemble(const vob_ctx *c, const vob_request *r, const vob_tile *tiles, uint32_t tile_count);
+
+/* ---- a tile as bytes (what a worker PC sends back) ---------------------------------
+ * Little-endian, no pointers: a header (magic, format version, the tile's
+ * place and counts), the lattice hits, the refinement hits, and a 64-bit
+ * checksum of all before it. The mesh is not sent: it follows from the hits. */
+size_t vob_tile_blob_size(const vob_tile *t);
+/* Writes t into buf (vob_tile_blob_size bytes at least); returns the bytes written. */
+size_t vob_tile_write(const vob_tile *t, uint8_t *buf);
+/* Reads a blob answering tile `index` of request r (checked) for scene s: 0 and *out
+ * (release it with vob_tile_release), or CORE_EINVAL with the first problem
+ * in err for a blob that is truncated, corrupted (checksum), of another
+ * format, request or tile, or whose hits could not come from a tracer
+ * (statuses, counts, fine positions outside refined cells, non-finite
+ * numbers). Nothing is kept of a refused blob. */
+int vob_tile_read(const scn_scene *s, const vob_request *r, uint32_t index, const uint8_t *buf, size_t len,
+                  vob_tile *out, char *err, size_t err_size);
+
+/* ---- lights from the shadow classification -----------------------------------------
+ * A lookup of the lit and shadow pieces (shd_mesh) by receiver triangle and
+ * barycentrics. Immutable once made, so any thread may read it. */
+typedef struct vob_shadow vob_shadow;
+struct shd_mesh;
+/* NULL for a NULL mesh. The version is a hash of the pieces and their lights
+ * (and the pose they were classified at): equal versions, equal lookups. */
+vob_shadow *vob_shadow_create(const scn_scene *s, const struct shd_mesh *m);
+void vob_shadow_free(vob_shadow *sh); /* NULL is a no-op */
+uint64_t vob_shadow_version(const vob_shadow *sh);
+uint64_t vob_shadow_pose(const vob_shadow *sh);
+/* The lights of the piece of triangle tri (loaded order) holding barycentrics (b1, b2). */
+uint64_t vob_shadow_lights(const vob_shadow *sh, uint32_t tri, float b1, float b2);
 
 /* ---- local worker threads ------------------------------------------------------------- */
 typedef struct vob_system vob_system;
@@ -242,6 +320,10 @@ vob_result *vob_system_poll(vob_system *v);
 uint32_t vob_system_lost(vob_system *v, uint64_t *ids, uint32_t max);
 /* Results dropped so far, in all (any thread; takes the lock). */
 uint64_t vob_system_lost_total(vob_system *v);
+/* Hands the system a classification (owned by it from now on; NULL: none)
+ * for the requests that name its version; the workers take it up between
+ * requests. Never waits. Render thread. */
+void vob_system_set_shadow(vob_system *v, vob_shadow *sh);
 /* Waits until nothing is queued or in flight (mirage render). */
 void vob_system_drain(vob_system *v);
 uint32_t vob_system_threads(const vob_system *v);

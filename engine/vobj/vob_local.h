@@ -4,19 +4,65 @@
 
 #include "vob.h"
 
-typedef struct vob_scene_info {
-    const scn_scene *scene;
-    const uint32_t *tri_object;
-} vob_scene_info;
+#define VOB_DEPTH_JUMP 0.05f  /* relative path-length difference that tears a cell */
+#define VOB_CREASE_COS 0.7f   /* receiver normals turning more than ~45 degrees tear a cell */
+
+typedef enum vob_cell_kind { VOB_CELL_EMPTY, VOB_CELL_SMOOTH, VOB_CELL_TORN } vob_cell_kind;
 
 /* The primary direction through screen position (px, py) of a request; inv
  * is the inverse of its view-projection. Any thread. */
 void vob__direction(const vob_request *r, const float inv[16], float px, float py, float dir[3]);
-/* Traces the ray through screen position (px, py); adds its casts to *rays. */
-void vob__trace_at(const vob_ctx *c, const vob_request *r, const float inv[16], float px, float py, vob_hit *out,
-                   uint64_t *rays);
-/* Builds a traced tile's triangles: its cells, and its torn cells again at
- * one ray per pixel (vob_assemble.c). */
-void vob__tile_mesh(const vob_ctx *c, const vob_request *r, const float inv[16], vob_tile *t);
+void vob__viewproj_inverse(const vob_request *r, float inv[16]);
+
+/* ---- cells (vob_cell.c): pure functions of hits, shared by tracing (which
+ * cells to refine) and meshing (which cells to draw how) ---- */
+
+/* Whether two hits lie on one sheet. */
+bool vob__same_sheet(const scn_scene *s, const vob_hit *a, const vob_hit *b);
+/* A cell, corners counter-clockwise on screen: q[0] at (x, y), q[1] at
+ * (x + L, y), q[2] at (x + L, y + L), q[3] at (x, y + L). */
+vob_cell_kind vob__classify(const scn_scene *s, const vob_hit *const q[4]);
+
+/* A smooth cell's two triangles (q0 q1 q2) and (q0 q2 q3) as a map from
+ * cell position (u, v) in [0, 1]^2 to receiver point and path length. */
+typedef struct vob_fit {
+    const vob_hit *q[4];
+    float size;                   /* pixels across */
+    float ju[3], jv[3];           /* receiver-space change per pixel across and down */
+    float inv[3];                 /* the inverse of [ju jv]^T [ju jv]: a, b, c of [[a b] [b c]] */
+    float area;                   /* receiver area per pixel, |ju x jv| */
+    bool surface, ok;             /* surface: receiver points to compare; ok: a mapping to invert */
+} vob_fit;
+void vob__fit(const vob_hit *const q[4], float size, vob_fit *f);
+/* The screen error in pixels of showing hit h at (u, v) through the fit:
+ * INFINITY where h is on another sheet, its path length jumps, or the
+ * mapping has no inverse (a fold). */
+float vob__fit_error(const scn_scene *s, const vob_fit *f, float u, float v, const vob_hit *h);
+
+/* ---- an indexed mesh under construction (vob_mesh.c): distinct vertices,
+ * found again by their bytes, and one index list ---- */
+#define VOB_NO_VERTEX UINT32_MAX
+typedef struct vob_mesh {
+    vob_vertex *v;
+    size_t count, cap;
+    uint8_t *edge;                /* per vertex: it lies on the tile's border */
+    size_t edge_cap;
+    float ex0, ex1, ey0, ey1;     /* the tile's border, pixel coordinates */
+    uint32_t *slot;               /* open addressing: vertex index + 1, 0 empty */
+    size_t slots;                 /* a power of two, at least twice count */
+    uint32_t *idx;
+    size_t icount, icap;
+    uint32_t dropped;             /* triangles left out for a non-finite vertex */
+} vob_mesh;
+void vob__mesh_free(vob_mesh *m);
+/* Room for n vertices without growing or rehashing. */
+void vob__mesh_reserve(vob_mesh *m, size_t n);
+/* The index of v in the mesh (added if new), or VOB_NO_VERTEX when it is
+ * not finite: every virtual vertex is finite. */
+uint32_t vob__mesh_vertex(vob_mesh *m, const vob_vertex *v);
+/* A triangle; one with a non-finite vertex is dropped. */
+void vob__mesh_tri(vob_mesh *m, uint32_t a, uint32_t b, uint32_t c);
+/* A vertex drawn at virtual position eye + dir * length with hit h's attributes. */
+void vob__vertex_of(const vob_request *r, const vob_hit *h, const float dir[3], vob_vertex *out);
 
 #endif

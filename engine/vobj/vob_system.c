@@ -8,6 +8,7 @@
  * finds the result queue full is freed and its request reported lost
  * (vob_system_lost), so that whoever asked can ask again.
  */
+#include <stdatomic.h>
 #include <string.h>
 #include <threads.h>
 #include <unistd.h>
@@ -28,6 +29,8 @@ struct vob_system {
     scn_pose pose;
     uint32_t *tri_portal;
     vob_ctx ctx;
+    vob_shadow *shadow;           /* the classification the workers use (ctx.shadow) */
+    _Atomic(vob_shadow *) incoming; /* handed over, not yet taken up */
 
     mtx_t mtx;
     cnd_t cnd;
@@ -82,6 +85,7 @@ static int worker(void *arg)
             vob_tile *tile = &v->tiles[idx];
             mtx_unlock(&v->mtx);
             vob_trace_tile(&v->ctx, &req, idx, tile);
+            vob_mesh_tile(&v->ctx, &req, tile);
             mtx_lock(&v->mtx);
             if (++v->tiles_done == v->tile_count) {
                 vob_tile *tiles = v->tiles;
@@ -104,7 +108,14 @@ static int worker(void *arg)
             continue;
         }
         if (!v->active && v->queue_count > 0 && v->assembling == 0) {
-            // Nothing of the previous pose is in use: pose the ray world for this one.
+            // Nothing of the previous request is in use: take up a new
+            // classification, pose the ray world for this one.
+            vob_shadow *sh = atomic_exchange(&v->incoming, NULL);
+            if (sh) {
+                vob_shadow_free(v->shadow);
+                v->shadow = sh;
+                v->ctx.shadow = sh;
+            }
             pending *p = &v->queue[v->queue_head];
             v->queue_head = (v->queue_head + 1) % v->queue_cap;
             v->queue_count--;
@@ -181,6 +192,8 @@ void vob_system_destroy(vob_system *v)
     core_free(v->tiles);
     core_free(v->threads);
     core_free(v->tri_portal);
+    vob_shadow_free(v->shadow);
+    vob_shadow_free(atomic_load(&v->incoming));
     scn_pose_deinit(&v->pose);
     ray_world_destroy(v->rays);
     mtx_destroy(&v->mtx);
@@ -243,6 +256,11 @@ uint64_t vob_system_lost_total(vob_system *v)
     uint64_t n = v->lost_total;
     mtx_unlock(&v->mtx);
     return n;
+}
+
+void vob_system_set_shadow(vob_system *v, vob_shadow *sh)
+{
+    vob_shadow_free(atomic_exchange(&v->incoming, sh)); // never taken up: nobody reads it
 }
 
 uint32_t vob_system_threads(const vob_system *v) { return v->thread_count; }

@@ -1,6 +1,9 @@
-/* vob_trace: one eye ray through a portal, on to the surface it reaches. */
+/* vob_trace: eye rays through a portal, on to the surfaces they reach; a
+ * tile's lattice, then the rays of the cells it refines. Rays in, hits out:
+ * meshing (vob_mesh.c) never calls back here. */
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "core.h"
@@ -8,6 +11,7 @@
 #include "trc.h"
 #include "vob.h"
 #include "vob_local.h"
+#include "shd.h"
 
 #define BACKGROUND_DISTANCE 1000.0f /* metres beyond the last surface: a vertex for "the sky" */
 
@@ -44,6 +48,9 @@ int vob_request_check(const scn_scene *s, const vob_request *r, char *err, size_
         BAD("request %llu: eye, view-projection or clip plane not finite", (unsigned long long)r->id);
     if (r->spacing < 1 || r->spacing > VOB_MAX_SPACING)
         BAD("request %llu: spacing %u (1..%d)", (unsigned long long)r->id, r->spacing, VOB_MAX_SPACING);
+    if (!(r->tolerance >= 0 && r->tolerance <= VOB_MAX_TOLERANCE))
+        BAD("request %llu: tolerance %g (0..%g pixels)", (unsigned long long)r->id, (double)r->tolerance,
+            (double)VOB_MAX_TOLERANCE);
     if (r->max_rays > VOB_MAX_RAYS)
         BAD("request %llu: max_rays %u (at most %u)", (unsigned long long)r->id, r->max_rays, VOB_MAX_RAYS);
     if (r->depth < 0 || r->depth > SCN_MAX_DEPTH)
@@ -100,8 +107,9 @@ static void primary(const vob_request *r, const mat4 inv, float px, float py, fl
     *tmin = t;
 }
 
-static void trace(const vob_ctx *c, const trc_ctx *tc, const vob_request *r, const float dir0[3], float tmin,
-                  float tnear, vob_hit *out)
+/* One path. pieces: where the lights come from (NULL: shadow rays, as tc says). */
+static void trace(const vob_ctx *c, const trc_ctx *tc, const vob_shadow *pieces, const vob_request *r,
+                  const float dir0[3], float tmin, float tnear, vob_hit *out)
 {
     memset(out, 0, sizeof *out);
     uint64_t rays0 = trc_thread_rays();
@@ -144,7 +152,7 @@ static void trace(const vob_ctx *c, const trc_ctx *tc, const vob_request *r, con
             }
             out->status = VOB_SURFACE;
             float tv[3] = { -d[0], -d[1], -d[2] };
-            out->lights = trc_reaches(tc, &cur, tv);
+            if (!pieces) out->lights = trc_reaches(tc, &cur, tv);
             out->tri = cur.tri;
             out->material = cur.material;
             memcpy(out->pos, cur.pos, sizeof out->pos);
@@ -226,16 +234,25 @@ static void trace(const vob_ctx *c, const trc_ctx *tc, const vob_request *r, con
             out->bary[0] = glm_vec3_dot(t1, n) / nn;
             out->bary[1] = glm_vec3_dot(t2, n) / nn;
         }
+        if (pieces) out->lights = vob_shadow_lights(pieces, out->tri, out->bary[0], out->bary[1]);
     }
 }
 
 /* The inverse of a request's view-projection. The request may sit anywhere
  * (a network buffer): copy it into an aligned matrix before cglm sees it. */
-static void viewproj_inverse(const vob_request *r, mat4 inv)
+void vob__viewproj_inverse(const vob_request *r, float inv[16])
 {
-    mat4 vp;
+    mat4 vp, m;
     memcpy(vp, r->viewproj, sizeof vp);
-    glm_mat4_inv(vp, inv);
+    glm_mat4_inv(vp, m);
+    memcpy(inv, m, sizeof m);
+}
+
+/* The classification a request's lights come from, or NULL for shadow rays. */
+static const vob_shadow *pieces_for(const vob_ctx *c, const vob_request *r)
+{
+    if (!r->lit || !r->shadows || !r->shadow_version || !c->shadow) return NULL;
+    return vob_shadow_version(c->shadow) == r->shadow_version ? c->shadow : NULL;
 }
 
 static trc_ctx trace_ctx(const vob_ctx *c, const vob_request *r)
@@ -247,12 +264,125 @@ static trc_ctx trace_ctx(const vob_ctx *c, const vob_request *r)
 void vob_trace_ray(const vob_ctx *c, const vob_request *r, float px, float py, vob_hit *out, uint64_t *rays)
 {
     mat4 inv;
-    viewproj_inverse(r, inv);
+    vob__viewproj_inverse(r, (float *)inv);
     float dir[3], tmin, tnear;
     primary(r, inv, px, py, dir, &tmin, &tnear);
     trc_ctx tc = trace_ctx(c, r);
-    trace(c, &tc, r, dir, tmin, tnear, out);
+    trace(c, &tc, pieces_for(c, r), r, dir, tmin, tnear, out);
     if (rays) *rays += out->rays;
+}
+
+/* A tile's tracing state: the request's constants, and the fine positions
+ * traced so far (a ray on the border of two refined cells serves both). */
+typedef struct tile_tracer {
+    const vob_ctx *c;
+    const vob_request *r;
+    trc_ctx tc;
+    const vob_shadow *pieces;
+    mat4 inv;
+    uint32_t s, fw, fh;           /* spacing; fine positions across and down */
+    vob_tile *t;
+    uint32_t *slot;               /* per fine position: its fine hit + 1, 0 untraced */
+    size_t fine_cap;
+} tile_tracer;
+
+static void trace_at(tile_tracer *tt, float px, float py, vob_hit *out)
+{
+    float dir[3], tmin, tnear;
+    primary(tt->r, tt->inv, px, py, dir, &tmin, &tnear);
+    trace(tt->c, &tt->tc, tt->pieces, tt->r, dir, tmin, tnear, out);
+    tt->t->rays += out->rays;
+    tt->t->paths++;
+}
+
+/* The casts each tile of a request may spend, its lattice's included. */
+static uint64_t tile_budget(const vob_request *r)
+{
+    uint32_t n = vob_tile_count(r), all = r->max_rays ? CORE_MIN(r->max_rays, VOB_MAX_RAYS) : VOB_MAX_RAYS;
+    return n ? CORE_MAX(all / n, 1u) : all;
+}
+
+#define CELL(t, i, j) (&(t)->hits[(j) * (VOB_TILE + 1) + (i)])
+
+/* Cells whose 2 x 2 parent's error, a quarter of it per halving, would
+ * still exceed tau at their own size: density by error below the lattice. */
+static void predicted_error(const vob_request *r, const vob_tile *t, const vob_cell_kind kinds[VOB_TILE][VOB_TILE],
+                            const scn_scene *s, bool want[VOB_TILE][VOB_TILE])
+{
+    if (r->tolerance <= 0 || r->spacing < 2) return;
+    for (uint32_t j = 0; j + 2 < t->nj; j += 2)
+        for (uint32_t i = 0; i + 2 < t->ni; i += 2) {
+            if (kinds[j][i] != VOB_CELL_SMOOTH || kinds[j][i + 1] != VOB_CELL_SMOOTH ||
+                kinds[j + 1][i] != VOB_CELL_SMOOTH || kinds[j + 1][i + 1] != VOB_CELL_SMOOTH)
+                continue;
+            const vob_hit *q[4] = { CELL(t, i, j), CELL(t, i + 2, j), CELL(t, i + 2, j + 2), CELL(t, i, j + 2) };
+            vob_fit f;
+            vob__fit(q, 2.0f * (float)r->spacing, &f);
+            float worst = 0;
+            static const uint8_t mid[5][2] = { { 1, 0 }, { 0, 1 }, { 1, 1 }, { 2, 1 }, { 1, 2 } };
+            for (int k = 0; k < 5; k++)
+                worst = fmaxf(worst, vob__fit_error(s, &f, mid[k][0] * 0.5f, mid[k][1] * 0.5f,
+                                                    CELL(t, i + mid[k][0], j + mid[k][1])));
+            if (worst * 0.25f > r->tolerance)
+                want[j][i] = want[j][i + 1] = want[j + 1][i] = want[j + 1][i + 1] = true;
+        }
+}
+
+/* Which cells are traced again at one ray per pixel: the torn ones and
+ * those the error asks for, in row-major order while the tile's casts
+ * allow, each costing its new paths at the mean casts of the lattice's. */
+static void choose_refined(const vob_ctx *c, const vob_request *r, vob_tile *t)
+{
+    uint32_t s = r->spacing;
+    vob_cell_kind kinds[VOB_TILE][VOB_TILE];
+    bool want[VOB_TILE][VOB_TILE] = { { false } };
+    for (uint32_t j = 0; j + 1 < t->nj; j++)
+        for (uint32_t i = 0; i + 1 < t->ni; i++) {
+            const vob_hit *q[4] = { CELL(t, i, j), CELL(t, i + 1, j), CELL(t, i + 1, j + 1), CELL(t, i, j + 1) };
+            kinds[j][i] = vob__classify(c->scene, q);
+            t->cells += kinds[j][i] != VOB_CELL_EMPTY;
+            t->torn_cells += kinds[j][i] == VOB_CELL_TORN;
+            want[j][i] = kinds[j][i] == VOB_CELL_TORN;
+        }
+    predicted_error(r, t, kinds, c->scene, want);
+    if (s == 1) return;
+    uint64_t budget = tile_budget(r), spent = t->rays;
+    double per_path = t->paths ? (double)t->rays / (double)t->paths : 1.0;
+    uint64_t cost = (uint64_t)ceil(per_path * (double)((s + 1) * (s + 1) - 4));
+    for (uint32_t j = 0; j + 1 < t->nj; j++)
+        for (uint32_t i = 0; i + 1 < t->ni; i++) {
+            if (!want[j][i]) continue;
+            if (spent + cost > budget) {
+                t->coarsened_cells++;
+                continue;
+            }
+            t->refined |= 1ull << (j * VOB_TILE + i);
+            t->refined_cells++;
+            spent += cost;
+        }
+}
+
+/* The ray at fine position (a, b), traced once. */
+static void fine_ray(tile_tracer *tt, uint32_t a, uint32_t b)
+{
+    if (a % tt->s == 0 && b % tt->s == 0) return; // a lattice ray
+    size_t k = (size_t)b * tt->fw + a;
+    if (tt->slot[k]) return;
+    vob_tile *t = tt->t;
+    t->fine = core_grow(t->fine, sizeof *t->fine, t->fine_count + 1, &tt->fine_cap);
+    vob_fine_hit *f = &t->fine[t->fine_count];
+    f->a = (uint16_t)a;
+    f->b = (uint16_t)b;
+    float x = (float)tt->r->x0 + 0.5f + (float)(t->i0 * tt->s + a), y = (float)tt->r->y0 + 0.5f + (float)(t->j0 * tt->s + b);
+    trace_at(tt, x, y, &f->hit);
+    tt->slot[k] = ++t->fine_count;
+}
+
+static int fine_order(const void *x, const void *y)
+{
+    const vob_fine_hit *a = x, *b = y;
+    uint32_t ka = (uint32_t)a->b << 16 | a->a, kb = (uint32_t)b->b << 16 | b->a;
+    return ka < kb ? -1 : ka > kb;
 }
 
 void vob_trace_tile(const vob_ctx *c, const vob_request *r, uint32_t index, vob_tile *out)
@@ -260,42 +390,41 @@ void vob_trace_tile(const vob_ctx *c, const vob_request *r, uint32_t index, vob_
     uint32_t nx, ny;
     vob_grid_size(r, &nx, &ny);
     uint32_t tx = (nx - 1 + VOB_TILE - 1) / VOB_TILE;
-    mat4 inv;
-    viewproj_inverse(r, inv);
-    trc_ctx tc = trace_ctx(c, r);
     memset(out, 0, offsetof(vob_tile, hits));
+    out->fine = NULL;
+    out->fine_count = 0;
+    out->vertices = NULL;
+    out->indices = NULL;
+    out->vertex_count = out->edge_vertices = out->index_count = out->leaves = out->dropped = 0;
     out->request = r->id;
     out->index = index;
     out->i0 = (index % tx) * VOB_TILE;
     out->j0 = (index / tx) * VOB_TILE;
     out->ni = CORE_MIN((uint32_t)VOB_TILE + 1, nx - out->i0);
     out->nj = CORE_MIN((uint32_t)VOB_TILE + 1, ny - out->j0);
-    out->vertices = NULL;
-    out->indices = NULL;
-    uint32_t s = r->spacing ? r->spacing : 1;
+    tile_tracer tt = { .c = c, .r = r, .tc = trace_ctx(c, r), .pieces = pieces_for(c, r), .s = r->spacing, .t = out };
+    vob__viewproj_inverse(r, (float *)tt.inv);
+    out->shadow_pieces = tt.pieces != NULL;
     for (uint32_t j = 0; j < out->nj; j++)
         for (uint32_t i = 0; i < out->ni; i++) {
-            vob_hit *h = &out->hits[j * (VOB_TILE + 1) + i];
-            float px = (float)r->x0 + 0.5f + (float)((out->i0 + i) * s);
-            float py = (float)r->y0 + 0.5f + (float)((out->j0 + j) * s);
-            float dir[3], tmin, tnear;
-            primary(r, inv, px, py, dir, &tmin, &tnear);
-            trace(c, &tc, r, dir, tmin, tnear, h);
-            out->rays += h->rays;
-            out->paths++;
+            float px = (float)r->x0 + 0.5f + (float)((out->i0 + i) * tt.s);
+            float py = (float)r->y0 + 0.5f + (float)((out->j0 + j) * tt.s);
+            trace_at(&tt, px, py, CELL(out, i, j));
         }
-    if (r->method == VOB_MIRAGE) vob__tile_mesh(c, r, (float *)inv, out);
-}
-
-/* Traces the ray of one screen position (refinement inside a tile). */
-void vob__trace_at(const vob_ctx *c, const vob_request *r, const float inv[16], float px, float py, vob_hit *out,
-                   uint64_t *rays)
-{
-    trc_ctx tc = trace_ctx(c, r);
-    float dir[3], tmin, tnear;
-    primary(r, (vec4 *)inv, px, py, dir, &tmin, &tnear);
-    trace(c, &tc, r, dir, tmin, tnear, out);
-    *rays += out->rays;
+    if (r->method != VOB_MIRAGE) return;
+    choose_refined(c, r, out);
+    if (!out->refined) return;
+    tt.fw = (out->ni - 1) * tt.s + 1;
+    tt.fh = (out->nj - 1) * tt.s + 1;
+    tt.slot = core_calloc((size_t)tt.fw * tt.fh, sizeof *tt.slot);
+    for (uint32_t j = 0; j + 1 < out->nj; j++)
+        for (uint32_t i = 0; i + 1 < out->ni; i++) {
+            if (!(out->refined >> (j * VOB_TILE + i) & 1)) continue;
+            for (uint32_t b = 0; b <= tt.s; b++)
+                for (uint32_t a = 0; a <= tt.s; a++) fine_ray(&tt, i * tt.s + a, j * tt.s + b);
+        }
+    core_free(tt.slot);
+    qsort(out->fine, out->fine_count, sizeof *out->fine, fine_order);
 }
 
 void vob__direction(const vob_request *r, const float inv[16], float px, float py, float dir[3])

@@ -1,0 +1,306 @@
+/* vob_mesh: a traced tile's hits -> its piece of the virtual object.
+ *
+ * Mirage's placement (the ray grid): a cell whose four corner rays lie on
+ * one sheet becomes two triangles whose vertices are the hits themselves --
+ * no snapping, nothing unreached, nothing at the origin. Smooth lattice
+ * cells are merged into squares of 2, 4 or 8 cells where every lattice ray
+ * inside lies within the tolerance of the square's triangles (vob_cell.c).
+ * A torn cell is split into four quadrants, each carrying the ray of its own
+ * corner (or the nearest corner that met the portal), so the sheets meet
+ * without cracks and no triangle is stretched across a discontinuity; a
+ * refined cell is drawn as its one-pixel cells instead (each smooth or
+ * torn). No cell overlaps another.
+ *
+ * Meshes are indexed: a vertex that several triangles share (a ray's, used
+ * by up to four cells) is stored once per tile, those on the tile's border
+ * first (assembly finds them again in the next tile).
+ *
+ * Everything here is a function of the hits: no rays are cast.
+ */
+#include <math.h>
+#include <string.h>
+
+#include "core.h"
+#include "core_math.h"
+#include "vob_local.h"
+
+static bool vertex_ok(const vob_vertex *v)
+{
+    return core_vec3_finite(v->vpos) && core_vec3_finite(v->rpos) && core_vec3_finite(v->normal) &&
+           core_finite_n(v->uv, 2) && core_vec3_finite(v->to_viewer) && core_vec3_finite(v->weight) &&
+           core_vec3_finite(v->add);
+}
+
+void vob__mesh_free(vob_mesh *m)
+{
+    core_free(m->v);
+    core_free(m->edge);
+    core_free(m->slot);
+    core_free(m->idx);
+    memset(m, 0, sizeof *m);
+}
+
+static uint32_t vertex_hash(const vob_vertex *v)
+{
+    const uint32_t *w = (const uint32_t *)v;
+    uint32_t h = 2166136261u;
+    for (size_t i = 0; i < sizeof *v / 4; i++) h = (h ^ w[i]) * 16777619u;
+    return h ^ (h >> 15);
+}
+
+static void mesh_rehash(vob_mesh *m)
+{
+    core_free(m->slot);
+    m->slots = m->slots ? m->slots * 2 : 256;
+    m->slot = core_calloc(m->slots, sizeof *m->slot);
+    for (size_t i = 0; i < m->count; i++) {
+        size_t h = vertex_hash(&m->v[i]) & (m->slots - 1);
+        while (m->slot[h]) h = (h + 1) & (m->slots - 1);
+        m->slot[h] = (uint32_t)i + 1;
+    }
+}
+
+void vob__mesh_reserve(vob_mesh *m, size_t n)
+{
+    m->v = core_grow(m->v, sizeof *m->v, n ? n : 1, &m->cap);
+    size_t want = 256;
+    while (want < 2 * n) want *= 2;
+    if (want <= m->slots) return;
+    m->slots = want / 2; // mesh_rehash doubles it
+    mesh_rehash(m);
+}
+
+uint32_t vob__mesh_vertex(vob_mesh *m, const vob_vertex *v)
+{
+    if (!vertex_ok(v)) return VOB_NO_VERTEX;
+    if (2 * (m->count + 1) > m->slots) mesh_rehash(m);
+    size_t h = vertex_hash(v) & (m->slots - 1);
+    for (; m->slot[h]; h = (h + 1) & (m->slots - 1))
+        if (!memcmp(&m->v[m->slot[h] - 1], v, sizeof *v)) return m->slot[h] - 1;
+    m->v = core_grow(m->v, sizeof *m->v, m->count + 1, &m->cap);
+    m->v[m->count] = *v;
+    m->slot[h] = (uint32_t)m->count + 1;
+    return (uint32_t)m->count++;
+}
+
+void vob__mesh_tri(vob_mesh *m, uint32_t a, uint32_t b, uint32_t c)
+{
+    if (a == VOB_NO_VERTEX || b == VOB_NO_VERTEX || c == VOB_NO_VERTEX) {
+        m->dropped++;
+        return;
+    }
+    m->idx = core_grow(m->idx, sizeof(uint32_t), m->icount + 3, &m->icap);
+    uint32_t *o = m->idx + m->icount;
+    o[0] = a;
+    o[1] = b;
+    o[2] = c;
+    m->icount += 3;
+}
+
+void vob__vertex_of(const vob_request *r, const vob_hit *h, const float dir[3], vob_vertex *out)
+{
+    for (int k = 0; k < 3; k++) out->vpos[k] = r->eye[k] + dir[k] * h->length;
+    memcpy(out->rpos, h->pos, sizeof out->rpos);
+    memcpy(out->normal, h->normal, sizeof out->normal);
+    memcpy(out->uv, h->uv, sizeof out->uv);
+    out->material = h->material;
+    memcpy(out->to_viewer, h->to_viewer, sizeof out->to_viewer);
+    memcpy(out->weight, h->weight, sizeof out->weight);
+    memcpy(out->add, h->add, sizeof out->add);
+    out->lights[0] = (uint32_t)h->lights;
+    out->lights[1] = (uint32_t)(h->lights >> 32);
+}
+
+/* Two triangles over four vertices, (0 1 2) and (0 2 3), at screen
+ * positions (px, py): those on the tile's border are marked, since the next
+ * tile holds the same rays there. */
+static void mesh_quad(vob_mesh *m, const vob_vertex v[4], const float px[4], const float py[4])
+{
+    uint32_t i[4];
+    for (int k = 0; k < 4; k++) {
+        i[k] = vob__mesh_vertex(m, &v[k]);
+        if (i[k] == VOB_NO_VERTEX) continue;
+        m->edge = core_grow(m->edge, 1, m->count, &m->edge_cap);
+        if (i[k] + 1 == m->count) m->edge[i[k]] = 0; // new
+        m->edge[i[k]] |= px[k] == m->ex0 || px[k] == m->ex1 || py[k] == m->ey0 || py[k] == m->ey1;
+    }
+    vob__mesh_tri(m, i[0], i[1], i[2]);
+    vob__mesh_tri(m, i[0], i[2], i[3]);
+}
+
+/* Two triangles whose vertices are the four rays (cell corners (x, y), s pixels apart). */
+static void emit_smooth(const vob_request *r, const vob_hit *const q[4], float x, float y, float s, vob_mesh *m)
+{
+    vob_vertex v[4];
+    const float px[4] = { x, x + s, x + s, x }, py[4] = { y, y, y + s, y + s };
+    for (int k = 0; k < 4; k++) vob__vertex_of(r, q[k], q[k]->dir, &v[k]);
+    mesh_quad(m, v, px, py);
+}
+
+/* A quad of screen positions (px, py) all showing hit `own`. */
+static void emit_flat(const vob_request *r, const float inv[16], const vob_hit *own, const float px[4],
+                      const float py[4], vob_mesh *m)
+{
+    vob_vertex v[4];
+    for (int k = 0; k < 4; k++) {
+        float d[3];
+        vob__direction(r, inv, px[k], py[k], d);
+        vob__vertex_of(r, own, d, &v[k]);
+    }
+    mesh_quad(m, v, px, py);
+}
+
+/* Four quadrants, each of one ray: its corner's, or the nearest that met the portal. */
+static void emit_quadrants(const vob_request *r, const float inv[16], const vob_hit *const q[4], float x, float y,
+                           float s, vob_mesh *m)
+{
+    const float px[4] = { x, x + s, x + s, x }, py[4] = { y, y, y + s, y + s };
+    float cx = x + s * 0.5f, cy = y + s * 0.5f;
+    for (int k = 0; k < 4; k++) {
+        const vob_hit *own = q[k];
+        if (own->status == VOB_OUTSIDE) {
+            const int order[3] = { (k + 1) % 4, (k + 3) % 4, (k + 2) % 4 };
+            for (int o = 0; o < 3 && own->status == VOB_OUTSIDE; o++) own = q[order[o]];
+        }
+        int kn = (k + 1) % 4, kp = (k + 3) % 4;
+        float qx[4] = { px[k], (px[k] + px[kn]) * 0.5f, cx, (px[k] + px[kp]) * 0.5f };
+        float qy[4] = { py[k], (py[k] + py[kn]) * 0.5f, cy, (py[k] + py[kp]) * 0.5f };
+        emit_flat(r, inv, own, qx, qy, m);
+    }
+}
+
+static void emit_cell(const vob_request *r, const float inv[16], const vob_hit *const q[4], vob_cell_kind kind,
+                      float x, float y, float s, vob_mesh *m)
+{
+    if (kind == VOB_CELL_TORN) emit_quadrants(r, inv, q, x, y, s, m);
+    else if (kind != VOB_CELL_EMPTY) emit_smooth(r, q, x, y, s, m);
+}
+
+#define LEVELS 4 /* squares of 1, 2, 4 and 8 lattice cells */
+#define HIT(t, i, j) (&(t)->hits[(j) * (VOB_TILE + 1) + (i)])
+
+/* Whether the square of n = 2^k cells at cell (i, j) may be drawn as one
+ * cell: inside the tile, smooth, and every lattice ray in it within tau. */
+static bool square_fits(const vob_ctx *c, const vob_request *r, const vob_tile *t, uint32_t i, uint32_t j, uint32_t n)
+{
+    if (i + n >= t->ni || j + n >= t->nj) return false;
+    const vob_hit *q[4] = { HIT(t, i, j), HIT(t, i + n, j), HIT(t, i + n, j + n), HIT(t, i, j + n) };
+    if (vob__classify(c->scene, q) != VOB_CELL_SMOOTH) return false;
+    vob_fit f;
+    vob__fit(q, (float)(n * r->spacing), &f);
+    for (uint32_t b = 0; b <= n; b++)
+        for (uint32_t a = 0; a <= n; a++) {
+            if ((a == 0 || a == n) && (b == 0 || b == n)) continue;
+            float u = (float)a / (float)n, v = (float)b / (float)n;
+            if (!(vob__fit_error(c->scene, &f, u, v, HIT(t, i + a, j + b)) <= r->tolerance)) return false;
+        }
+    return true;
+}
+
+/* A refined cell's one-pixel cells. fine: per fine position its hit + 1. */
+static void emit_refined(const vob_ctx *c, const vob_request *r, const float inv[16], const vob_tile *t,
+                         const uint32_t *fine, uint32_t fw, uint32_t i, uint32_t j, float x, float y, vob_mesh *m)
+{
+    uint32_t s = r->spacing;
+    for (uint32_t b = 0; b < s; b++)
+        for (uint32_t a = 0; a < s; a++) {
+            const vob_hit *sq[4];
+            static const uint8_t corner[4][2] = { { 0, 0 }, { 1, 0 }, { 1, 1 }, { 0, 1 } };
+            for (int k = 0; k < 4; k++) {
+                uint32_t fa = i * s + a + corner[k][0], fb = j * s + b + corner[k][1];
+                if (fa % s == 0 && fb % s == 0) sq[k] = HIT(t, fa / s, fb / s);
+                else sq[k] = &t->fine[fine[(size_t)fb * fw + fa] - 1].hit;
+            }
+            emit_cell(r, inv, sq, vob__classify(c->scene, sq), x + (float)a, y + (float)b, 1.0f, m);
+        }
+}
+
+void vob_mesh_tile(const vob_ctx *c, const vob_request *r, vob_tile *t)
+{
+    if (r->method != VOB_MIRAGE || t->ni < 2 || t->nj < 2) return;
+    uint32_t s = r->spacing;
+    float inv[16];
+    vob__viewproj_inverse(r, inv);
+    vob_mesh m = { 0 };
+    m.ex0 = (float)r->x0 + 0.5f + (float)(t->i0 * s);
+    m.ex1 = m.ex0 + (float)((t->ni - 1) * s);
+    m.ey0 = (float)r->y0 + 0.5f + (float)(t->j0 * s);
+    m.ey1 = m.ey0 + (float)((t->nj - 1) * s);
+    uint32_t fw = (t->ni - 1) * s + 1, fh = (t->nj - 1) * s + 1;
+    uint32_t *fine = NULL;
+    if (t->fine_count) {
+        fine = core_calloc((size_t)fw * fh, sizeof *fine);
+        for (uint32_t k = 0; k < t->fine_count; k++) fine[(size_t)t->fine[k].b * fw + t->fine[k].a] = k + 1;
+    }
+    // Which squares are drawn whole: bottom-up, a square of 2n cells when its
+    // four squares of n are and it fits as one.
+    bool whole[LEVELS][VOB_TILE][VOB_TILE] = { { { false } } };
+    for (uint32_t j = 0; j + 1 < t->nj; j++)
+        for (uint32_t i = 0; i + 1 < t->ni; i++) {
+            const vob_hit *q[4] = { HIT(t, i, j), HIT(t, i + 1, j), HIT(t, i + 1, j + 1), HIT(t, i, j + 1) };
+            whole[0][j][i] = !(t->refined >> (j * VOB_TILE + i) & 1) && vob__classify(c->scene, q) == VOB_CELL_SMOOTH;
+        }
+    for (uint32_t k = 1; k < LEVELS && r->tolerance > 0; k++) {
+        uint32_t n = 1u << k, h = n / 2;
+        for (uint32_t j = 0; j + n < t->nj; j += n)
+            for (uint32_t i = 0; i + n < t->ni; i += n)
+                whole[k][j][i] = whole[k - 1][j][i] && whole[k - 1][j][i + h] && whole[k - 1][j + h][i] &&
+                                 whole[k - 1][j + h][i + h] && square_fits(c, r, t, i, j, n);
+    }
+    // Draw the largest whole squares, then what is left cell by cell.
+    uint64_t covered = 0;
+    for (uint32_t k = LEVELS - 1; k >= 1; k--) {
+        uint32_t n = 1u << k;
+        for (uint32_t j = 0; j + n < t->nj; j += n)
+            for (uint32_t i = 0; i + n < t->ni; i += n) {
+                if (!whole[k][j][i] || (covered >> (j * VOB_TILE + i) & 1)) continue;
+                const vob_hit *q[4] = { HIT(t, i, j), HIT(t, i + n, j), HIT(t, i + n, j + n), HIT(t, i, j + n) };
+                emit_smooth(r, q, m.ex0 + (float)(i * s), m.ey0 + (float)(j * s), (float)(n * s), &m);
+                t->leaves++;
+                for (uint32_t b = 0; b < n; b++)
+                    for (uint32_t a = 0; a < n; a++) covered |= 1ull << ((j + b) * VOB_TILE + i + a);
+            }
+    }
+    for (uint32_t j = 0; j + 1 < t->nj; j++)
+        for (uint32_t i = 0; i + 1 < t->ni; i++) {
+            if (covered >> (j * VOB_TILE + i) & 1) continue;
+            float x = m.ex0 + (float)(i * s), y = m.ey0 + (float)(j * s);
+            const vob_hit *q[4] = { HIT(t, i, j), HIT(t, i + 1, j), HIT(t, i + 1, j + 1), HIT(t, i, j + 1) };
+            vob_cell_kind kind = vob__classify(c->scene, q);
+            if (kind == VOB_CELL_EMPTY) continue;
+            t->leaves++;
+            if (t->refined >> (j * VOB_TILE + i) & 1) emit_refined(c, r, inv, t, fine, fw, i, j, x, y, &m);
+            else emit_cell(r, inv, q, kind, x, y, (float)s, &m);
+        }
+    core_free(fine);
+    // The vertices on the tile's border first, then the rest.
+    uint32_t *order = core_malloc((m.count ? m.count : 1) * sizeof *order);
+    t->vertices = core_malloc((m.count ? m.count : 1) * sizeof *t->vertices);
+    t->vertex_count = (uint32_t)m.count;
+    t->edge_vertices = 0;
+    uint32_t next = 0;
+    for (int pass = 0; pass < 2; pass++)
+        for (size_t k = 0; k < m.count; k++)
+            if (m.edge[k] == !pass) {
+                order[k] = next++;
+                t->vertices[order[k]] = m.v[k];
+                t->edge_vertices += !pass;
+            }
+    t->indices = core_malloc((m.icount ? m.icount : 1) * sizeof *t->indices);
+    for (size_t k = 0; k < m.icount; k++) t->indices[k] = order[m.idx[k]];
+    t->index_count = (uint32_t)m.icount;
+    t->dropped = m.dropped;
+    core_free(order);
+    vob__mesh_free(&m);
+}
+
+void vob_tile_release(vob_tile *t)
+{
+    core_free(t->fine);
+    core_free(t->vertices);
+    core_free(t->indices);
+    t->fine = NULL;
+    t->vertices = NULL;
+    t->indices = NULL;
+    t->fine_count = t->vertex_count = t->edge_vertices = t->index_count = t->leaves = t->dropped = 0;
+}

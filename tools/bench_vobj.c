@@ -4,8 +4,11 @@
  * convex, concave, wavy; atrium sphere, glass_wall by default) the requests
  * are built as the renderer builds them (the portal tree of the camera's view
  * at 1280x720, one request per curved-portal window and layer: its screen
- * rectangle from its bounds, spacing 2 grown to 65536 rays at most, depth =
- * the level's max_depth minus the window's level, lit, Mirage's placement).
+ * rectangle from its bounds, spacing 2 grown to VOB_MAX_GRID lattice rays
+ * at most, the tolerance (--tolerance, default VOB_DEFAULT_TOLERANCE), depth
+ * = the level's max_depth minus the window's level, lit, Mirage's
+ * placement; lit with shadows takes its lights from the level's shadow
+ * classification at the pose, computed once, its time printed).
  * Then, interleaved round by round, on this thread alone:
  *  - gen: the whole generation (every tile traced, then assembled);
  *  - ray_cast: exactly the rays the generation cast, replayed with ray_cast
@@ -55,12 +58,15 @@
 #include "lvl.h"
 #include "ray.h"
 #include "rdr_portal.h"
+#include "shd.h"
+#include "trc.h"
 #include "vob.h"
 
 #define MAX_CASES 16
 #define MAX_REQ 64
 #define MAX_THREADS 8
-#define RDR_MAX_RAYS 65536u /* rdr_vobj.c's default rays per window */
+static float g_tolerance = VOB_DEFAULT_TOLERANCE; /* --tolerance */
+static volatile double g_ref_sink; /* keeps the reference's radiance alive */
 
 static int cmp_double(const void *a, const void *b)
 {
@@ -98,6 +104,8 @@ typedef struct level {
     rdr_curved *curved;
     uint32_t curved_count;
     rdr_tree *tree;
+    vob_shadow *shadow;       /* the classification at the pose */
+    double shadow_ms;         /* its time, on one thread */
 } level;
 
 static int level_load(level *L, const char *name)
@@ -117,7 +125,18 @@ static int level_load(level *L, const char *name)
     }
     ray_world_set_pose(L->rays, &L->pose);
     L->tri_portal = vob_tri_portals(s);
-    L->ctx = (vob_ctx){ .scene = s, .rays = L->rays, .pose = &L->pose, .tri_portal = L->tri_portal };
+    shd_mesh sm;
+    shd_stats ss;
+    uint64_t t0 = core_time_ns();
+    if (shd_compute(s, &L->pose, L->rays, 1, &sm, &ss)) {
+        fprintf(stderr, "%s: shadow classification failed\n", s->path);
+        return 1;
+    }
+    L->shadow = vob_shadow_create(s, &sm);
+    L->shadow_ms = ms_since(t0);
+    shd_mesh_free(&sm);
+    L->ctx = (vob_ctx){ .scene = s, .rays = L->rays, .pose = &L->pose, .tri_portal = L->tri_portal,
+                        .shadow = L->shadow };
     // As rdr_world.c and rdr_draw.c: planar mirrors by plane and triangles,
     // every other portal (curved mirrors, glass) by its bounds, at this pose.
     uint32_t tris = 0;
@@ -168,6 +187,7 @@ static void level_free(level *L)
     core_free(L->mirror_tris);
     core_free(L->mirrors);
     core_free(L->tri_portal);
+    vob_shadow_free(L->shadow);
     ray_world_destroy(L->rays);
     if (L->s) scn_pose_deinit(&L->pose);
     scn_destroy(L->s);
@@ -198,9 +218,10 @@ static uint32_t view_requests(level *L, const scn_view *v, uint32_t width, uint3
         (*windows)++;
         const rdr_node *parent = &L->tree->nodes[nd->parent];
         const scn_portal *p = &s->portals[L->curved[nd->curved].portal];
-        uint64_t area = (uint64_t)(nd->rect.x1 - nd->rect.x0) * (uint64_t)(nd->rect.y1 - nd->rect.y0);
-        uint32_t spacing = 2;
-        while ((uint64_t)spacing * spacing * RDR_MAX_RAYS < area) spacing++;
+        uint32_t spacing = 2, ww = (uint32_t)(nd->rect.x1 - nd->rect.x0), wh = (uint32_t)(nd->rect.y1 - nd->rect.y0);
+        while ((uint64_t)((ww + spacing - 1) / spacing + 1) * ((wh + spacing - 1) / spacing + 1) > VOB_MAX_GRID &&
+               spacing < VOB_MAX_SPACING)
+            spacing++;
         vob_request r = {
             .window = nd->key,
             .scene_hash = s->content_hash,
@@ -213,6 +234,8 @@ static uint32_t view_requests(level *L, const scn_view *v, uint32_t width, uint3
             .width = width,
             .height = height,
             .spacing = spacing,
+            .tolerance = g_tolerance,
+            .shadow_version = lit && shadows ? vob_shadow_version(L->shadow) : 0,
             .depth = depth - (int)parent->level,
             .lit = lit,
             .shadows = lit && shadows,
@@ -432,7 +455,77 @@ typedef struct latency_row {
     uint32_t requests;          /* per round */
     uint64_t casts, paths, vertices, triangles, bytes, refined, coarsened; /* per round */
     double med, p90, max, view_ms; /* submit -> result; a whole view's requests, median round */
+    double ref_ms;              /* the reference tracer on the same window pixels, 1 sample each, median round */
+    uint64_t ref_pixels;
 } latency_row;
+
+/* The window pixels of a request whose centre ray meets its portal first:
+ * what the reference tracer computes for that window. dirs: 4 floats per
+ * pixel (direction, tmin), malloc'd. */
+static uint32_t window_pixels(const level *L, const vob_request *r, float **dirs)
+{
+    mat4 vp, inv;
+    memcpy(vp, r->viewproj, sizeof vp);
+    glm_mat4_inv(vp, inv);
+    trc_ctx tc = { .scene = L->s, .rays = L->rays, .pose = &L->pose, .max_depth = r->depth };
+    uint32_t n = 0, cap = (uint32_t)((r->x1 - r->x0) * (r->y1 - r->y0));
+    *dirs = core_malloc((cap ? cap : 1) * 4 * sizeof **dirs);
+    for (int32_t y = r->y0; y < r->y1; y++)
+        for (int32_t x = r->x0; x < r->x1; x++) {
+            // As vob_trace.c's primary(): from the near plane's point, beyond the clip plane.
+            vec4 pn = { 2.0f * ((float)x + 0.5f) / (float)r->width - 1.0f,
+                        2.0f * ((float)y + 0.5f) / (float)r->height - 1.0f, 1.0f, 1.0f }, wn;
+            glm_mat4_mulv(inv, pn, wn);
+            vec3 d = { wn[0] / wn[3] - r->eye[0], wn[1] / wn[3] - r->eye[1], wn[2] / wn[3] - r->eye[2] };
+            glm_vec3_normalize(d);
+            float tmin = 0;
+            const float *cp = r->clip_plane;
+            if (cp[0] != 0 || cp[1] != 0 || cp[2] != 0) {
+                float d0 = cp[0] * r->eye[0] + cp[1] * r->eye[1] + cp[2] * r->eye[2] + cp[3];
+                float dn = cp[0] * d[0] + cp[1] * d[1] + cp[2] * d[2];
+                if (d0 < 0 && dn > 0) tmin = -d0 / dn + TRC_EPS;
+            }
+            trc_surface hit;
+            if (!trc_hit(&tc, r->eye, d, tmin, TRC_FAR, &hit) || L->tri_portal[hit.tri] != r->portal + 1) continue;
+            float *o = *dirs + 4 * n++;
+            o[0] = d[0], o[1] = d[1], o[2] = d[2], o[3] = tmin;
+        }
+    return n;
+}
+
+/* The reference (trc_radiance at one sample per pixel, as --method raytrace)
+ * over the view's window pixels on this thread: ms, median of `rounds`. */
+static double time_reference(const level *L, const vob_request *req, uint32_t nreq, bool lit, bool shadows,
+                             int rounds, uint64_t *pixels)
+{
+    float *dirs[MAX_REQ];
+    uint32_t count[MAX_REQ];
+    *pixels = 0;
+    for (uint32_t i = 0; i < nreq; i++) {
+        count[i] = req[i].layer == VOB_LAYER_MAIN ? window_pixels(L, &req[i], &dirs[i]) : 0;
+        if (req[i].layer != VOB_LAYER_MAIN) dirs[i] = NULL;
+        *pixels += count[i];
+    }
+    double ms[32];
+    int nr = CORE_MIN(rounds, 32);
+    for (int k = 0; k < nr; k++) {
+        uint64_t t0 = core_time_ns();
+        float sum = 0;
+        for (uint32_t i = 0; i < nreq; i++) {
+            trc_ctx tc = { .scene = L->s, .rays = L->rays, .pose = &L->pose, .lit = lit, .shadows = lit && shadows,
+                           .max_depth = req[i].depth };
+            for (uint32_t p = 0; p < count[i]; p++) {
+                float rgb[3];
+                trc_radiance(&tc, req[i].eye, dirs[i] + 4 * p, dirs[i][4 * p + 3], 0, 1.0f, rgb);
+                sum += rgb[0];
+            }
+        }
+        ms[k] = ms_since(t0);
+        g_ref_sink += (double)sum;
+    }
+    for (uint32_t i = 0; i < nreq; i++) core_free(dirs[i]);
+    return quantile(ms, (size_t)nr, 0.5);
+}
 
 /* The view's requests (already made for this shading) on a one-thread system,
  * all submitted at once, polled until every one has landed; `rounds` times
@@ -482,7 +575,7 @@ static void run_latency(vob_system *sys, const scn_pose *pose, const vob_request
 static const char k_help[] =
     "usage: mirage-bench-vobj [--case LEVEL:CAMERA]... [--part 1|2|3]... [--size WxH] [--rounds N]\n"
     "                         [--shading lit|unlit] [--threads 1,2,4] [--path LEVEL:CAMERA] [--steps N]\n"
-    "                         [--path-rounds N] [--json FILE]\n"
+    "                         [--path-rounds N] [--tolerance PX] [--json FILE]\n"
     "Part 1: virtual-object generation (one thread) against raw Embree casting the same rays.\n"
     "Part 2: submit->result latency and throughput of a vob_system per worker-thread count.\n"
     "Part 3: submit->result latency of each case's requests on one thread, lit with shadows off and on, unlit.\n"
@@ -731,10 +824,13 @@ static void part_latency(bench_case *cases, uint32_t ncase, uint32_t width, uint
 {
     printf("\nPart 3: each view's requests submitted at once to a one-thread vob_system, %d rounds; submit -> "
            "result per request (median, p90, max), the whole view's (median); the results' casts, paths, "
-           "distinct vertices, triangles and bytes.\n",
+           "distinct vertices, triangles and bytes; ref_ms: the reference tracer (trc_radiance, 1 sample per pixel) "
+           "on this thread over the view's window pixels whose centre ray meets the portal (ref_px), right after "
+           "the view's rounds, as many; gen/ref = view_ms / ref_ms (targets: lit with shadows <= 0.25, unlit <= 0.5).\n",
            rounds);
-    printf("%-9s %-10s %-17s %4s %9s %8s %8s %8s %8s %8s %9s %9s %9s %9s\n", "level", "camera", "shading", "req",
-           "casts", "paths", "med_ms", "p90_ms", "max_ms", "view_ms", "vertices", "triangles", "MB", "coarsened");
+    printf("%-9s %-10s %-17s %4s %9s %8s %8s %8s %8s %8s %9s %9s %9s %9s %8s %9s %6s\n", "level", "camera", "shading",
+           "req", "casts", "paths", "med_ms", "p90_ms", "max_ms", "view_ms", "vertices", "triangles", "MB", "coarsened",
+           "ref_ms", "ref_px", "gen/ref");
     cJSON *arr = cJSON_AddArrayToObject(doc, "latency");
     vob_system *sys = NULL;
     const level *sys_level = NULL;
@@ -747,6 +843,14 @@ static void part_latency(bench_case *cases, uint32_t ncase, uint32_t width, uint
                 fprintf(stderr, "%s: %s\n", bc->L->s->path, err);
                 return;
             }
+            // The workers hold the same classification the requests name.
+            shd_mesh sm;
+            shd_stats ss;
+            if (shd_compute(bc->L->s, &bc->L->pose, bc->L->rays, 1, &sm, &ss) == CORE_OK) {
+                vob_system_set_shadow(sys, vob_shadow_create(bc->L->s, &sm));
+                shd_mesh_free(&sm);
+            }
+            printf("%-9s shadow classification at the pose: %.1f ms on one thread\n", bc->L->name, bc->L->shadow_ms);
             sys_level = bc->L;
         }
         for (size_t k = 0; k < CORE_COUNTOF(k_shadings); k++) {
@@ -756,10 +860,12 @@ static void part_latency(bench_case *cases, uint32_t ncase, uint32_t width, uint
                                                 req, MAX_REQ, &windows);
             latency_row row = { .bc = bc, .cfg = cfg };
             if (n) run_latency(sys, &bc->L->pose, req, n, rounds, &row);
-            printf("%-9s %-10s %-17s %4u %9llu %8llu %8.1f %8.1f %8.1f %8.1f %9llu %9llu %9.2f %9llu\n", bc->L->name,
-                   bc->camera, cfg->name, n, (unsigned long long)row.casts, (unsigned long long)row.paths, row.med,
-                   row.p90, row.max, row.view_ms, (unsigned long long)row.vertices, (unsigned long long)row.triangles,
-                   (double)row.bytes / 1e6, (unsigned long long)row.coarsened);
+            if (n) row.ref_ms = time_reference(bc->L, req, n, cfg->lit, cfg->shadows, rounds, &row.ref_pixels);
+            printf("%-9s %-10s %-17s %4u %9llu %8llu %8.1f %8.1f %8.1f %8.1f %9llu %9llu %9.2f %9llu %8.1f %9llu %6.3f\n",
+                   bc->L->name, bc->camera, cfg->name, n, (unsigned long long)row.casts, (unsigned long long)row.paths,
+                   row.med, row.p90, row.max, row.view_ms, (unsigned long long)row.vertices,
+                   (unsigned long long)row.triangles, (double)row.bytes / 1e6, (unsigned long long)row.coarsened,
+                   row.ref_ms, (unsigned long long)row.ref_pixels, row.ref_ms > 0 ? row.view_ms / row.ref_ms : 0.0);
             cJSON *j = cJSON_CreateObject();
             cJSON_AddStringToObject(j, "level", bc->L->name);
             cJSON_AddStringToObject(j, "camera", bc->camera);
@@ -777,6 +883,10 @@ static void part_latency(bench_case *cases, uint32_t ncase, uint32_t width, uint
             core_json_real(j, "latency_ms_p90", row.p90, 3);
             core_json_real(j, "latency_ms_max", row.max, 3);
             core_json_real(j, "view_ms", row.view_ms, 3);
+            core_json_real(j, "shadow_classification_ms", bc->L->shadow_ms, 3);
+            core_json_real(j, "reference_ms", row.ref_ms, 3);
+            core_json_count(j, "reference_pixels", row.ref_pixels);
+            core_json_real(j, "tolerance_px", g_tolerance, 3);
             cJSON_AddItemToArray(arr, j);
         }
     }
@@ -819,6 +929,12 @@ int main(int argc, char **argv)
             threads_arg = argv[++i];
         } else if (!strcmp(argv[i], "--path") && i + 1 < argc) {
             path_arg = argv[++i];
+        } else if (!strcmp(argv[i], "--tolerance") && i + 1 < argc) {
+            g_tolerance = (float)atof(argv[++i]);
+            if (!(g_tolerance >= 0 && g_tolerance <= VOB_MAX_TOLERANCE)) {
+                fprintf(stderr, "mirage-bench-vobj --tolerance: 0..%g pixels\n", (double)VOB_MAX_TOLERANCE);
+                return 2;
+            }
         } else if (!strcmp(argv[i], "--json") && i + 1 < argc) {
             json = argv[++i];
         } else {

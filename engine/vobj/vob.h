@@ -36,11 +36,13 @@
  * within the depth-jump bound of theirs. The other way, a lattice cell is
  * traced again at one ray per pixel (refined) where it is torn, or where its
  * 2 x 2 parent's error, a quarter of it predicted per halving, would still
- * exceed tau; refinement stops at one ray per pixel. Cells of every size
- * tile the window exactly, with no overlap: their corners are pixel centres
- * (or pixel corners) that the rasteriser snaps exactly, so a corner on a
- * larger neighbour's edge lies on it and no crack opens there. Tolerance 0
- * is the fixed grid (no merging, refinement where torn only). A cell is
+ * exceed tau; refinement stops at one ray per pixel. Coarse cells of
+ * every size tile the window with no overlap (their corners are pixel
+ * centres, which the rasteriser snaps exactly, so a corner on a larger
+ * neighbour's edge lies on it); a refined cell's one-pixel cells are drawn
+ * over its coarse version, with slivers along its border, so that every
+ * pixel centre in it shows its own ray. Tolerance 0 is the fixed grid (no
+ * merging, refinement where torn only). A cell is
  * never refined for its texture: the raster mipmaps textures, and a smooth
  * cell's interpolated uv gives the sampler the derivatives its receiver
  * really has on screen.
@@ -190,12 +192,13 @@ typedef struct vob_tile {
     /* Its piece of the mesh (Mirage's placement; vob_mesh_tile), indexed:
      * distinct vertices, the first edge_vertices of them on the tile's
      * border (where the next tile holds the same rays), then index_count
-     * indices of its triangles. leaves: the cells drawn (merged, lattice,
+     * indices of its triangles, those from over_first on drawn over every
+     * tile's others (refined cells' border slivers). leaves: the cells drawn (merged, lattice,
      * refined or quadrants); dropped: triangles left out for a non-finite
      * vertex (none, ever, from a sound tracer). malloc'd. */
     vob_vertex *vertices;
     uint32_t *indices;
-    uint32_t vertex_count, edge_vertices, index_count, leaves, dropped;
+    uint32_t vertex_count, edge_vertices, index_count, over_first, leaves, dropped;
 } vob_tile;
 
 /* Frees a tile's refinement hits and mesh (not the tile). */

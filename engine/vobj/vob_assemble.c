@@ -1,7 +1,8 @@
 /* vob_assemble: a request's meshed tiles -> one virtual object.
  *
  * Mirage's placement: the tiles' pieces (vob_mesh.c) in one vertex array
- * and one index list; a ray on the border between two tiles is traced by
+ * and one index list (every tile's cells, then every tile's slivers drawn
+ * over them); a ray on the border between two tiles is traced by
  * both, bit for bit alike, so the vertices on a tile's border are stored
  * once.
  *
@@ -83,7 +84,7 @@ static void assemble_paper(const vob_ctx *c, const vob_request *r, const vob_hit
             memcpy(v[k].uv, sv->uv, sizeof v[k].uv);
             v[k].material = s->tri_material[t];
         }
-        vob__mesh_tri(m, vob__mesh_vertex(m, &v[0]), vob__mesh_vertex(m, &v[1]), vob__mesh_vertex(m, &v[2]));
+        vob__mesh_tri(m, VOB_PART_BASE, vob__mesh_vertex(m, &v[0]), vob__mesh_vertex(m, &v[1]), vob__mesh_vertex(m, &v[2]));
     }
     core_free(obj_hit);
     core_free(reached);
@@ -129,10 +130,10 @@ vob_result *vob_assemble(const vob_ctx *c, const vob_request *r, const vob_tile 
         core_free(grid);
         res->vertices = m.v;
         res->vertex_count = (uint32_t)m.count;
-        res->indices = m.idx;
-        res->index_count = (uint32_t)m.icount;
+        res->indices = m.idx[VOB_PART_BASE];
+        res->index_count = (uint32_t)m.icount[VOB_PART_BASE];
         m.v = NULL;
-        m.idx = NULL;
+        m.idx[VOB_PART_BASE] = NULL;
         vob__mesh_free(&m);
     } else {
         // All the tiles' vertices in one array. A ray on the border between
@@ -162,9 +163,13 @@ vob_result *vob_assemble(const vob_ctx *c, const vob_request *r, const vob_tile 
             m.count += own;
         }
         res->indices = core_malloc((ni ? ni : 1) * sizeof *res->indices);
-        for (uint32_t t = 0; t < tile_count; t++)
-            for (uint32_t k = 0; k < tiles[t].index_count; k++)
-                res->indices[res->index_count++] = remap[base[t] + tiles[t].indices[k]];
+        // Every tile's cells, then what is drawn over them.
+        for (int pass = 0; pass < 2; pass++)
+            for (uint32_t t = 0; t < tile_count; t++) {
+                const vob_tile *tile = &tiles[t];
+                uint32_t from = pass ? tile->over_first : 0, to = pass ? tile->index_count : tile->over_first;
+                for (uint32_t k = from; k < to; k++) res->indices[res->index_count++] = remap[base[t] + tile->indices[k]];
+            }
         core_free(base);
         core_free(remap);
         res->vertices = m.v;

@@ -74,6 +74,22 @@ float vob__fit_error(const scn_scene *s, const vob_fit *f, float u, float v, con
     float len = 0;
     for (int k = 0; k < 4; k++) len += w[k] * q[k]->length;
     if (fabsf(h->length - len) > VOB_DEPTH_JUMP * fminf(len, h->length)) return INFINITY;
+    // What the path carries must interpolate too: its weight and own colour
+    // (glass's Fresnel terms vary fast), and the last segment's direction
+    // (highlights).
+    float tv[3] = { 0, 0, 0 };
+    for (int c = 0; c < 3; c++) {
+        float wt = 0, add = 0;
+        for (int k = 0; k < 4; k++) {
+            wt += w[k] * q[k]->weight[c];
+            add += w[k] * q[k]->add[c];
+            tv[c] += w[k] * q[k]->to_viewer[c];
+        }
+        if (fabsf(wt - h->weight[c]) > VOB_COLOUR_ERROR || fabsf(add - h->add[c]) > VOB_COLOUR_ERROR) return INFINITY;
+    }
+    float tn = sqrtf(tv[0] * tv[0] + tv[1] * tv[1] + tv[2] * tv[2]);
+    if (tn > 0 && (tv[0] * h->to_viewer[0] + tv[1] * h->to_viewer[1] + tv[2] * h->to_viewer[2]) < VOB_TURN_COS * tn)
+        return INFINITY;
     if (!f->surface) return 0; // the sky: one colour, any direction
     if (!f->ok) return INFINITY;
     float e[3];

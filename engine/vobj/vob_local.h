@@ -6,6 +6,8 @@
 
 #define VOB_DEPTH_JUMP 0.05f  /* relative path-length difference that tears a cell */
 #define VOB_CREASE_COS 0.7f   /* receiver normals turning more than ~45 degrees tear a cell */
+#define VOB_COLOUR_ERROR (1.0f / 128) /* a merged cell's interpolated weight or own colour may be off by this */
+#define VOB_TURN_COS 0.9995f  /* ... and its last segment's direction by ~1.8 degrees (highlights) */
 
 typedef enum vob_cell_kind { VOB_CELL_EMPTY, VOB_CELL_SMOOTH, VOB_CELL_TORN } vob_cell_kind;
 
@@ -35,8 +37,9 @@ typedef struct vob_fit {
 } vob_fit;
 void vob__fit(const vob_hit *const q[4], float size, vob_fit *f);
 /* The screen error in pixels of showing hit h at (u, v) through the fit:
- * INFINITY where h is on another sheet, its path length jumps, or the
- * mapping has no inverse (a fold). */
+ * INFINITY where h is on another sheet, its path length jumps, its weight,
+ * own colour or last direction are not what the cell interpolates there,
+ * or the mapping has no inverse (a fold). */
 float vob__fit_error(const scn_scene *s, const vob_fit *f, float u, float v, const vob_hit *h);
 
 /* ---- an indexed mesh under construction (vob_mesh.c): distinct vertices,
@@ -50,8 +53,8 @@ typedef struct vob_mesh {
     float ex0, ex1, ey0, ey1;     /* the tile's border, pixel coordinates */
     uint32_t *slot;               /* open addressing: vertex index + 1, 0 empty */
     size_t slots;                 /* a power of two, at least twice count */
-    uint32_t *idx;
-    size_t icount, icap;
+    uint32_t *idx[2];             /* VOB_PART_BASE, then VOB_PART_OVER drawn over it */
+    size_t icount[2], icap[2];
     uint32_t dropped;             /* triangles left out for a non-finite vertex */
 } vob_mesh;
 void vob__mesh_free(vob_mesh *m);
@@ -60,8 +63,9 @@ void vob__mesh_reserve(vob_mesh *m, size_t n);
 /* The index of v in the mesh (added if new), or VOB_NO_VERTEX when it is
  * not finite: every virtual vertex is finite. */
 uint32_t vob__mesh_vertex(vob_mesh *m, const vob_vertex *v);
+enum { VOB_PART_BASE, VOB_PART_OVER };
 /* A triangle; one with a non-finite vertex is dropped. */
-void vob__mesh_tri(vob_mesh *m, uint32_t a, uint32_t b, uint32_t c);
+void vob__mesh_tri(vob_mesh *m, int part, uint32_t a, uint32_t b, uint32_t c);
 /* A vertex drawn at virtual position eye + dir * length with hit h's attributes. */
 void vob__vertex_of(const vob_request *r, const vob_hit *h, const float dir[3], vob_vertex *out);
 

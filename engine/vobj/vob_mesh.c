@@ -8,8 +8,9 @@
  * A torn cell is split into four quadrants, each carrying the ray of its own
  * corner (or the nearest corner that met the portal), so the sheets meet
  * without cracks and no triangle is stretched across a discontinuity; a
- * refined cell is drawn as its one-pixel cells instead (each smooth or
- * torn). No cell overlaps another.
+ * refined cell is drawn coarse and, over every tile's coarse cells, as its
+ * one-pixel cells (each smooth or torn) with slivers along its border
+ * (emit_skirt); no coarse cell overlaps another.
  *
  * Meshes are indexed: a vertex that several triangles share (a ray's, used
  * by up to four cells) is stored once per tile, those on the tile's border
@@ -36,7 +37,8 @@ void vob__mesh_free(vob_mesh *m)
     core_free(m->v);
     core_free(m->edge);
     core_free(m->slot);
-    core_free(m->idx);
+    core_free(m->idx[0]);
+    core_free(m->idx[1]);
     memset(m, 0, sizeof *m);
 }
 
@@ -83,18 +85,18 @@ uint32_t vob__mesh_vertex(vob_mesh *m, const vob_vertex *v)
     return (uint32_t)m->count++;
 }
 
-void vob__mesh_tri(vob_mesh *m, uint32_t a, uint32_t b, uint32_t c)
+void vob__mesh_tri(vob_mesh *m, int part, uint32_t a, uint32_t b, uint32_t c)
 {
     if (a == VOB_NO_VERTEX || b == VOB_NO_VERTEX || c == VOB_NO_VERTEX) {
         m->dropped++;
         return;
     }
-    m->idx = core_grow(m->idx, sizeof(uint32_t), m->icount + 3, &m->icap);
-    uint32_t *o = m->idx + m->icount;
+    m->idx[part] = core_grow(m->idx[part], sizeof(uint32_t), m->icount[part] + 3, &m->icap[part]);
+    uint32_t *o = m->idx[part] + m->icount[part];
     o[0] = a;
     o[1] = b;
     o[2] = c;
-    m->icount += 3;
+    m->icount[part] += 3;
 }
 
 void vob__vertex_of(const vob_request *r, const vob_hit *h, const float dir[3], vob_vertex *out)
@@ -114,7 +116,7 @@ void vob__vertex_of(const vob_request *r, const vob_hit *h, const float dir[3], 
 /* Two triangles over four vertices, (0 1 2) and (0 2 3), at screen
  * positions (px, py): those on the tile's border are marked, since the next
  * tile holds the same rays there. */
-static void mesh_quad(vob_mesh *m, const vob_vertex v[4], const float px[4], const float py[4])
+static void mesh_quad(vob_mesh *m, int part, const vob_vertex v[4], const float px[4], const float py[4])
 {
     uint32_t i[4];
     for (int k = 0; k < 4; k++) {
@@ -124,22 +126,23 @@ static void mesh_quad(vob_mesh *m, const vob_vertex v[4], const float px[4], con
         if (i[k] + 1 == m->count) m->edge[i[k]] = 0; // new
         m->edge[i[k]] |= px[k] == m->ex0 || px[k] == m->ex1 || py[k] == m->ey0 || py[k] == m->ey1;
     }
-    vob__mesh_tri(m, i[0], i[1], i[2]);
-    vob__mesh_tri(m, i[0], i[2], i[3]);
+    vob__mesh_tri(m, part, i[0], i[1], i[2]);
+    vob__mesh_tri(m, part, i[0], i[2], i[3]);
 }
 
 /* Two triangles whose vertices are the four rays (cell corners (x, y), s pixels apart). */
-static void emit_smooth(const vob_request *r, const vob_hit *const q[4], float x, float y, float s, vob_mesh *m)
+static void emit_smooth(const vob_request *r, const vob_hit *const q[4], float x, float y, float s, vob_mesh *m,
+                        int part)
 {
     vob_vertex v[4];
     const float px[4] = { x, x + s, x + s, x }, py[4] = { y, y, y + s, y + s };
     for (int k = 0; k < 4; k++) vob__vertex_of(r, q[k], q[k]->dir, &v[k]);
-    mesh_quad(m, v, px, py);
+    mesh_quad(m, part, v, px, py);
 }
 
 /* A quad of screen positions (px, py) all showing hit `own`. */
 static void emit_flat(const vob_request *r, const float inv[16], const vob_hit *own, const float px[4],
-                      const float py[4], vob_mesh *m)
+                      const float py[4], vob_mesh *m, int part)
 {
     vob_vertex v[4];
     for (int k = 0; k < 4; k++) {
@@ -147,12 +150,12 @@ static void emit_flat(const vob_request *r, const float inv[16], const vob_hit *
         vob__direction(r, inv, px[k], py[k], d);
         vob__vertex_of(r, own, d, &v[k]);
     }
-    mesh_quad(m, v, px, py);
+    mesh_quad(m, part, v, px, py);
 }
 
 /* Four quadrants, each of one ray: its corner's, or the nearest that met the portal. */
 static void emit_quadrants(const vob_request *r, const float inv[16], const vob_hit *const q[4], float x, float y,
-                           float s, vob_mesh *m)
+                           float s, vob_mesh *m, int part)
 {
     const float px[4] = { x, x + s, x + s, x }, py[4] = { y, y, y + s, y + s };
     float cx = x + s * 0.5f, cy = y + s * 0.5f;
@@ -165,15 +168,53 @@ static void emit_quadrants(const vob_request *r, const float inv[16], const vob_
         int kn = (k + 1) % 4, kp = (k + 3) % 4;
         float qx[4] = { px[k], (px[k] + px[kn]) * 0.5f, cx, (px[k] + px[kp]) * 0.5f };
         float qy[4] = { py[k], (py[k] + py[kn]) * 0.5f, cy, (py[k] + py[kp]) * 0.5f };
-        emit_flat(r, inv, own, qx, qy, m);
+        emit_flat(r, inv, own, qx, qy, m, part);
     }
 }
 
 static void emit_cell(const vob_request *r, const float inv[16], const vob_hit *const q[4], vob_cell_kind kind,
-                      float x, float y, float s, vob_mesh *m)
+                      float x, float y, float s, vob_mesh *m, int part)
 {
-    if (kind == VOB_CELL_TORN) emit_quadrants(r, inv, q, x, y, s, m);
-    else if (kind != VOB_CELL_EMPTY) emit_smooth(r, q, x, y, s, m);
+    if (kind == VOB_CELL_TORN) emit_quadrants(r, inv, q, x, y, s, m, part);
+    else if (kind != VOB_CELL_EMPTY) emit_smooth(r, q, x, y, s, m, part);
+}
+
+#define SKIRT_PX (1.0f / 64.0f)
+
+/* A refined cell's border, from fine corner a to b (pixel coordinates),
+ * as a sliver just outside it (ox, oy: the outward axis), drawn over the
+ * neighbour. A pixel centre on the border is one of those corners; the
+ * rasteriser's edge rules may hand it to the coarser neighbour, whose
+ * triangles only interpolate there, so the sliver makes it show the
+ * corner's own ray. Corners on one sheet share one quad; across a tear
+ * each corner gets the half on its side, carrying its own ray (or its
+ * neighbour's where it missed the portal). */
+static void emit_skirt(const scn_scene *s, const vob_request *r, const float inv[16], const vob_hit *ha,
+                       const vob_hit *hb, float ax, float ay, float bx, float by, float ox, float oy, vob_mesh *m)
+{
+    const float dx = ox * SKIRT_PX, dy = oy * SKIRT_PX;
+    if (ha->status != VOB_OUTSIDE && vob__same_sheet(s, ha, hb)) {
+        const float px[4] = { ax, bx, bx + dx, ax + dx }, py[4] = { ay, by, by + dy, ay + dy };
+        const vob_hit *own[4] = { ha, hb, hb, ha };
+        vob_vertex v[4];
+        for (int k = 0; k < 4; k++) {
+            float d[3];
+            vob__direction(r, inv, px[k], py[k], d);
+            vob__vertex_of(r, own[k], d, &v[k]);
+        }
+        mesh_quad(m, VOB_PART_OVER, v, px, py);
+        return;
+    }
+    float mx = (ax + bx) * 0.5f, my = (ay + by) * 0.5f;
+    const float end[2][2] = { { ax, ay }, { bx, by } };
+    const vob_hit *h[2] = { ha, hb };
+    for (int e = 0; e < 2; e++) {
+        const vob_hit *own = h[e]->status == VOB_OUTSIDE ? h[1 - e] : h[e];
+        if (own->status == VOB_OUTSIDE) continue;
+        float px[4] = { end[e][0], mx, mx + dx, end[e][0] + dx };
+        float py[4] = { end[e][1], my, my + dy, end[e][1] + dy };
+        emit_flat(r, inv, own, px, py, m, VOB_PART_OVER);
+    }
 }
 
 #define LEVELS 4 /* squares of 1, 2, 4 and 8 lattice cells */
@@ -197,7 +238,8 @@ static bool square_fits(const vob_ctx *c, const vob_request *r, const vob_tile *
     return true;
 }
 
-/* A refined cell's one-pixel cells. fine: per fine position its hit + 1. */
+/* A refined cell's one-pixel cells, drawn over every tile's coarse cells
+ * with slivers along the border. fine: per fine position its hit + 1. */
 static void emit_refined(const vob_ctx *c, const vob_request *r, const float inv[16], const vob_tile *t,
                          const uint32_t *fine, uint32_t fw, uint32_t i, uint32_t j, float x, float y, vob_mesh *m)
 {
@@ -211,7 +253,21 @@ static void emit_refined(const vob_ctx *c, const vob_request *r, const float inv
                 if (fa % s == 0 && fb % s == 0) sq[k] = HIT(t, fa / s, fb / s);
                 else sq[k] = &t->fine[fine[(size_t)fb * fw + fa] - 1].hit;
             }
-            emit_cell(r, inv, sq, vob__classify(c->scene, sq), x + (float)a, y + (float)b, 1.0f, m);
+            float fx = x + (float)a, fy = y + (float)b;
+            emit_cell(r, inv, sq, vob__classify(c->scene, sq), fx, fy, 1.0f, m, VOB_PART_OVER);
+            // Slivers over the neighbours that are not refined (within the
+            // tile; across its border the neighbour may be either, and a
+            // sliver over a refined one shows the same rays). An added
+            // layer (glass's reflection) must not cover a pixel twice.
+            if (r->layer == VOB_LAYER_REFLECTION) continue;
+            bool left = i > 0 && (t->refined >> (j * VOB_TILE + i - 1) & 1);
+            bool right = i + 2 < t->ni && (t->refined >> (j * VOB_TILE + i + 1) & 1);
+            bool up = j > 0 && (t->refined >> ((j - 1) * VOB_TILE + i) & 1);
+            bool down = j + 2 < t->nj && (t->refined >> ((j + 1) * VOB_TILE + i) & 1);
+            if (a == 0 && !left) emit_skirt(c->scene, r, inv, sq[0], sq[3], fx, fy, fx, fy + 1, -1, 0, m);
+            if (a + 1 == s && !right) emit_skirt(c->scene, r, inv, sq[1], sq[2], fx + 1, fy, fx + 1, fy + 1, 1, 0, m);
+            if (b == 0 && !up) emit_skirt(c->scene, r, inv, sq[0], sq[1], fx, fy, fx + 1, fy, 0, -1, m);
+            if (b + 1 == s && !down) emit_skirt(c->scene, r, inv, sq[3], sq[2], fx, fy + 1, fx + 1, fy + 1, 0, 1, m);
         }
 }
 
@@ -255,7 +311,7 @@ void vob_mesh_tile(const vob_ctx *c, const vob_request *r, vob_tile *t)
             for (uint32_t i = 0; i + n < t->ni; i += n) {
                 if (!whole[k][j][i] || (covered >> (j * VOB_TILE + i) & 1)) continue;
                 const vob_hit *q[4] = { HIT(t, i, j), HIT(t, i + n, j), HIT(t, i + n, j + n), HIT(t, i, j + n) };
-                emit_smooth(r, q, m.ex0 + (float)(i * s), m.ey0 + (float)(j * s), (float)(n * s), &m);
+                emit_smooth(r, q, m.ex0 + (float)(i * s), m.ey0 + (float)(j * s), (float)(n * s), &m, VOB_PART_BASE);
                 t->leaves++;
                 for (uint32_t b = 0; b < n; b++)
                     for (uint32_t a = 0; a < n; a++) covered |= 1ull << ((j + b) * VOB_TILE + i + a);
@@ -269,8 +325,14 @@ void vob_mesh_tile(const vob_ctx *c, const vob_request *r, vob_tile *t)
             vob_cell_kind kind = vob__classify(c->scene, q);
             if (kind == VOB_CELL_EMPTY) continue;
             t->leaves++;
-            if (t->refined >> (j * VOB_TILE + i) & 1) emit_refined(c, r, inv, t, fine, fw, i, j, x, y, &m);
-            else emit_cell(r, inv, q, kind, x, y, (float)s, &m);
+            bool refined = t->refined >> (j * VOB_TILE + i) & 1;
+            // A refined cell is drawn coarse too, beneath its one-pixel cells
+            // (an added layer, glass's reflection, must not cover a pixel
+            // twice): pixels the window holds whose rays missed the portal
+            // show its nearest ray that met it, and the edge rules cannot
+            // leave a pixel of it to neither.
+            if (!refined || r->layer != VOB_LAYER_REFLECTION) emit_cell(r, inv, q, kind, x, y, (float)s, &m, VOB_PART_BASE);
+            if (refined) emit_refined(c, r, inv, t, fine, fw, i, j, x, y, &m);
         }
     core_free(fine);
     // The vertices on the tile's border first, then the rest.
@@ -286,9 +348,12 @@ void vob_mesh_tile(const vob_ctx *c, const vob_request *r, vob_tile *t)
                 t->vertices[order[k]] = m.v[k];
                 t->edge_vertices += !pass;
             }
-    t->indices = core_malloc((m.icount ? m.icount : 1) * sizeof *t->indices);
-    for (size_t k = 0; k < m.icount; k++) t->indices[k] = order[m.idx[k]];
-    t->index_count = (uint32_t)m.icount;
+    size_t nb = m.icount[VOB_PART_BASE], no = m.icount[VOB_PART_OVER];
+    t->indices = core_malloc((nb + no ? nb + no : 1) * sizeof *t->indices);
+    for (size_t k = 0; k < nb; k++) t->indices[k] = order[m.idx[VOB_PART_BASE][k]];
+    for (size_t k = 0; k < no; k++) t->indices[nb + k] = order[m.idx[VOB_PART_OVER][k]];
+    t->index_count = (uint32_t)(nb + no);
+    t->over_first = (uint32_t)nb;
     t->dropped = m.dropped;
     core_free(order);
     vob__mesh_free(&m);
@@ -302,5 +367,5 @@ void vob_tile_release(vob_tile *t)
     t->fine = NULL;
     t->vertices = NULL;
     t->indices = NULL;
-    t->fine_count = t->vertex_count = t->edge_vertices = t->index_count = t->leaves = t->dropped = 0;
+    t->fine_count = t->vertex_count = t->edge_vertices = t->index_count = t->over_first = t->leaves = t->dropped = 0;
 }

@@ -395,7 +395,7 @@ void vob_trace_tile(const vob_ctx *c, const vob_request *r, uint32_t index, vob_
     out->fine_count = 0;
     out->vertices = NULL;
     out->indices = NULL;
-    out->vertex_count = out->edge_vertices = out->index_count = out->leaves = out->dropped = 0;
+    out->vertex_count = out->edge_vertices = out->index_count = out->over_first = out->leaves = out->dropped = 0;
     out->request = r->id;
     out->index = index;
     out->i0 = (index % tx) * VOB_TILE;

@@ -516,7 +516,7 @@ static void check_hit(const vob_hit *h, const char *portal, int layer, pose_chec
             (double)h->weight[1], (double)h->weight[2]);
 }
 
-static void check_vertices(const vob_result *res, const float eye[3], uint32_t material_count, const char *portal,
+static void check_vertices(const vob_result *res, const float eye[3], uint32_t tri_count, const char *portal,
                            const char *method, int layer, pose_check *pc)
 {
     if (res->index_count % 3)
@@ -528,22 +528,22 @@ static void check_vertices(const vob_result *res, const float eye[3], uint32_t m
             break;
         }
     for (uint32_t i = 0; i < res->vertex_count; i++) {
-        const vob_vertex *v = &res->vertices[i];
-        if (!finite_n(v->vpos, 3) || !finite_n(v->rpos, 3) || !finite_n(v->normal, 3) || !finite_n(v->uv, 2) ||
-            !finite_n(v->to_viewer, 3) || !finite_n(v->weight, 3) || !finite_n(v->add, 3)) {
+        vob_vertex_info v;
+        vob_vertex_decode(&res->req, &res->vertices[i], &v);
+        if (!finite_n(v.vpos, 3) || !finite_n(v.add, 3)) {
             bad(pc, "%s %s layer %d: vertex %u not finite: vpos %g %g %g", portal, method, layer, i,
-                (double)v->vpos[0], (double)v->vpos[1], (double)v->vpos[2]);
+                (double)v.vpos[0], (double)v.vpos[1], (double)v.vpos[2]);
             continue;
         }
-        if (glm_vec3_distance((float *)v->vpos, (float *)eye) > MAX_DIST)
+        if (glm_vec3_distance(v.vpos, (float *)eye) > MAX_DIST)
             bad(pc, "%s %s layer %d: vertex %u more than 1e6 m from the eye: vpos %g %g %g", portal, method, layer,
-                i, (double)v->vpos[0], (double)v->vpos[1], (double)v->vpos[2]);
-        if (!unit_interval3(v->weight))
-            bad(pc, "%s %s layer %d: vertex %u weight outside [0, 1]: %g %g %g", portal, method, layer, i,
-                (double)v->weight[0], (double)v->weight[1], (double)v->weight[2]);
-        if (v->material > material_count)
-            bad(pc, "%s %s layer %d: vertex %u material %u of %u", portal, method, layer, i, v->material,
-                material_count);
+                i, (double)v.vpos[0], (double)v.vpos[1], (double)v.vpos[2]);
+        if (v.tri != VOB_SKY && v.tri >= tri_count)
+            bad(pc, "%s %s layer %d: vertex %u receiver %u of %u triangles", portal, method, layer, i, v.tri,
+                tri_count);
+        if (v.bary[0] + v.bary[1] > 1.0f + 2e-4f)
+            bad(pc, "%s %s layer %d: vertex %u barycentrics %g %g outside the triangle", portal, method, layer, i,
+                (double)v.bary[0], (double)v.bary[1]);
     }
 }
 
@@ -592,7 +592,7 @@ static void check_pose(const pose *p, pose_check *pc)
                         dropped);
                 }
                 vob_result *res = vob_assemble(&L->vc, &r, tiles, nt);
-                check_vertices(res, p->v.eye, s->material_count, pname, mname, layer, pc);
+                check_vertices(res, p->v.eye, s->tri_count, pname, mname, layer, pc);
                 pc->requests++;
                 if (res->vertex_count) pc->nonempty++;
                 if (m) pc->verts_paper += res->vertex_count;

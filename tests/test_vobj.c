@@ -275,7 +275,8 @@ T_TEST(a_tile_blob_round_trips_bit_for_bit_and_meshes_the_same)
         char err[256] = "";
         T_ASSERT_EQ(vob_tile_read(g.s, &r, t, buf, len, &b, err, sizeof err), CORE_OK);
         // The hits, bit for bit, and the counts.
-        T_ASSERT(!memcmp(a->hits, b.hits, sizeof a->hits));
+        for (uint32_t j = 0; j < a->nj; j++)
+            T_ASSERT(!memcmp(&a->hits[j * (VOB_TILE + 1)], &b.hits[j * (VOB_TILE + 1)], a->ni * sizeof *a->hits));
         T_ASSERT_EQ(b.fine_count, a->fine_count);
         for (uint32_t k = 0; k < a->fine_count; k++) {
             T_ASSERT(a->fine[k].a == b.fine[k].a && a->fine[k].b == b.fine[k].b);

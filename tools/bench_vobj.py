@@ -43,7 +43,7 @@ CASES = ["funhouse:concave", "funhouse:convex", "funhouse:wavy", "funhouse:focus
          "atrium:glass_wall", "atrium:tour"]
 SHADINGS = [("lit", "off"), ("lit", "on"), ("unlit", "off")]
 TARGET = {"curved": 1.0, "glass": 2.5}
-VOB_VERTEX_BYTES = 92  # what an older build's triangle-list vertex weighs (engine/vobj/vob.h)
+VOB_VERTEX_BYTES = 92  # what a build before the indexed meshes used per triangle-list vertex
 
 
 def run(cmd):

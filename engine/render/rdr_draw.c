@@ -115,13 +115,23 @@ static void record_vobj(rec *r, uint32_t ni)
         return;
     }
     vkCmdSetStencilReference(r->cmd, VK_STENCIL_FACE_FRONT_AND_BACK, n->level);
-    rdr_draw_pc pc = { ni, 0, SH_MODE_SHADE, 0 };
-    vkCmdPushConstants(r->cmd, w->layout, VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0, sizeof pc,
-                       &pc);
     bool lit = r->set->shading == RDR_SHADING_LIT;
     for (int L = 0; L < (lit ? 2 : 1); L++) {
         if (!e->layer[L].valid || !e->layer[L].index_count) continue;
         bind(r, L == 0 ? PIPE_VOBJ : PIPE_VOBJ_ADD);
+        // The request the object answers: its vertices are positions on its
+        // screen and lengths along its eye rays (a stale object, made from
+        // an eye since left, stays where it was in space).
+        const vob_request *q = &e->layer[L].req;
+        sh_vobj_draw pc = { .draw = { ni, 0, SH_MODE_SHADE, w->scene->material_count },
+                            .eye = { q->eye[0], q->eye[1], q->eye[2], 1.0f },
+                            .window = { (float)q->x0, (float)q->y0, (float)q->width, (float)q->height } };
+        mat4 vp, inv;
+        memcpy(vp, q->viewproj, sizeof vp);
+        glm_mat4_inv(vp, inv);
+        memcpy(pc.inv_viewproj, inv, sizeof inv);
+        vkCmdPushConstants(r->cmd, w->layout, VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0, sizeof pc,
+                           &pc);
         vkCmdBindVertexBuffers(r->cmd, 0, 1, &e->layer[L].buf.buffer, (VkDeviceSize[]){ 0 });
         vkCmdBindIndexBuffer(r->cmd, e->layer[L].buf.buffer, e->layer[L].index_offset, VK_INDEX_TYPE_UINT32);
         vkCmdDrawIndexed(r->cmd, e->layer[L].index_count, 1, 0, 0, 0);

@@ -15,6 +15,8 @@ _Static_assert(sizeof(sh_pass) == 96, "sh_pass layout");
 _Static_assert(sizeof(sh_material) == 64, "sh_material layout");
 _Static_assert(sizeof(sh_light) == 32, "sh_light layout");
 _Static_assert(sizeof(sh_frame) == 48 + 32 * SH_MAX_LIGHTS, "sh_frame layout");
+_Static_assert(sizeof(sh_receiver_vertex) == 32, "sh_receiver_vertex layout");
+_Static_assert(sizeof(sh_vobj_draw) == 112, "sh_vobj_draw layout (push constants: at most 128 bytes)");
 _Static_assert(RDR_TREE_MAX == RDR_MAX_NODES, "tree size");
 
 /* Where frames are drawn before their final 8-bit encoding: linear light,
@@ -103,6 +105,7 @@ struct rdr_world {
     rdr_system *sys;
     const scn_scene *scene;
     gpu_buffer vertices, indices, materials;
+    gpu_buffer receiver_vertices, receiver_tris; /* the scene's triangles for virtual objects' receivers */
     /* the world's triangles as drawn: the scene's, or its shadow pieces */
     uint32_t *first_piece;     /* draw triangle -> first piece triangle; NULL: identity */
     uint32_t geometry_tris;

@@ -84,6 +84,37 @@ static uint32_t vkey_hash(const vkey *k)
     return (uint32_t)(h >> 32);
 }
 
+/* The scene's triangles as virtual objects' vertices refer to them
+ * (vob_vertex.tri, loaded order), for the vobj vertex shader. */
+static int receivers_upload(rdr_world *w)
+{
+    const scn_scene *s = w->scene;
+    gpu_device *dev = w->sys->dev;
+    if (s->material_count > 0xffff || s->mover_count >= 0xffff) return CORE_EINVAL; // lvl's limits are far below
+    sh_receiver_vertex *rv = core_malloc((s->vertex_count ? s->vertex_count : 1) * sizeof *rv);
+    for (uint32_t i = 0; i < s->vertex_count; i++) {
+        const scn_vertex *v = &s->vertices[i];
+        rv[i] = (sh_receiver_vertex){ { v->pos[0], v->pos[1], v->pos[2], v->uv[0] },
+                                      { v->normal[0], v->normal[1], v->normal[2], v->uv[1] } };
+    }
+    uint32_t(*rt)[4] = core_malloc((s->tri_count ? s->tri_count : 1) * sizeof *rt);
+    for (uint32_t t = 0; t < s->tri_count; t++) {
+        int32_t mover = s->objects[s->tri_object[t]].mover;
+        rt[t][0] = s->indices[t * 3];
+        rt[t][1] = s->indices[t * 3 + 1];
+        rt[t][2] = s->indices[t * 3 + 2];
+        rt[t][3] = s->tri_material[t] | (uint32_t)(mover + 1) << 16;
+    }
+    size_t vb = (s->vertex_count ? s->vertex_count : 1) * sizeof *rv, tb = (s->tri_count ? s->tri_count : 1) * sizeof *rt;
+    int err = gpu_buffer_create(dev, vb, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT, GPU_MEM_DEVICE, &w->receiver_vertices);
+    if (!err) err = gpu_buffer_upload(dev, &w->receiver_vertices, rv, vb);
+    if (!err) err = gpu_buffer_create(dev, tb, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT, GPU_MEM_DEVICE, &w->receiver_tris);
+    if (!err) err = gpu_buffer_upload(dev, &w->receiver_tris, rt, tb);
+    core_free(rv);
+    core_free(rt);
+    return err;
+}
+
 rdr_geometry *rdr_geometry_build(const scn_scene *s, const shd_mesh *m)
 {
     uint32_t tris = m ? m->tri_count : s->tri_count;
@@ -314,6 +345,7 @@ int rdr_world_create(rdr_system *sys, const scn_scene *scene, rdr_world **out)
                                 GPU_MEM_DEVICE, &w->materials);
     if (!err) err = gpu_buffer_upload(dev, &w->materials, mats, (scene->material_count + 1) * sizeof *mats);
     core_free(mats);
+    if (!err) err = receivers_upload(w);
 
     const scn_texture_array *ta = &scene->texarray;
     VkDeviceSize values = scn_texture_values(ta);
@@ -361,17 +393,19 @@ int rdr_world_create(rdr_system *sys, const scn_scene *scene, rdr_world **out)
                                   },
                                   NULL, &w->sampler[exact]));
 
-    VkDescriptorSetLayoutBinding b[5] = {
+    VkDescriptorSetLayoutBinding b[7] = {
         { 0, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, NULL },
         { 1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_VERTEX_BIT, NULL },
         { 2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_FRAGMENT_BIT, NULL },
         { 3, VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, 1, VK_SHADER_STAGE_FRAGMENT_BIT, NULL },
         { 4, VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, 1, VK_SHADER_STAGE_FRAGMENT_BIT, NULL },
+        { 5, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_VERTEX_BIT, NULL }, // receivers' vertices
+        { 6, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_VERTEX_BIT, NULL }, // ... and triangles
     };
     GPU_CHECK(vkCreateDescriptorSetLayout(dev->device,
                                           &(VkDescriptorSetLayoutCreateInfo){
                                               .sType = VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO,
-                                              .bindingCount = 5,
+                                              .bindingCount = CORE_COUNTOF(b),
                                               .pBindings = b,
                                           },
                                           NULL, &w->set_layout));
@@ -383,7 +417,7 @@ int rdr_world_create(rdr_system *sys, const scn_scene *scene, rdr_world **out)
                                          .pushConstantRangeCount = 1,
                                          .pPushConstantRanges = &(VkPushConstantRange){
                                              VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0,
-                                             sizeof(rdr_draw_pc) },
+                                             sizeof(sh_vobj_draw) }, // world draws push its first 16 bytes
                                      },
                                      NULL, &w->layout));
     GPU_CHECK(vkCreatePipelineLayout(dev->device,
@@ -396,7 +430,7 @@ int rdr_world_create(rdr_system *sys, const scn_scene *scene, rdr_world **out)
                                      NULL, &w->overlay_layout));
     const uint32_t max_sets = 16;
     VkDescriptorPoolSize sizes[] = {
-        { VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 3 * max_sets },
+        { VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 5 * max_sets },
         { VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, max_sets },
         { VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, max_sets },
     };
@@ -444,6 +478,8 @@ void rdr_world_destroy(rdr_world *w)
     gpu_image_destroy(dev, &w->textures);
     gpu_image_destroy(dev, &w->textures_linear);
     gpu_buffer_destroy(dev, &w->materials);
+    gpu_buffer_destroy(dev, &w->receiver_vertices);
+    gpu_buffer_destroy(dev, &w->receiver_tris);
     gpu_buffer_destroy(dev, &w->indices);
     gpu_buffer_destroy(dev, &w->vertices);
     core_free(w->first_piece);
@@ -511,16 +547,16 @@ static VkPipeline make_pipeline(rdr_world *w, VkFormat format, bool unlit, const
         { 3, 0, VK_FORMAT_R32_UINT, offsetof(rdr_vertex, material) },
         { 4, 0, VK_FORMAT_R32G32_UINT, offsetof(rdr_vertex, lights) },
     };
-    VkVertexInputAttributeDescription vobj_attrs[9] = {
-        { 0, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(vob_vertex, vpos) },
-        { 1, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(vob_vertex, rpos) },
-        { 2, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(vob_vertex, normal) },
-        { 3, 0, VK_FORMAT_R32G32_SFLOAT, offsetof(vob_vertex, uv) },
-        { 4, 0, VK_FORMAT_R32_UINT, offsetof(vob_vertex, material) },
-        { 5, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(vob_vertex, to_viewer) },
-        { 6, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(vob_vertex, weight) },
-        { 7, 0, VK_FORMAT_R32G32B32_SFLOAT, offsetof(vob_vertex, add) },
-        { 8, 0, VK_FORMAT_R32G32_UINT, offsetof(vob_vertex, lights) },
+    // Formats every Vulkan device reads as vertex attributes.
+    VkVertexInputAttributeDescription vobj_attrs[8] = {
+        { 0, 0, VK_FORMAT_R32_UINT, offsetof(vob_vertex, x) },
+        { 1, 0, VK_FORMAT_R32_SFLOAT, offsetof(vob_vertex, length) },
+        { 2, 0, VK_FORMAT_R32_UINT, offsetof(vob_vertex, tri) },
+        { 3, 0, VK_FORMAT_R16G16_UNORM, offsetof(vob_vertex, bary) },
+        { 4, 0, VK_FORMAT_R16G16_SNORM, offsetof(vob_vertex, to_viewer) },
+        { 5, 0, VK_FORMAT_A2B10G10R10_UNORM_PACK32, offsetof(vob_vertex, weight) },
+        { 6, 0, VK_FORMAT_R32_UINT, offsetof(vob_vertex, add) },
+        { 7, 0, VK_FORMAT_R32_UINT, offsetof(vob_vertex, lights) },
     };
     VkVertexInputAttributeDescription overlay_attrs[2] = {
         { 0, 0, VK_FORMAT_R32G32_SFLOAT, 0 },
@@ -532,7 +568,7 @@ static VkPipeline make_pipeline(rdr_world *w, VkFormat format, bool unlit, const
         .pVertexBindingDescriptions = &(VkVertexInputBindingDescription){
             0, ps->overlay ? 12u : ps->vobj ? (uint32_t)sizeof(vob_vertex) : (uint32_t)sizeof(rdr_vertex),
             VK_VERTEX_INPUT_RATE_VERTEX },
-        .vertexAttributeDescriptionCount = ps->overlay ? 2 : ps->vobj ? 9 : 5,
+        .vertexAttributeDescriptionCount = ps->overlay ? 2 : ps->vobj ? 8 : 5,
         .pVertexAttributeDescriptions = ps->overlay ? overlay_attrs : ps->vobj ? vobj_attrs : scene_attrs,
     };
     VkStencilOpState st = {
@@ -681,16 +717,19 @@ int rdr__slot_init(rdr_world *w, rdr_slot *s, bool exact_textures)
                                        },
                                        s->set));
     for (int i = 0; i < 2; i++) {
-        VkDescriptorBufferInfo bi[4] = {
+        VkDescriptorBufferInfo bi[7] = {
             { s->passes.buffer, 0, VK_WHOLE_SIZE },
             { s->instances.buffer, 0, VK_WHOLE_SIZE },
             { w->materials.buffer, 0, VK_WHOLE_SIZE },
             { s->frame.buffer, 0, VK_WHOLE_SIZE },
+            { VK_NULL_HANDLE, 0, 0 }, // the textures
+            { w->receiver_vertices.buffer, 0, VK_WHOLE_SIZE },
+            { w->receiver_tris.buffer, 0, VK_WHOLE_SIZE },
         };
         VkDescriptorImageInfo ii = { w->sampler[exact_textures], i ? w->textures.view : w->textures_linear.view,
                                      VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL };
-        VkWriteDescriptorSet wr[5];
-        for (uint32_t k = 0; k < 5; k++) {
+        VkWriteDescriptorSet wr[7];
+        for (uint32_t k = 0; k < 7; k++) {
             wr[k] = (VkWriteDescriptorSet){
                 .sType = VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET,
                 .dstSet = s->set[i],
@@ -699,11 +738,11 @@ int rdr__slot_init(rdr_world *w, rdr_slot *s, bool exact_textures)
                 .descriptorType = k == 3 ? VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER
                                   : k == 4 ? VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER
                                            : VK_DESCRIPTOR_TYPE_STORAGE_BUFFER,
-                .pBufferInfo = k < 4 ? &bi[k] : NULL,
+                .pBufferInfo = k != 4 ? &bi[k] : NULL,
                 .pImageInfo = k == 4 ? &ii : NULL,
             };
         }
-        vkUpdateDescriptorSets(dev->device, 5, wr, 0, NULL);
+        vkUpdateDescriptorSets(dev->device, 7, wr, 0, NULL);
     }
     GPU_CHECK(vkCreateQueryPool(dev->device,
                                 &(VkQueryPoolCreateInfo){

@@ -7,10 +7,12 @@
  * (Embree, through trc) from the eye through the portal and on through any
  * number of mirrors and glass up to the depth budget, to the diffuse surface
  * they reach. Each becomes a *virtual vertex* on the first segment's
- * extension at the total path length (PAPER.md §1.1), carrying the real
- * surface's position, normal, uv and material so that the raster shades it
- * where it really is, plus the path's weight (Ks, Tf, Fresnel) and the own
- * colour of the mirrors it passed.
+ * extension at the total path length (PAPER.md §1.1). It refers to the
+ * real surface it reached (triangle and barycentrics: the raster fetches
+ * its position, normal, uv and material and shades it where it really is)
+ * and carries what the path knows: the path's weight (Ks, Tf, Fresnel), the
+ * own colour of the mirrors it passed, the last segment's direction and the
+ * lights that reach it (vob_vertex, 32 bytes).
  *
  * Two placements make a mesh of those vertices:
  *  - VOB_MIRAGE (default): the ray grid itself. A cell of four neighbouring
@@ -130,6 +132,7 @@ uint32_t vob_tile_count(const vob_request *r);
 /* Whether a request may be traced for scene s: a window of at least one
  * pixel inside its target, a portal of the scene, finite eye, matrix and
  * clip plane, spacing 1..VOB_MAX_SPACING, tolerance 0..VOB_MAX_TOLERANCE,
+ * a window at most VOB_MAX_WINDOW pixels wide and high,
  * at most VOB_MAX_GRID grid rays,
  * max_rays at most VOB_MAX_RAYS, depth 0..SCN_MAX_DEPTH, known method and
  * layer. Returns 0, or CORE_EINVAL
@@ -204,19 +207,36 @@ typedef struct vob_tile {
 /* Frees a tile's refinement hits and mesh (not the tile). */
 void vob_tile_release(vob_tile *t);
 
-/* A vertex of a virtual object, as the raster draws it (92 bytes). */
+/* A vertex of a virtual object, as the raster draws it: 32 bytes. It
+ * refers to its receiver (triangle and barycentrics: the vertex shader
+ * fetches the real position, normal, uv and material from the scene's
+ * buffers and poses them) and carries only what the path knows: where on
+ * screen it is and how far along its eye ray, the last segment's direction
+ * (highlights), the path's weight and own colour, and the lights. */
+#define VOB_SKY UINT32_MAX        /* vob_vertex.tri of a ray that left the level */
+#define VOB_SUBPIXEL 8            /* vob_vertex.x, y: steps per pixel */
+#define VOB_MAX_WINDOW 8000       /* pixels a window spans at most (x, y fit 16 bits) */
 struct vob_vertex {
-    float vpos[3];                /* virtual position: eye + dir * length */
-    float rpos[3];                /* real position (lighting) */
-    float normal[3];
-    float uv[2];
-    uint32_t material;            /* scn material, or the scene's material_count for the background */
-    float to_viewer[3];
-    float weight[3];
-    float add[3];
-    uint32_t lights[2];           /* vob_hit.lights, low word first */
+    uint16_t x, y;                /* screen position minus the window's corner (x0, y0), 1/8 pixel */
+    float length;                 /* along the eye ray through (x, y): the virtual position */
+    uint32_t tri;                 /* the receiver triangle (loaded order), or VOB_SKY */
+    uint16_t bary[2];             /* its barycentrics of vertices 1 and 2, unorm16 */
+    int16_t to_viewer[2];         /* unit, octahedral, snorm16 */
+    uint32_t weight;              /* rgb 10:10:10 unorm, red lowest */
+    uint32_t add;                 /* rgb 9:9:9 with a shared 5-bit exponent (E5B9G9R9), red lowest */
+    uint32_t lights;              /* the first 32 lights' bits; lights past them reach every vertex */
 };
-_Static_assert(sizeof(struct vob_vertex) == 92, "vob_vertex: 23 words, no padding (meshes compare them bytewise)");
+_Static_assert(sizeof(struct vob_vertex) == 32, "vob_vertex: 8 words, no padding (meshes compare them bytewise)");
+
+/* A vertex unpacked (tests, tools): its screen position, virtual position
+ * (from request r's eye and view-projection), receiver and carried values. */
+typedef struct vob_vertex_info {
+    float px, py, vpos[3], length;
+    uint32_t tri;
+    float bary[2], to_viewer[3], weight[3], add[3];
+    uint32_t lights;
+} vob_vertex_info;
+void vob_vertex_decode(const vob_request *r, const vob_vertex *v, vob_vertex_info *out);
 
 typedef struct vob_result {
     uint64_t request, window, pose_version;

@@ -33,10 +33,12 @@ uint64_t vob_result_bytes(const vob_result *r)
 
 typedef struct vertex_claim {
     float dist2;            /* squared distance of the winning hit to the vertex; < 0: unclaimed */
-    const vob_hit *hit;
+    uint32_t hit;           /* its index in the grid */
 } vertex_claim;
 
-static void assemble_paper(const vob_ctx *c, const vob_request *r, const vob_hit *grid, uint32_t n, vob_mesh *m)
+/* grid: the request's nx x ny lattice rays (n of them, 0 for none). */
+static void assemble_paper(const vob_ctx *c, const vob_request *r, const vob_hit *grid, uint32_t nx, uint32_t n,
+                           vob_mesh *m)
 {
     const scn_scene *s = c->scene;
     vertex_claim *claim = core_malloc((s->vertex_count ? s->vertex_count : 1) * sizeof *claim);
@@ -56,7 +58,7 @@ static void assemble_paper(const vob_ctx *c, const vob_request *r, const vob_hit
         float d2 = glm_vec3_distance2(p, (float *)h->pos);
         if (claim[v].dist2 < 0 || d2 < claim[v].dist2) {
             claim[v].dist2 = d2;
-            claim[v].hit = h;
+            claim[v].hit = i;
         }
         reached[h->tri] = 1;
     }
@@ -68,21 +70,16 @@ static void assemble_paper(const vob_ctx *c, const vob_request *r, const vob_hit
         if (!obj_hit[s->tri_object[t]]) continue;
         const uint32_t *ix = &s->indices[t * 3];
         if (claim[ix[0]].dist2 < 0 || claim[ix[1]].dist2 < 0 || claim[ix[2]].dist2 < 0) continue;
-        int32_t mover = s->objects[s->tri_object[t]].mover;
         vob_vertex v[3];
         for (int k = 0; k < 3; k++) {
-            const vob_hit *h = claim[ix[k]].hit;
-            const scn_vertex *sv = &s->vertices[ix[k]];
-            vob__vertex_of(r, h, h->dir, &v[k]);
+            uint32_t hi = claim[ix[k]].hit;
+            float px = (float)r->x0 + 0.5f + (float)((hi % nx) * r->spacing);
+            float py = (float)r->y0 + 0.5f + (float)((hi / nx) * r->spacing);
+            vob__vertex_of(r, &grid[hi], px, py, &v[k]);
             // The real vertex, not the hit: the paper moves the mesh vertex.
-            glm_vec3_copy((float *)sv->pos, v[k].rpos);
-            glm_vec3_copy((float *)sv->normal, v[k].normal);
-            if (mover >= 0) {
-                glm_mat4_mulv3((vec4 *)c->pose->matrix[mover], v[k].rpos, 1.0f, v[k].rpos);
-                glm_mat4_mulv3((vec4 *)c->pose->matrix[mover], v[k].normal, 0.0f, v[k].normal);
-            }
-            memcpy(v[k].uv, sv->uv, sizeof v[k].uv);
-            v[k].material = s->tri_material[t];
+            v[k].tri = t;
+            v[k].bary[0] = k == 1 ? 65535 : 0;
+            v[k].bary[1] = k == 2 ? 65535 : 0;
         }
         vob__mesh_tri(m, VOB_PART_BASE, vob__mesh_vertex(m, &v[0]), vob__mesh_vertex(m, &v[1]), vob__mesh_vertex(m, &v[2]));
     }
@@ -126,7 +123,7 @@ vob_result *vob_assemble(const vob_ctx *c, const vob_request *r, const vob_tile 
                     grid[(tile->j0 + j) * nx + tile->i0 + i] = tile->hits[j * (VOB_TILE + 1) + i];
         }
         vob_mesh m = { 0 };
-        assemble_paper(c, r, grid, tile_count ? nx * ny : 0, &m);
+        assemble_paper(c, r, grid, nx, tile_count ? nx * ny : 0, &m);
         core_free(grid);
         res->vertices = m.v;
         res->vertex_count = (uint32_t)m.count;

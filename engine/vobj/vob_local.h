@@ -66,7 +66,8 @@ uint32_t vob__mesh_vertex(vob_mesh *m, const vob_vertex *v);
 enum { VOB_PART_BASE, VOB_PART_OVER };
 /* A triangle; one with a non-finite vertex is dropped. */
 void vob__mesh_tri(vob_mesh *m, int part, uint32_t a, uint32_t b, uint32_t c);
-/* A vertex drawn at virtual position eye + dir * length with hit h's attributes. */
-void vob__vertex_of(const vob_request *r, const vob_hit *h, const float dir[3], vob_vertex *out);
+/* The vertex of hit h drawn at screen position (px, py), at h's path
+ * length along that pixel's eye ray (a NaN length: h is not finite). */
+void vob__vertex_of(const vob_request *r, const vob_hit *h, float px, float py, vob_vertex *out);
 
 #endif

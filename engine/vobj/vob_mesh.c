@@ -25,12 +25,8 @@
 #include "core_math.h"
 #include "vob_local.h"
 
-static bool vertex_ok(const vob_vertex *v)
-{
-    return core_vec3_finite(v->vpos) && core_vec3_finite(v->rpos) && core_vec3_finite(v->normal) &&
-           core_finite_n(v->uv, 2) && core_vec3_finite(v->to_viewer) && core_vec3_finite(v->weight) &&
-           core_vec3_finite(v->add);
-}
+/* A vertex that could not be packed (a non-finite hit) has a NaN length. */
+static bool vertex_ok(const vob_vertex *v) { return isfinite(v->length); }
 
 void vob__mesh_free(vob_mesh *m)
 {
@@ -99,18 +95,105 @@ void vob__mesh_tri(vob_mesh *m, int part, uint32_t a, uint32_t b, uint32_t c)
     m->icount[part] += 3;
 }
 
-void vob__vertex_of(const vob_request *r, const vob_hit *h, const float dir[3], vob_vertex *out)
+static uint32_t unorm(float v, float max)
 {
-    for (int k = 0; k < 3; k++) out->vpos[k] = r->eye[k] + dir[k] * h->length;
-    memcpy(out->rpos, h->pos, sizeof out->rpos);
-    memcpy(out->normal, h->normal, sizeof out->normal);
-    memcpy(out->uv, h->uv, sizeof out->uv);
-    out->material = h->material;
-    memcpy(out->to_viewer, h->to_viewer, sizeof out->to_viewer);
-    memcpy(out->weight, h->weight, sizeof out->weight);
-    memcpy(out->add, h->add, sizeof out->add);
-    out->lights[0] = (uint32_t)h->lights;
-    out->lights[1] = (uint32_t)(h->lights >> 32);
+    v = v > 0 ? (v < 1 ? v : 1) : 0; // NaN: 0
+    return (uint32_t)lrintf(v * max);
+}
+
+static int16_t snorm16(float v)
+{
+    v = v > -1 ? (v < 1 ? v : 1) : -1;
+    return (int16_t)lrintf(v * 32767.0f);
+}
+
+/* A unit vector, octahedral. */
+static void oct_encode(const float n[3], int16_t out[2])
+{
+    float l1 = fabsf(n[0]) + fabsf(n[1]) + fabsf(n[2]);
+    float x = l1 > 0 ? n[0] / l1 : 0, y = l1 > 0 ? n[1] / l1 : 0;
+    if (n[2] < 0) {
+        float ox = (1 - fabsf(y)) * (x >= 0 ? 1.0f : -1.0f), oy = (1 - fabsf(x)) * (y >= 0 ? 1.0f : -1.0f);
+        x = ox, y = oy;
+    }
+    out[0] = snorm16(x);
+    out[1] = snorm16(y);
+}
+
+static void oct_decode(const int16_t in[2], float n[3])
+{
+    float x = fmaxf((float)in[0] / 32767.0f, -1.0f), y = fmaxf((float)in[1] / 32767.0f, -1.0f);
+    float z = 1 - fabsf(x) - fabsf(y);
+    if (z < 0) {
+        float ox = (1 - fabsf(y)) * (x >= 0 ? 1.0f : -1.0f), oy = (1 - fabsf(x)) * (y >= 0 ? 1.0f : -1.0f);
+        x = ox, y = oy;
+    }
+    float l = sqrtf(x * x + y * y + z * z);
+    n[0] = x / l, n[1] = y / l, n[2] = z / l;
+}
+
+/* Shared-exponent RGB (9-bit mantissas, 5-bit exponent, bias 15), as
+ * VK_FORMAT_E5B9G9R9_UFLOAT_PACK32 lays it out. */
+static uint32_t rgb9e5(const float c[3])
+{
+    const float max = 65408.0f; // (2^9 - 1) / 2^9 * 2^16
+    float r = c[0] > 0 ? fminf(c[0], max) : 0, g = c[1] > 0 ? fminf(c[1], max) : 0, b = c[2] > 0 ? fminf(c[2], max) : 0;
+    float m = fmaxf(r, fmaxf(g, b));
+    if (m < 1e-9f) return 0;
+    int e = (int)floorf(log2f(m)) + 1 + 15; // so that m / 2^(e - 15 - 9) < 512
+    if (e < 0) e = 0;
+    float scale = ldexpf(1.0f, 9 - (e - 15));
+    if (lrintf(m * scale) >= 512) {
+        e++;
+        scale *= 0.5f;
+    }
+    if (e > 31) e = 31;
+    uint32_t R = (uint32_t)lrintf(r * scale), G = (uint32_t)lrintf(g * scale), B = (uint32_t)lrintf(b * scale);
+    return CORE_MIN(R, 511u) | CORE_MIN(G, 511u) << 9 | CORE_MIN(B, 511u) << 18 | (uint32_t)e << 27;
+}
+
+static void rgb9e5_decode(uint32_t v, float c[3])
+{
+    float scale = ldexpf(1.0f, (int)(v >> 27) - 15 - 9);
+    c[0] = (float)(v & 511) * scale;
+    c[1] = (float)(v >> 9 & 511) * scale;
+    c[2] = (float)(v >> 18 & 511) * scale;
+}
+
+void vob__vertex_of(const vob_request *r, const vob_hit *h, float px, float py, vob_vertex *out)
+{
+    memset(out, 0, sizeof *out);
+    out->x = (uint16_t)lrintf(((px - (float)r->x0) * VOB_SUBPIXEL));
+    out->y = (uint16_t)lrintf(((py - (float)r->y0) * VOB_SUBPIXEL));
+    out->length = h->length;
+    bool finite = core_vec3_finite(h->to_viewer) && core_vec3_finite(h->weight) && core_vec3_finite(h->add) &&
+                  core_finite_n(h->bary, 2) && isfinite(px) && isfinite(py);
+    if (!finite) out->length = NAN;
+    out->tri = h->status == VOB_SURFACE ? h->tri : VOB_SKY;
+    out->bary[0] = (uint16_t)unorm(h->bary[0], 65535.0f);
+    out->bary[1] = (uint16_t)unorm(h->bary[1], 65535.0f);
+    oct_encode(h->to_viewer, out->to_viewer);
+    out->weight = unorm(h->weight[0], 1023.0f) | unorm(h->weight[1], 1023.0f) << 10 | unorm(h->weight[2], 1023.0f) << 20;
+    out->add = rgb9e5(h->add);
+    out->lights = (uint32_t)h->lights;
+}
+
+void vob_vertex_decode(const vob_request *r, const vob_vertex *v, vob_vertex_info *out)
+{
+    out->px = (float)r->x0 + (float)v->x / VOB_SUBPIXEL;
+    out->py = (float)r->y0 + (float)v->y / VOB_SUBPIXEL;
+    float inv[16], dir[3];
+    vob__viewproj_inverse(r, inv);
+    vob__direction(r, inv, out->px, out->py, dir);
+    out->length = v->length;
+    for (int k = 0; k < 3; k++) out->vpos[k] = r->eye[k] + dir[k] * v->length;
+    out->tri = v->tri;
+    out->bary[0] = (float)v->bary[0] / 65535.0f;
+    out->bary[1] = (float)v->bary[1] / 65535.0f;
+    oct_decode(v->to_viewer, out->to_viewer);
+    for (int k = 0; k < 3; k++) out->weight[k] = (float)(v->weight >> (10 * k) & 1023) / 1023.0f;
+    rgb9e5_decode(v->add, out->add);
+    out->lights = v->lights;
 }
 
 /* Two triangles over four vertices, (0 1 2) and (0 2 3), at screen
@@ -136,26 +219,22 @@ static void emit_smooth(const vob_request *r, const vob_hit *const q[4], float x
 {
     vob_vertex v[4];
     const float px[4] = { x, x + s, x + s, x }, py[4] = { y, y, y + s, y + s };
-    for (int k = 0; k < 4; k++) vob__vertex_of(r, q[k], q[k]->dir, &v[k]);
+    for (int k = 0; k < 4; k++) vob__vertex_of(r, q[k], px[k], py[k], &v[k]);
     mesh_quad(m, part, v, px, py);
 }
 
 /* A quad of screen positions (px, py) all showing hit `own`. */
-static void emit_flat(const vob_request *r, const float inv[16], const vob_hit *own, const float px[4],
-                      const float py[4], vob_mesh *m, int part)
+static void emit_flat(const vob_request *r, const vob_hit *own, const float px[4], const float py[4], vob_mesh *m,
+                      int part)
 {
     vob_vertex v[4];
-    for (int k = 0; k < 4; k++) {
-        float d[3];
-        vob__direction(r, inv, px[k], py[k], d);
-        vob__vertex_of(r, own, d, &v[k]);
-    }
+    for (int k = 0; k < 4; k++) vob__vertex_of(r, own, px[k], py[k], &v[k]);
     mesh_quad(m, part, v, px, py);
 }
 
 /* Four quadrants, each of one ray: its corner's, or the nearest that met the portal. */
-static void emit_quadrants(const vob_request *r, const float inv[16], const vob_hit *const q[4], float x, float y,
-                           float s, vob_mesh *m, int part)
+static void emit_quadrants(const vob_request *r, const vob_hit *const q[4], float x, float y, float s, vob_mesh *m,
+                           int part)
 {
     const float px[4] = { x, x + s, x + s, x }, py[4] = { y, y, y + s, y + s };
     float cx = x + s * 0.5f, cy = y + s * 0.5f;
@@ -168,18 +247,18 @@ static void emit_quadrants(const vob_request *r, const float inv[16], const vob_
         int kn = (k + 1) % 4, kp = (k + 3) % 4;
         float qx[4] = { px[k], (px[k] + px[kn]) * 0.5f, cx, (px[k] + px[kp]) * 0.5f };
         float qy[4] = { py[k], (py[k] + py[kn]) * 0.5f, cy, (py[k] + py[kp]) * 0.5f };
-        emit_flat(r, inv, own, qx, qy, m, part);
+        emit_flat(r, own, qx, qy, m, part);
     }
 }
 
-static void emit_cell(const vob_request *r, const float inv[16], const vob_hit *const q[4], vob_cell_kind kind,
-                      float x, float y, float s, vob_mesh *m, int part)
+static void emit_cell(const vob_request *r, const vob_hit *const q[4], vob_cell_kind kind, float x, float y,
+                      float s, vob_mesh *m, int part)
 {
-    if (kind == VOB_CELL_TORN) emit_quadrants(r, inv, q, x, y, s, m, part);
+    if (kind == VOB_CELL_TORN) emit_quadrants(r, q, x, y, s, m, part);
     else if (kind != VOB_CELL_EMPTY) emit_smooth(r, q, x, y, s, m, part);
 }
 
-#define SKIRT_PX (1.0f / 64.0f)
+#define SKIRT_PX (1.0f / VOB_SUBPIXEL) /* the finest step a vertex's position has */
 
 /* A refined cell's border, from fine corner a to b (pixel coordinates),
  * as a sliver just outside it (ox, oy: the outward axis), drawn over the
@@ -189,19 +268,15 @@ static void emit_cell(const vob_request *r, const float inv[16], const vob_hit *
  * corner's own ray. Corners on one sheet share one quad; across a tear
  * each corner gets the half on its side, carrying its own ray (or its
  * neighbour's where it missed the portal). */
-static void emit_skirt(const scn_scene *s, const vob_request *r, const float inv[16], const vob_hit *ha,
-                       const vob_hit *hb, float ax, float ay, float bx, float by, float ox, float oy, vob_mesh *m)
+static void emit_skirt(const scn_scene *s, const vob_request *r, const vob_hit *ha, const vob_hit *hb,
+                       float ax, float ay, float bx, float by, float ox, float oy, vob_mesh *m)
 {
     const float dx = ox * SKIRT_PX, dy = oy * SKIRT_PX;
     if (ha->status != VOB_OUTSIDE && vob__same_sheet(s, ha, hb)) {
         const float px[4] = { ax, bx, bx + dx, ax + dx }, py[4] = { ay, by, by + dy, ay + dy };
         const vob_hit *own[4] = { ha, hb, hb, ha };
         vob_vertex v[4];
-        for (int k = 0; k < 4; k++) {
-            float d[3];
-            vob__direction(r, inv, px[k], py[k], d);
-            vob__vertex_of(r, own[k], d, &v[k]);
-        }
+        for (int k = 0; k < 4; k++) vob__vertex_of(r, own[k], px[k], py[k], &v[k]);
         mesh_quad(m, VOB_PART_OVER, v, px, py);
         return;
     }
@@ -213,7 +288,7 @@ static void emit_skirt(const scn_scene *s, const vob_request *r, const float inv
         if (own->status == VOB_OUTSIDE) continue;
         float px[4] = { end[e][0], mx, mx + dx, end[e][0] + dx };
         float py[4] = { end[e][1], my, my + dy, end[e][1] + dy };
-        emit_flat(r, inv, own, px, py, m, VOB_PART_OVER);
+        emit_flat(r, own, px, py, m, VOB_PART_OVER);
     }
 }
 
@@ -240,7 +315,7 @@ static bool square_fits(const vob_ctx *c, const vob_request *r, const vob_tile *
 
 /* A refined cell's one-pixel cells, drawn over every tile's coarse cells
  * with slivers along the border. fine: per fine position its hit + 1. */
-static void emit_refined(const vob_ctx *c, const vob_request *r, const float inv[16], const vob_tile *t,
+static void emit_refined(const vob_ctx *c, const vob_request *r, const vob_tile *t,
                          const uint32_t *fine, uint32_t fw, uint32_t i, uint32_t j, float x, float y, vob_mesh *m)
 {
     uint32_t s = r->spacing;
@@ -254,7 +329,7 @@ static void emit_refined(const vob_ctx *c, const vob_request *r, const float inv
                 else sq[k] = &t->fine[fine[(size_t)fb * fw + fa] - 1].hit;
             }
             float fx = x + (float)a, fy = y + (float)b;
-            emit_cell(r, inv, sq, vob__classify(c->scene, sq), fx, fy, 1.0f, m, VOB_PART_OVER);
+            emit_cell(r, sq, vob__classify(c->scene, sq), fx, fy, 1.0f, m, VOB_PART_OVER);
             // Slivers over the neighbours that are not refined (within the
             // tile; across its border the neighbour may be either, and a
             // sliver over a refined one shows the same rays). An added
@@ -264,10 +339,10 @@ static void emit_refined(const vob_ctx *c, const vob_request *r, const float inv
             bool right = i + 2 < t->ni && (t->refined >> (j * VOB_TILE + i + 1) & 1);
             bool up = j > 0 && (t->refined >> ((j - 1) * VOB_TILE + i) & 1);
             bool down = j + 2 < t->nj && (t->refined >> ((j + 1) * VOB_TILE + i) & 1);
-            if (a == 0 && !left) emit_skirt(c->scene, r, inv, sq[0], sq[3], fx, fy, fx, fy + 1, -1, 0, m);
-            if (a + 1 == s && !right) emit_skirt(c->scene, r, inv, sq[1], sq[2], fx + 1, fy, fx + 1, fy + 1, 1, 0, m);
-            if (b == 0 && !up) emit_skirt(c->scene, r, inv, sq[0], sq[1], fx, fy, fx + 1, fy, 0, -1, m);
-            if (b + 1 == s && !down) emit_skirt(c->scene, r, inv, sq[3], sq[2], fx, fy + 1, fx + 1, fy + 1, 0, 1, m);
+            if (a == 0 && !left) emit_skirt(c->scene, r, sq[0], sq[3], fx, fy, fx, fy + 1, -1, 0, m);
+            if (a + 1 == s && !right) emit_skirt(c->scene, r, sq[1], sq[2], fx + 1, fy, fx + 1, fy + 1, 1, 0, m);
+            if (b == 0 && !up) emit_skirt(c->scene, r, sq[0], sq[1], fx, fy, fx + 1, fy, 0, -1, m);
+            if (b + 1 == s && !down) emit_skirt(c->scene, r, sq[3], sq[2], fx, fy + 1, fx + 1, fy + 1, 0, 1, m);
         }
 }
 
@@ -275,8 +350,6 @@ void vob_mesh_tile(const vob_ctx *c, const vob_request *r, vob_tile *t)
 {
     if (r->method != VOB_MIRAGE || t->ni < 2 || t->nj < 2) return;
     uint32_t s = r->spacing;
-    float inv[16];
-    vob__viewproj_inverse(r, inv);
     vob_mesh m = { 0 };
     m.ex0 = (float)r->x0 + 0.5f + (float)(t->i0 * s);
     m.ex1 = m.ex0 + (float)((t->ni - 1) * s);
@@ -331,8 +404,8 @@ void vob_mesh_tile(const vob_ctx *c, const vob_request *r, vob_tile *t)
             // twice): pixels the window holds whose rays missed the portal
             // show its nearest ray that met it, and the edge rules cannot
             // leave a pixel of it to neither.
-            if (!refined || r->layer != VOB_LAYER_REFLECTION) emit_cell(r, inv, q, kind, x, y, (float)s, &m, VOB_PART_BASE);
-            if (refined) emit_refined(c, r, inv, t, fine, fw, i, j, x, y, &m);
+            if (!refined || r->layer != VOB_LAYER_REFLECTION) emit_cell(r, q, kind, x, y, (float)s, &m, VOB_PART_BASE);
+            if (refined) emit_refined(c, r, t, fine, fw, i, j, x, y, &m);
         }
     core_free(fine);
     // The vertices on the tile's border first, then the rest.

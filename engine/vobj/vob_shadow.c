@@ -2,7 +2,10 @@
  *
  * Each piece triangle is kept as the barycentrics of its corners in its
  * source triangle: barycentrics do not change when a mover moves the
- * triangle, so a hit's own (vob_hit.bary) find its piece at any pose. */
+ * triangle, so a hit's own (vob_hit.bary) finds its piece at any pose.
+ * A triangle cut into many pieces (a floor under several lights) gets a
+ * GRID x GRID grid over its barycentric square, each cell listing the
+ * pieces whose bounds meet it. */
 #include <math.h>
 #include <string.h>
 
@@ -10,12 +13,18 @@
 #include "shd.h"
 #include "vob.h"
 
+#define GRID 8
+#define GRID_FROM 12 /* pieces in a triangle from which it gets a grid */
+
 struct vob_shadow {
     uint64_t version, pose;
     uint32_t tri_count;
     uint32_t *first;              /* per loaded triangle: its pieces [first[t], first[t + 1]) */
     float (*bary)[6];             /* per piece: (b1, b2) of its three corners */
     uint64_t *lights;
+    uint32_t *grid;               /* per triangle: its grid's first cell + 1 in cells (0: none) */
+    uint32_t *cells;              /* per cell: [cells[c], cells[c + 1]) in cell_pieces */
+    uint32_t *cell_pieces;
 };
 
 static uint64_t fnv(uint64_t h, const void *p, size_t n)
@@ -40,6 +49,33 @@ static void bary_of(const float a[3], const float b[3], const float c[3], const 
     double t2[3] = { e1[1] * q[2] - e1[2] * q[1], e1[2] * q[0] - e1[0] * q[2], e1[0] * q[1] - e1[1] * q[0] };
     out[0] = (float)((t1[0] * n[0] + t1[1] * n[1] + t1[2] * n[2]) / nn);
     out[1] = (float)((t2[0] * n[0] + t2[1] * n[1] + t2[2] * n[2]) / nn);
+}
+
+static void build_grids(vob_shadow *sh)
+{
+    sh->grid = core_calloc((size_t)sh->tri_count + 1, sizeof *sh->grid);
+    size_t ncell = 0, cap_cells = 0, npiece = 0, cap_pieces = 0;
+    for (uint32_t t = 0; t < sh->tri_count; t++) {
+        if (sh->first[t + 1] - sh->first[t] < GRID_FROM) continue;
+        sh->grid[t] = (uint32_t)ncell + 1;
+        for (int cy = 0; cy < GRID; cy++)
+            for (int cx = 0; cx < GRID; cx++) {
+                sh->cells = core_grow(sh->cells, sizeof *sh->cells, ncell + 2, &cap_cells);
+                sh->cells[ncell++] = (uint32_t)npiece;
+                float x0 = (float)cx / GRID, x1 = (float)(cx + 1) / GRID, y0 = (float)cy / GRID, y1 = (float)(cy + 1) / GRID;
+                for (uint32_t p = sh->first[t]; p < sh->first[t + 1]; p++) {
+                    const float *b = sh->bary[p];
+                    float lx = fminf(b[0], fminf(b[2], b[4])), hx = fmaxf(b[0], fmaxf(b[2], b[4]));
+                    float ly = fminf(b[1], fminf(b[3], b[5])), hy = fmaxf(b[1], fmaxf(b[3], b[5]));
+                    const float e = 1e-4f; // rounding at a cell's border
+                    if (hx < x0 - e || lx > x1 + e || hy < y0 - e || ly > y1 + e) continue;
+                    sh->cell_pieces = core_grow(sh->cell_pieces, sizeof *sh->cell_pieces, npiece + 1, &cap_pieces);
+                    sh->cell_pieces[npiece++] = p;
+                }
+            }
+    }
+    sh->cells = core_grow(sh->cells, sizeof *sh->cells, ncell + 1, &cap_cells);
+    sh->cells[ncell] = (uint32_t)npiece;
 }
 
 vob_shadow *vob_shadow_create(const scn_scene *s, const shd_mesh *m)
@@ -67,6 +103,7 @@ vob_shadow *vob_shadow_create(const scn_scene *s, const shd_mesh *m)
     }
     sh->first[s->tri_count] = n;
     core_free(draw_of);
+    build_grids(sh);
     uint64_t h = fnv(1469598103934665603ull, &sh->pose, sizeof sh->pose);
     h = fnv(h, sh->first, ((size_t)s->tri_count + 1) * sizeof *sh->first);
     h = fnv(h, sh->bary, (size_t)n * sizeof *sh->bary);
@@ -81,6 +118,9 @@ void vob_shadow_free(vob_shadow *sh)
     core_free(sh->first);
     core_free(sh->bary);
     core_free(sh->lights);
+    core_free(sh->grid);
+    core_free(sh->cells);
+    core_free(sh->cell_pieces);
     core_free(sh);
 }
 
@@ -105,6 +145,16 @@ static float inside(const float b[6], float x, float y)
 uint64_t vob_shadow_lights(const vob_shadow *sh, uint32_t tri, float b1, float b2)
 {
     if (tri >= sh->tri_count || sh->first[tri] == sh->first[tri + 1]) return ~0ull;
+    if (sh->grid[tri]) {
+        int cx = (int)floorf(b1 * GRID), cy = (int)floorf(b2 * GRID);
+        cx = cx < 0 ? 0 : cx >= GRID ? GRID - 1 : cx;
+        cy = cy < 0 ? 0 : cy >= GRID ? GRID - 1 : cy;
+        uint32_t c = sh->grid[tri] - 1 + (uint32_t)(cy * GRID + cx);
+        for (uint32_t k = sh->cells[c]; k < sh->cells[c + 1]; k++) {
+            uint32_t p = sh->cell_pieces[k];
+            if (inside(sh->bary[p], b1, b2) >= 0) return sh->lights[p];
+        }
+    }
     // The piece holding the point; rounding at a shared edge: the one it is most inside.
     uint32_t best = sh->first[tri];
     float most = -INFINITY;

@@ -42,6 +42,9 @@ int vob_request_check(const scn_scene *s, const vob_request *r, char *err, size_
         (uint32_t)r->y1 > r->height)
         BAD("request %llu: window %d,%d..%d,%d is empty or outside the %ux%u target", (unsigned long long)r->id, r->x0,
             r->y0, r->x1, r->y1, r->width, r->height);
+    if (r->x1 - r->x0 > VOB_MAX_WINDOW || r->y1 - r->y0 > VOB_MAX_WINDOW)
+        BAD("request %llu: window %dx%d (at most %d pixels a side)", (unsigned long long)r->id, r->x1 - r->x0,
+            r->y1 - r->y0, VOB_MAX_WINDOW);
     if (r->portal >= s->portal_count)
         BAD("request %llu: portal %u of %u", (unsigned long long)r->id, r->portal, s->portal_count);
     if (!core_finite_n(r->eye, 3) || !core_finite_n(r->viewproj, 16) || !core_finite_n(r->clip_plane, 4))

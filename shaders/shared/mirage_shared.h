@@ -19,6 +19,8 @@ typedef struct sh_pass sh_pass;
 typedef struct sh_material sh_material;
 typedef struct sh_light sh_light;
 typedef struct sh_frame sh_frame;
+typedef struct sh_receiver_vertex sh_receiver_vertex;
+typedef struct sh_vobj_draw sh_vobj_draw;
 #endif
 
 #define SH_MAX_LIGHTS 64
@@ -56,6 +58,23 @@ struct sh_frame {
     SH_VEC4(background);  /* rgb, linear (lit) or as stored (unlit) */
     SH_UVEC4(counts);     /* x = light count, y = 1: shadows (polygon light masks apply) */
     sh_light lights[SH_MAX_LIGHTS];
+};
+
+/* A scene vertex, for virtual objects' receivers (loaded order, object
+ * space: movers at rest). Triangles are uvec4: three vertex indices and
+ * material | instance << 16 (instance: 0 static, 1 + the mover). */
+struct sh_receiver_vertex {
+    SH_VEC4(pos_u);       /* position, uv.x */
+    SH_VEC4(normal_v);    /* shading normal, uv.y */
+};
+
+/* A virtual object's draw (push constants): the request it answers, from
+ * which the vertex shader rebuilds each vertex's virtual position. */
+struct sh_vobj_draw {
+    SH_UVEC4(draw);       /* pass, instance (unused), mode, the sky's material */
+    SH_MAT4(inv_viewproj); /* the request's view-projection, inverted */
+    SH_VEC4(eye);         /* the request's eye */
+    SH_VEC4(window);      /* its window's corner (x0, y0) and the target's size */
 };
 
 #endif

@@ -33,7 +33,8 @@
  * interleaved round by round.
  *
  * Part 3 (--part 3), request latency per camera on one thread: for each
- * case and each shading (lit with shadows off, lit with shadows on, unlit),
+ * case and each shading (lit with shadows off; lit with shadows, the lights
+ * from the classification; the same with shadow rays instead; unlit),
  * the view's requests are submitted to a one-thread vob_system at once, as
  * the renderer submits a frame's, and polled for until all have landed;
  * rounds repeat it. Per request: submit -> result (median, p90, max over
@@ -443,11 +444,13 @@ static double run_path(thread_run *tr, const path_step *steps, uint32_t nsteps, 
 typedef struct shading_cfg {
     const char *name;
     bool lit, shadows;
+    bool rays;                  /* shadows from shadow rays: the request names no classification */
 } shading_cfg;
 
-static const shading_cfg k_shadings[] = { { "lit, shadows off", true, false },
-                                          { "lit, shadows on", true, true },
-                                          { "unlit", false, false } };
+static const shading_cfg k_shadings[] = { { "lit, shadows off", true, false, false },
+                                          { "lit, shadows on", true, true, false },
+                                          { "lit, shadow rays", true, true, true },
+                                          { "unlit", false, false, false } };
 
 typedef struct latency_row {
     const bench_case *bc;
@@ -858,6 +861,7 @@ static void part_latency(bench_case *cases, uint32_t ncase, uint32_t width, uint
             _Alignas(16) vob_request req[MAX_REQ];
             uint32_t windows, n = view_requests(bc->L, &bc->view, width, height, cfg->lit, cfg->shadows, next_id,
                                                 req, MAX_REQ, &windows);
+            for (uint32_t i = 0; cfg->rays && i < n; i++) req[i].shadow_version = 0;
             latency_row row = { .bc = bc, .cfg = cfg };
             if (n) run_latency(sys, &bc->L->pose, req, n, rounds, &row);
             if (n) row.ref_ms = time_reference(bc->L, req, n, cfg->lit, cfg->shadows, rounds, &row.ref_pixels);
@@ -871,6 +875,7 @@ static void part_latency(bench_case *cases, uint32_t ncase, uint32_t width, uint
             cJSON_AddStringToObject(j, "camera", bc->camera);
             cJSON_AddStringToObject(j, "shading", cfg->lit ? "lit" : "unlit");
             cJSON_AddBoolToObject(j, "shadows", cfg->shadows);
+            cJSON_AddBoolToObject(j, "shadow_rays", cfg->rays);
             core_json_count(j, "requests", n);
             core_json_count(j, "casts", row.casts);
             core_json_count(j, "paths", row.paths);

@@ -23,10 +23,16 @@ off, lit with shadows on, unlit):
 With --baseline DIR, DIR/engine/app/mirage (an older build) is measured the
 same way in the same run, interleaved camera by camera, so that before and
 after stand side by side; the figures an older build does not report are
-left empty. Targets of the lean-virtual-object work, shadows off: at most 1.0
-cast per curved-mirror window pixel and 2.5 per glass pixel (a camera that
-sees both is held to the pixel-weighted mix). Nothing here fails on time or on
-a target: it prints, and writes the same numbers as JSON.
+left empty. Targets of the lean-virtual-object work, every shading: at most
+1.0 cast per curved-mirror window pixel and 2.5 per glass pixel, every layer,
+shadow and Fresnel rays included (a camera that sees both is held to the
+pixel-weighted mix); at most 0.35 distinct vertices and 24 bytes per window
+pixel and layer; generation on one thread at most 0.25x the reference
+tracer's time on the same window pixels lit with shadows, 0.5x unlit
+(gen/ref, from mirage-bench-vobj --part 3). With --sweep, the lit frames
+(shadows off) are rendered again at each --tolerance of the sweep: FLIP
+against bytes per window pixel, for tools/chart.py. Nothing here fails on
+time or on a target: it prints, and writes the same numbers as JSON.
 """
 import argparse
 import json
@@ -43,6 +49,8 @@ CASES = ["funhouse:concave", "funhouse:convex", "funhouse:wavy", "funhouse:focus
          "atrium:glass_wall", "atrium:tour"]
 SHADINGS = [("lit", "off"), ("lit", "on"), ("unlit", "off")]
 TARGET = {"curved": 1.0, "glass": 2.5}
+VERTEX_TARGET, BYTE_TARGET = 0.35, 24.0  # per window pixel and layer
+GEN_TARGET = {"lit": 0.25, "unlit": 0.5}  # generation / reference time (lit: with shadows)
 VOB_VERTEX_BYTES = 92  # what a build before the indexed meshes used per triangle-list vertex
 
 
@@ -75,7 +83,7 @@ def mean_flip(flip, truth, img, mask):
     return out
 
 
-def measure_build(binary, common, tmp, name, flip, truth, mask, px):
+def measure_build(binary, common, tmp, name, flip, truth, mask, px, regen=True):
     """One build's frame: its costs per window pixel and its error."""
     st, img = render(binary, common, tmp, name)
     win = px["curved"] + px["glass"]
@@ -83,14 +91,20 @@ def measure_build(binary, common, tmp, name, flip, truth, mask, px):
     m = {"casts": casts, "casts_per_px": casts / win if win else None, "flip": mean_flip(flip, truth, img, mask)}
     if "vobj_paths" in st:
         m.update(paths=st["vobj_paths"], vertices=st["vobj_vertices"], triangles=st["vobj_triangles"],
-                 bytes=st["vobj_bytes"], coarsened_cells=st.get("coarsened_cells", 0))
+                 bytes=st["vobj_bytes"], coarsened_cells=st.get("coarsened_cells", 0),
+                 layers=st.get("vobj_layers"), windows=st.get("vobj_windows"))
     else:  # an older build: a triangle list of 92-byte vertices, its length in virtual_vertices
         m.update(paths=None, vertices=st["virtual_vertices"], triangles=st["virtual_vertices"] // 3,
                  bytes=st["virtual_vertices"] * VOB_VERTEX_BYTES)
     for k in ("paths", "vertices", "bytes"):
         m[k + "_per_px"] = m[k] / win if (win and m[k] is not None) else None
-    st1, _ = render(binary, common + ["--threads", "1"], tmp, name + "_t1")
-    m["regen_ms_1_thread"] = st1["regen_ms"]
+    # Per layer: lit glass draws two over the same pixels.
+    per_window = m["layers"] / m["windows"] if m.get("layers") and m.get("windows") else 1.0
+    for k in ("vertices", "bytes"):
+        m[k + "_per_px_layer"] = m[k + "_per_px"] / per_window if m[k + "_per_px"] is not None else None
+    if regen:
+        st1, _ = render(binary, common + ["--threads", "1"], tmp, name + "_t1")
+        m["regen_ms_1_thread"] = st1["regen_ms"]
     return m
 
 
@@ -107,9 +121,11 @@ def print_table(rows, baseline):
     print()
     print("Per curved/glass window pixel (the truth's mask); FLIP against the --aa 4 truth over those pixels;")
     print("latency: submit -> result on one thread, median / p90 / max; regen: the frame's regeneration on one thread.")
-    cols = "%-18s %-17s %7s %7s | %12s %6s %6s %11s %12s %10s | %14s %10s %14s"
+    print("vertices/px and bytes/px are per layer; gen/ref: generation on one thread over the reference tracer's time")
+    print("for the same window pixels (mirage-bench-vobj --part 3).")
+    cols = "%-18s %-17s %7s %7s | %12s %6s %6s %11s %12s %10s | %14s %10s %14s %7s"
     print(cols % ("camera", "shading", "curved", "glass", "casts/px", "ref", "target", "paths/px", "vertices/px",
-                  "bytes/px", "FLIP", "regen ms", "latency ms"))
+                  "bytes/px", "FLIP", "regen ms", "latency ms", "gen/ref"))
     for r in rows:
         a, b = r["after"], r.get("before")
 
@@ -123,15 +139,28 @@ def print_table(rows, baseline):
         lat_s = "%.0f/%.0f/%.0f" % (lat["latency_ms_median"], lat["latency_ms_p90"], lat["latency_ms_max"]) if lat else "-"
         print(cols % ("%s %s" % (r["level"], r["camera"]), "%s, shadows %s" % (r["shading"], r["shadows"]),
                       r["pixels"]["curved"], r["pixels"]["glass"], pair("casts_per_px", "%.2f"),
-                      fmt(r["reference_casts_per_px"]), fmt(r["target"]) if r["shadows"] == "off" else "",
-                      pair("paths_per_px", "%.2f"), pair("vertices_per_px", "%.2f"), pair("bytes_per_px", "%.0f"),
-                      flip_s, pair("regen_ms_1_thread", "%.0f"), lat_s))
-    met = [r for r in rows if r["shadows"] == "off" and r["target"] is not None]
-    ok = [r for r in met if r["after"]["casts_per_px"] <= r["target"]]
-    print("\nCasts per window pixel within the target (shadows off): %d of %d camera/shading rows%s." %
-          (len(ok), len(met), "" if len(ok) == len(met) else "; missed: " + ", ".join(
-              "%s %s %s %.2f > %.2f" % (r["level"], r["camera"], r["shading"], r["after"]["casts_per_px"],
-                                        r["target"]) for r in met if r not in ok)))
+                      fmt(r["reference_casts_per_px"]), fmt(r["target"]),
+                      pair("paths_per_px", "%.2f"), pair("vertices_per_px_layer", "%.2f"),
+                      pair("bytes_per_px_layer", "%.0f"), flip_s, pair("regen_ms_1_thread", "%.0f"), lat_s,
+                      fmt(r.get("gen_ratio"), "%.3f")))
+
+    def report(name, rows_in, value, target):
+        ok = [r for r in rows_in if value(r) is not None and value(r) <= target(r)]
+        miss = [r for r in rows_in if r not in ok]
+        print("%s: %d of %d rows%s." % (name, len(ok), len(rows_in), "" if not miss else "; missed: " + ", ".join(
+            "%s %s %s/%s %s > %.2f" % (r["level"], r["camera"], r["shading"], r["shadows"], fmt(value(r)), target(r))
+            for r in miss)))
+
+    print()
+    tgt = [r for r in rows if r["target"] is not None]
+    report("Casts per window pixel within the target", tgt, lambda r: r["after"]["casts_per_px"], lambda r: r["target"])
+    report("Distinct vertices per window pixel and layer <= %.2f" % VERTEX_TARGET, tgt,
+           lambda r: r["after"].get("vertices_per_px_layer"), lambda r: VERTEX_TARGET)
+    report("Bytes per window pixel and layer <= %.0f" % BYTE_TARGET, tgt,
+           lambda r: r["after"].get("bytes_per_px_layer"), lambda r: BYTE_TARGET)
+    gen = [r for r in rows if r.get("gen_ratio") is not None and (r["shading"] == "unlit" or r["shadows"] == "on")]
+    report("Generation against the reference (lit with shadows <= 0.25, unlit <= 0.5)", gen,
+           lambda r: r["gen_ratio"], lambda r: GEN_TARGET[r["shading"]])
     if baseline:
         print("Before > after: %s against this build." % baseline)
 
@@ -144,6 +173,7 @@ def main():
     ap.add_argument("--size", default="1280x720")
     ap.add_argument("--rounds", type=int, default=5, help="latency rounds (mirage-bench-vobj --part 3)")
     ap.add_argument("--case", action="append", help="LEVEL:CAMERA (default: %s)" % ", ".join(CASES))
+    ap.add_argument("--sweep", default="", help="tolerances to render the lit frames at again, e.g. 0,0.25,0.5,1,2")
     a = ap.parse_args()
     import numpy as np
     import flip_evaluator as flip
@@ -187,8 +217,22 @@ def main():
                     row["before"] = measure_build(old, common, tmp, "before", flip, truth, mask, px)
                 row["after"] = measure_build(mirage, common, tmp, "after", flip, truth, mask, px)
                 for l in latency:
-                    if (l["level"], l["camera"], l["shading"], l["shadows"]) == (lvl, cam, shading, shadows == "on"):
+                    if ((l["level"], l["camera"], l["shading"], l["shadows"]) == (lvl, cam, shading, shadows == "on")
+                            and not l.get("shadow_rays")):
                         row["latency"] = l
+                        if l.get("reference_ms"):
+                            row["gen_ratio"] = l["view_ms"] / l["reference_ms"]
+                    if ((l["level"], l["camera"], l["shading"]) == (lvl, cam, shading) and shadows == "on"
+                            and l.get("shadow_rays")):
+                        row["latency_shadow_rays"] = l
+                if a.sweep and shading == "lit" and shadows == "off":
+                    row["sweep"] = []
+                    for tol in a.sweep.split(","):
+                        m = measure_build(mirage, common + ["--tolerance", tol], tmp, "sweep", flip, truth, mask, px,
+                                          regen=False)
+                        row["sweep"].append({"tolerance": float(tol), "flip": m["flip"].get(row["kind"]),
+                                             "bytes_per_px": m["bytes_per_px_layer"], "casts_per_px": m["casts_per_px"],
+                                             "vertices_per_px": m["vertices_per_px_layer"]})
                 rows.append(row)
     print_table(rows, a.baseline)
     os.makedirs(os.path.dirname(os.path.abspath(a.json)), exist_ok=True)

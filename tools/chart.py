@@ -9,7 +9,8 @@ Reads what exists of
                          against regeneration time, one point per camera and shading
   bench/vobj.json       (tools/bench_vobj.py)      -> vobj_cost.png: per camera and shading, FLIP
                          against the --aa 4 truth over the curved/glass window pixels against
-                         casts per window pixel, and bytes per window pixel, before -> after
+                         casts per window pixel, and against bytes per window pixel and layer,
+                         before -> after; with --sweep, FLIP against bytes along the tolerance
   bench/vobj_gen.json   (mirage-bench-vobj)        -> vobj_efficiency.png: generation against raw
                          Embree on the same rays, per camera (target 60 %)
   bench/vobj_gen.json, bench/regen.json            -> speedup.png: speed-up against worker threads
@@ -98,10 +99,12 @@ def vobj_cost(doc):
             f = m.get("flip", {}).get(r.get("kind", "curved"))
             if f is None:
                 continue
+            b = m.get("bytes_per_px_layer", m.get("bytes_per_px"))
             xs.append(m["casts_per_px"])
             ys.append(f)
-            bx.append(m["casts_per_px"])
-            by.append(m["bytes_per_px"])
+            if b:
+                bx.append(b)
+                by.append(f)
         if xs:
             series.append((label, xs, ys, bx, by))
     if not series:
@@ -116,10 +119,20 @@ def vobj_cost(doc):
                    [{"label": "reference tracer, 1 sample per pixel", "x": [x for x, _ in ref],
                      "y": [y for _, y in ref], "line": False}],
          "hlines": []},
-        {"kind": "xy", "title": "what a virtual object weighs", "xlabel": "casts per window pixel",
-         "ylabel": "GPU bytes per window pixel", "xlog": True, "ylog": True,
+        {"kind": "xy", "title": "error against size: the old mesh and the new", "xlabel":
+         "GPU bytes per window pixel and layer", "ylabel": "mean FLIP against the --aa 4 truth", "xlog": True,
          "series": [{"label": l, "x": bx, "y": by, "line": False} for l, _, _, bx, by in series], "hlines": []},
     ]
+    sweeps = [r for r in rows if r.get("sweep")]
+    if sweeps:
+        panels.append({
+            "kind": "xy", "title": "against the tolerance (lit; points at tau = %s px)" % ", ".join(
+                "%g" % p["tolerance"] for p in sweeps[0]["sweep"]),
+            "xlabel": "GPU bytes per window pixel and layer", "ylabel": "mean FLIP against the --aa 4 truth",
+            "xlog": True,
+            "series": [{"label": "%s %s" % (r["level"], r["camera"]),
+                        "x": [p["bytes_per_px"] for p in r["sweep"]], "y": [p["flip"] for p in r["sweep"]],
+                        "line": True} for r in sweeps], "hlines": []})
     return {"title": "Virtual objects: cost and accuracy per camera and shading (%s)" % doc.get("size", ""),
             "panels": panels}
 
@@ -208,7 +221,10 @@ def regen_chart(regen):
             "panels": [{"kind": "bar", "title": "moving eye against standing still", "xlabel": "",
                         "ylabel": "ratio to median standing still", "categories": cats,
                         "series": [{"label": "p99 moving", "y": [r["p99_ratio"] for r in rs]},
-                                   {"label": "median moving", "y": [r["median_ratio"] for r in rs]}],
+                                   {"label": "median moving", "y": [r["median_ratio"] for r in rs]}] +
+                                  ([{"label": "p99 moving / p99 frozen (regeneration off)",
+                                     "y": [r["p99_frozen_ratio"] for r in rs]}]
+                                   if all("p99_frozen_ratio" in r for r in rs) else []),
                         "hlines": [{"y": regen.get("target_p99_ratio", 1.5), "label": "target p99"}]}]}
 
 

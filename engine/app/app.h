@@ -63,6 +63,7 @@ typedef struct app_vobj_desc {
     float tolerance;         /* tau, pixels of screen error a cell may show (0: VOB_DEFAULT_TOLERANCE;
                               * negative: none, the fixed grid) */
     bool sync;               /* every frame waits for current objects (mirage render) */
+    bool frozen;             /* each window's object is made once and kept (benchmarks) */
 } app_vobj_desc;
 /* Starts the local virtual-object workers for a world and connects them.
  * Returns NULL with one line on stderr on failure. */

@@ -228,7 +228,7 @@ vob_system *app_vobj_start(rdr_world *w, const scn_scene *s, const app_vobj_desc
         return NULL;
     }
     rdr_world_set_vobj(w, &(rdr_vobj_desc){ .system = v, .sync = d->sync, .spacing = d->spacing,
-                                            .tolerance = d->tolerance });
+                                            .tolerance = d->tolerance, .frozen = d->frozen });
     return v;
 }
 

@@ -35,6 +35,8 @@ static const char k_walk_help[] =
     "  --size WxH           window size (default 1280x720)\n"
     "  --fullscreen         desktop fullscreen\n"
     "  --no-vsync           present without waiting for vertical blank\n"
+    "  --freeze-vobj        make each window's virtual object once and keep it (benchmarks:\n"
+    "                       the same walk without regeneration)\n"
     "  --depth N            mirror recursion depth (default: level's, else 3; 0..8)\n"
     "  --method vobj|flat   mirrors as portals (default) or as ordinary surfaces\n"
     "  --shading lit|unlit  lighting (default lit)\n"
@@ -76,7 +78,7 @@ static const char k_default_script[] =
 typedef struct walk_opts {
     const char *level, *camera, *script, *shot_dir, *stats;
     uint32_t width, height;
-    bool fullscreen, vsync, validation, depth_given, shadows;
+    bool fullscreen, vsync, validation, depth_given, shadows, freeze_vobj;
     long frames, threads, anisotropy;
     double tolerance;
     double fov;
@@ -113,6 +115,8 @@ static int parse(int argc, char **argv, walk_opts *o)
             NEXT(); if (!app_parse_size(a, v, &o->width, &o->height)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--fullscreen")) {
             o->fullscreen = true;
+        } else if (!strcmp(a, "--freeze-vobj")) {
+            o->freeze_vobj = true;
         } else if (!strcmp(a, "--no-vsync")) {
             o->vsync = false;
         } else if (!strcmp(a, "--depth")) {
@@ -381,6 +385,8 @@ typedef struct walk {
     int shots;
     long blocked_frames, landed, hidden_skips, lost;
     double latency_sum_ms, latency_sum_frames, latency_max_ms;
+    double *lat_ms, *lat_frames;  /* per landed result, for medians */
+    size_t lat_cap[2];
     uint64_t upload_max, vobj_rays, vobj_paths;
 } walk;
 
@@ -450,7 +456,8 @@ static bool walk_open(walk *w)
     // Virtual objects regenerate on worker threads; frames never wait for them.
     if (!(w->vsys = app_vobj_start(w->world, w->s,
                                    &(app_vobj_desc){ .threads = (uint32_t)w->o.threads,
-                                                     .tolerance = w->o.tolerance > 0 ? (float)w->o.tolerance : -1 })))
+                                                     .tolerance = w->o.tolerance > 0 ? (float)w->o.tolerance : -1,
+                                                     .frozen = w->o.freeze_vobj })))
         return false;
     int dw, dh;
     SDL_Vulkan_GetDrawableSize(w->win, &dw, &dh);
@@ -617,6 +624,10 @@ static bool walk_frame(walk *w)
         w->latency_sum_ms += st->latency_ms;
         w->latency_sum_frames += st->latency_frames;
         w->latency_max_ms = fmax(w->latency_max_ms, st->latency_ms);
+        w->lat_ms = core_grow(w->lat_ms, sizeof *w->lat_ms, (size_t)w->landed, &w->lat_cap[0]);
+        w->lat_frames = core_grow(w->lat_frames, sizeof *w->lat_frames, (size_t)w->landed, &w->lat_cap[1]);
+        w->lat_ms[w->landed - 1] = st->latency_ms;
+        w->lat_frames[w->landed - 1] = st->latency_frames;
     }
     if (w->want_shot) {
         save_screenshot(&w->o, w->shot, ww, wh, &w->shots);
@@ -660,6 +671,13 @@ static bool walk_write_stats(walk *w)
     core_json_real(j, "regen_latency_ms", w->landed ? w->latency_sum_ms / (double)w->landed : 0.0, 3);
     core_json_real(j, "regen_latency_max_ms", w->latency_max_ms, 3);
     core_json_real(j, "regen_latency_frames", w->landed ? w->latency_sum_frames / (double)w->landed : 0.0, 3);
+    if (w->landed) {
+        qsort(w->lat_ms, (size_t)w->landed, sizeof *w->lat_ms, cmp_double);
+        qsort(w->lat_frames, (size_t)w->landed, sizeof *w->lat_frames, cmp_double);
+    }
+    core_json_real(j, "regen_latency_ms_median", w->landed ? w->lat_ms[w->landed / 2] : 0.0, 3);
+    core_json_real(j, "regen_latency_frames_median", w->landed ? w->lat_frames[w->landed / 2] : 0.0, 3);
+    cJSON_AddBoolToObject(j, "vobj_frozen", w->o.freeze_vobj);
     core_json_count(j, "frames_blocked_on_regen", (uint64_t)w->blocked_frames);
     core_json_count(j, "regen_hidden_skips", (uint64_t)w->hidden_skips);
     core_json_count(j, "regen_lost", (uint64_t)w->lost);
@@ -680,6 +698,8 @@ static void walk_close(walk *w)
 {
     core_free(w->shot);
     core_free(w->frame_ms);
+    core_free(w->lat_ms);
+    core_free(w->lat_frames);
     ray_world_destroy(w->rays);
     app_shadows_stop(w->shadows);
     rdr_window_destroy(w->rw);

@@ -91,6 +91,7 @@ typedef struct rdr_vobj_desc {
                                 * negative: none, the fixed grid) */
     uint32_t max_rays;         /* lattice rays per window (0: VOB_MAX_GRID); the spacing grows past it */
     bool sync;                 /* wait for current virtual objects every frame (mirage render) */
+    bool frozen;               /* never replace a window's virtual object once it has one (benchmarks) */
     uint64_t upload_budget;    /* bytes of results copied to the GPU per frame at most (0: 32 MiB); a
                                 * larger result is copied in slices over frames and swapped in whole */
 } rdr_vobj_desc;

@@ -283,7 +283,7 @@ void rdr__vo_request(rdr_world *w, const rdr_target *t, const scn_pose *pose, co
         for (int L = 0; L < layers; L++) {
             r.layer = (vob_layer)L;
             if (e->layer[L].inflight) continue; // one at a time per window and layer
-            if (e->layer[L].valid && same_view(&e->layer[L].req, &r)) continue;
+            if (e->layer[L].valid && (w->vo.frozen || same_view(&e->layer[L].req, &r))) continue;
             // Hidden windows keep what they have (frames that wait for every
             // object, mirage render's, have no measurement to go by).
             if (e->layer[L].valid && e->hidden && !w->vo.sync) {

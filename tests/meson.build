@@ -79,5 +79,10 @@ test('headers', sh, args: [files('headers.sh')], protocol: 'tap', suite: 'unit',
 test('accuracy', python3, args: [files('test_accuracy.py')], protocol: 'tap', suite: 'accuracy',
   env: test_env, timeout: 1800, is_parallel: false)
 
+# A minified checkerboard in a convex mirror (tests/data/levels/minified,
+# tools/gen_minified.py): curved-window FLIP at --aa 4 and 1, and the same paths as its plain twin.
+test('minified', python3, args: [files('test_minified.py')], protocol: 'tap', suite: 'accuracy',
+  env: test_env, timeout: 300, is_parallel: false)
+
 test('shadows', python3, args: [files('test_shadows.py')], protocol: 'tap', suite: 'accuracy',
   env: test_env, timeout: 1800, is_parallel: false)

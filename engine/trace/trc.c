@@ -101,6 +101,7 @@ static bool light_visible(const trc_ctx *c, const float p[3], const float side_n
 uint64_t trc_reaches(const trc_ctx *c, const trc_surface *s, const float to_viewer[3])
 {
     if (!c->lit || !c->shadows) return ~0ull;
+    if (c->lights) return c->lights(c->lights_user, s);
     const scn_scene *sc = c->scene;
     vec3 N, side;
     glm_vec3_copy((float *)s->ns, N);
@@ -139,6 +140,7 @@ void trc_shade(const trc_ctx *c, const trc_surface *s, const float to_viewer[3],
     bool highlight = m->kind == SCN_MAT_DIFFUSE && fmaxf(m->ks[0], fmaxf(m->ks[1], m->ks[2])) > 0;
     vec3 diffuse = { 0, 0, 0 }, specular = { 0, 0, 0 };
     uint32_t nl = CORE_MIN(sc->light_count, (uint32_t)SCN_MAX_LIGHTS);
+    uint64_t known = c->shadows && c->lights ? c->lights(c->lights_user, s) : 0;
     for (uint32_t i = 0; i < nl; i++) {
         const scn_light *l = &sc->lights[i];
         vec3 Lv;
@@ -146,7 +148,7 @@ void trc_shade(const trc_ctx *c, const trc_surface *s, const float to_viewer[3],
         float inv = 1.0f / sqrtf(fmaxf(glm_vec3_dot(Lv, Lv), 1e-8f));
         float ndl = glm_vec3_dot(N, Lv) * inv;
         if (ndl <= 0) continue; // contributes nothing in either term
-        if (c->shadows && !light_visible(c, s->pos, side, l->position)) continue;
+        if (c->shadows && (c->lights ? !(known >> i & 1) : !light_visible(c, s->pos, side, l->position))) continue;
         float w = inv * inv;
         for (int k = 0; k < 3; k++) diffuse[k] += l->color[k] * l->intensity * (ndl * w);
         if (highlight) {

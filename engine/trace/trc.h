@@ -27,6 +27,8 @@
 #define TRC_EPS 1e-4f        /* metres: secondary rays start this far off a surface */
 #define TRC_FAR 1e5f         /* metres: rays end here */
 
+struct trc_surface;
+
 typedef struct trc_ctx {
     const scn_scene *scene;
     const ray_world *rays;   /* posed like `pose` */
@@ -36,6 +38,10 @@ typedef struct trc_ctx {
     int max_depth;           /* specular events along a path, 0..SCN_MAX_DEPTH */
     float min_weight;        /* branches (reflections, refractions) whose weight in the result falls
                               * below this are left out; 0, the reference's: none */
+    /* With shadows: the lights that reach a surface point, known without
+     * shadow rays (virtual objects: the classified pieces); NULL: cast them. */
+    uint64_t (*lights)(const void *user, const struct trc_surface *s);
+    const void *lights_user;
 } trc_ctx;
 
 /* What a ray hit, in world space at the context's pose. */

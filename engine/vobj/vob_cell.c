@@ -5,12 +5,19 @@
 #include "core_math.h"
 #include "vob_local.h"
 
-bool vob__same_sheet(const scn_scene *s, const vob_hit *a, const vob_hit *b)
+/* The same surface along the same path, and the same lights. */
+static bool same_surface(const scn_scene *s, const vob_hit *a, const vob_hit *b)
 {
     if (a->status != b->status || a->signature != b->signature) return false;
     if (a->status == VOB_BACKGROUND) return true;
     if (a->lights != b->lights) return false; // a shadow edge runs through: refined to the pixel
-    if (a->material != b->material || s->tri_object[a->tri] != s->tri_object[b->tri]) return false;
+    return a->material == b->material && s->tri_object[a->tri] == s->tri_object[b->tri];
+}
+
+bool vob__same_sheet(const scn_scene *s, const vob_hit *a, const vob_hit *b)
+{
+    if (!same_surface(s, a, b)) return false;
+    if (a->status == VOB_BACKGROUND) return true;
     float lo = fminf(a->length, b->length), hi = fmaxf(a->length, b->length);
     if (hi - lo > VOB_DEPTH_JUMP * lo) return false;
     return glm_vec3_dot((float *)a->normal, (float *)b->normal) >= VOB_CREASE_COS;
@@ -41,11 +48,13 @@ vob_cell_kind vob__classify(const scn_scene *s, const vob_hit *const q[4])
     return VOB_CELL_SMOOTH;
 }
 
-void vob__fit(const vob_hit *const q[4], float size, vob_fit *f)
+void vob__fit(const scn_scene *s, const vob_hit *const q[4], float size, bool lit, vob_fit *f)
 {
     for (int k = 0; k < 4; k++) f->q[k] = q[k];
     f->size = size;
     f->surface = q[0]->status == VOB_SURFACE;
+    const scn_material *m = f->surface ? &s->materials[q[0]->material] : NULL;
+    f->highlights = lit && m && m->kind == SCN_MAT_DIFFUSE && fmaxf(m->ks[0], fmaxf(m->ks[1], m->ks[2])) > 0;
     f->ok = true;
     if (!f->surface) return;
     for (int k = 0; k < 3; k++) {
@@ -66,7 +75,9 @@ void vob__fit(const vob_hit *const q[4], float size, vob_fit *f)
 float vob__fit_error(const scn_scene *s, const vob_fit *f, float u, float v, const vob_hit *h)
 {
     const vob_hit *const *q = f->q;
-    if (!vob__same_sheet(s, q[0], h)) return INFINITY;
+    // Neighbours' lengths and normals are compared with what the cell
+    // interpolates here, not with a corner that may lie cells away.
+    if (!same_surface(s, q[0], h)) return INFINITY;
     // The triangle (q0 q1 q2) holds u >= v, (q0 q2 q3) the rest.
     float w[4];
     if (u >= v) w[0] = 1 - u, w[1] = u - v, w[2] = v, w[3] = 0;
@@ -75,22 +86,26 @@ float vob__fit_error(const scn_scene *s, const vob_fit *f, float u, float v, con
     for (int k = 0; k < 4; k++) len += w[k] * q[k]->length;
     if (fabsf(h->length - len) > VOB_DEPTH_JUMP * fminf(len, h->length)) return INFINITY;
     // What the path carries must interpolate too: its weight and own colour
-    // (glass's Fresnel terms vary fast), and the last segment's direction
-    // (highlights).
-    float tv[3] = { 0, 0, 0 };
+    // (glass's Fresnel terms vary fast), and, where the receiver shows
+    // highlights, the last segment's direction.
+    float tv[3] = { 0, 0, 0 }, nv[3] = { 0, 0, 0 };
     for (int c = 0; c < 3; c++) {
         float wt = 0, add = 0;
         for (int k = 0; k < 4; k++) {
             wt += w[k] * q[k]->weight[c];
             add += w[k] * q[k]->add[c];
             tv[c] += w[k] * q[k]->to_viewer[c];
+            nv[c] += w[k] * q[k]->normal[c];
         }
         if (fabsf(wt - h->weight[c]) > VOB_COLOUR_ERROR || fabsf(add - h->add[c]) > VOB_COLOUR_ERROR) return INFINITY;
     }
     float tn = sqrtf(tv[0] * tv[0] + tv[1] * tv[1] + tv[2] * tv[2]);
-    if (tn > 0 && (tv[0] * h->to_viewer[0] + tv[1] * h->to_viewer[1] + tv[2] * h->to_viewer[2]) < VOB_TURN_COS * tn)
+    if (f->highlights && tn > 0 &&
+        (tv[0] * h->to_viewer[0] + tv[1] * h->to_viewer[1] + tv[2] * h->to_viewer[2]) < VOB_TURN_COS * tn)
         return INFINITY;
     if (!f->surface) return 0; // the sky: one colour, any direction
+    float nn = sqrtf(nv[0] * nv[0] + nv[1] * nv[1] + nv[2] * nv[2]);
+    if (!(nv[0] * h->normal[0] + nv[1] * h->normal[1] + nv[2] * h->normal[2] >= VOB_CREASE_COS * nn)) return INFINITY;
     if (!f->ok) return INFINITY;
     float e[3];
     for (int k = 0; k < 3; k++)

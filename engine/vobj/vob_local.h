@@ -34,8 +34,9 @@ typedef struct vob_fit {
     float inv[3];                 /* the inverse of [ju jv]^T [ju jv]: a, b, c of [[a b] [b c]] */
     float area;                   /* receiver area per pixel, |ju x jv| */
     bool surface, ok;             /* surface: receiver points to compare; ok: a mapping to invert */
+    bool highlights;              /* lit, and the receiver has highlights: the last direction matters */
 } vob_fit;
-void vob__fit(const vob_hit *const q[4], float size, vob_fit *f);
+void vob__fit(const scn_scene *s, const vob_hit *const q[4], float size, bool lit, vob_fit *f);
 /* The screen error in pixels of showing hit h at (u, v) through the fit:
  * INFINITY where h is on another sheet, its path length jumps, its weight,
  * own colour or last direction are not what the cell interpolates there,

@@ -110,6 +110,44 @@ static void primary(const vob_request *r, const mat4 inv, float px, float py, fl
     *tmin = t;
 }
 
+/* Barycentrics (of vertices 1 and 2) of point p on triangle tri at the pose. */
+static void receiver_bary(const vob_ctx *c, uint32_t tri, const float p[3], float out[2])
+{
+    const scn_scene *s = c->scene;
+    const uint32_t *ix = &s->indices[tri * 3];
+    int32_t mover = s->objects[s->tri_object[tri]].mover;
+    vec3 v[3];
+    for (int k = 0; k < 3; k++) {
+        glm_vec3_copy((float *)s->vertices[ix[k]].pos, v[k]);
+        if (mover >= 0) glm_mat4_mulv3((vec4 *)c->pose->matrix[mover], v[k], 1.0f, v[k]);
+    }
+    vec3 e1, e2, q, n;
+    glm_vec3_sub(v[1], v[0], e1);
+    glm_vec3_sub(v[2], v[0], e2);
+    glm_vec3_sub((float *)p, v[0], q);
+    glm_vec3_cross(e1, e2, n);
+    float nn = glm_vec3_dot(n, n);
+    out[0] = out[1] = 0;
+    if (nn > 0) {
+        vec3 t1, t2;
+        glm_vec3_cross(q, e2, t1);
+        glm_vec3_cross(e1, q, t2);
+        out[0] = glm_vec3_dot(t1, n) / nn;
+        out[1] = glm_vec3_dot(t2, n) / nn;
+    }
+}
+
+/* trc's lights without shadow rays, for the surfaces a path shades on its
+ * way (later mirrors' own colour, glass's Fresnel branches): the piece that
+ * holds the point. user: the vob_ctx, whose classification is the request's. */
+static uint64_t piece_lights(const void *user, const trc_surface *sf)
+{
+    const vob_ctx *c = user;
+    float b[2];
+    receiver_bary(c, sf->tri, sf->pos, b);
+    return vob_shadow_lights(c->shadow, sf->tri, b[0], b[1]);
+}
+
 /* One path. pieces: where the lights come from (NULL: shadow rays, as tc says). */
 static void trace(const vob_ctx *c, const trc_ctx *tc, const vob_shadow *pieces, const vob_request *r,
                   const float dir0[3], float tmin, float tnear, vob_hit *out)
@@ -216,27 +254,7 @@ static void trace(const vob_ctx *c, const trc_ctx *tc, const vob_shadow *pieces,
     out->length = length;
     for (int k = 0; k < 3; k++) out->to_viewer[k] = -d[k];
     if (out->status == VOB_SURFACE) {
-        // Barycentrics of the receiver point, for the paper's nearest vertex.
-        const uint32_t *ix = &s->indices[out->tri * 3];
-        vec3 p[3];
-        for (int k = 0; k < 3; k++) {
-            glm_vec3_copy((float *)s->vertices[ix[k]].pos, p[k]);
-            int32_t mover = s->objects[s->tri_object[out->tri]].mover;
-            if (mover >= 0) glm_mat4_mulv3((vec4 *)c->pose->matrix[mover], p[k], 1.0f, p[k]);
-        }
-        vec3 e1, e2, q, n;
-        glm_vec3_sub(p[1], p[0], e1);
-        glm_vec3_sub(p[2], p[0], e2);
-        glm_vec3_sub(out->pos, p[0], q);
-        glm_vec3_cross(e1, e2, n);
-        float nn = glm_vec3_dot(n, n);
-        if (nn > 0) {
-            vec3 t1, t2;
-            glm_vec3_cross(q, e2, t1);
-            glm_vec3_cross(e1, q, t2);
-            out->bary[0] = glm_vec3_dot(t1, n) / nn;
-            out->bary[1] = glm_vec3_dot(t2, n) / nn;
-        }
+        receiver_bary(c, out->tri, out->pos, out->bary);
         if (pieces) out->lights = vob_shadow_lights(pieces, out->tri, out->bary[0], out->bary[1]);
     }
 }
@@ -260,8 +278,10 @@ static const vob_shadow *pieces_for(const vob_ctx *c, const vob_request *r)
 
 static trc_ctx trace_ctx(const vob_ctx *c, const vob_request *r)
 {
+    bool pieces = pieces_for(c, r) != NULL;
     return (trc_ctx){ .scene = c->scene, .rays = c->rays, .pose = c->pose, .lit = r->lit, .shadows = r->lit && r->shadows,
-                      .max_depth = r->depth, .min_weight = VOB_MIN_WEIGHT };
+                      .max_depth = r->depth, .min_weight = VOB_MIN_WEIGHT, .lights = pieces ? piece_lights : NULL,
+                      .lights_user = c };
 }
 
 void vob_trace_ray(const vob_ctx *c, const vob_request *r, float px, float py, vob_hit *out, uint64_t *rays)
@@ -320,7 +340,7 @@ static void predicted_error(const vob_request *r, const vob_tile *t, const vob_c
                 continue;
             const vob_hit *q[4] = { CELL(t, i, j), CELL(t, i + 2, j), CELL(t, i + 2, j + 2), CELL(t, i, j + 2) };
             vob_fit f;
-            vob__fit(q, 2.0f * (float)r->spacing, &f);
+            vob__fit(s, q, 2.0f * (float)r->spacing, r->lit, &f);
             float worst = 0;
             static const uint8_t mid[5][2] = { { 1, 0 }, { 0, 1 }, { 1, 1 }, { 2, 1 }, { 1, 2 } };
             for (int k = 0; k < 5; k++)

@@ -150,8 +150,9 @@ class Cases:
 STATS_KEYS = ["method", "width", "height", "portals_visible", "portal_pixels", "rays",
               "virtual_vertices", "triangles_drawn", "regen_ms", "draw_ms", "total_ms",
               "portal_pixels_planar", "portal_pixels_curved", "portal_pixels_glass"]
-VOBJ_KEYS = ["vobj_rays", "vobj_paths", "vobj_vertices", "vobj_triangles", "vobj_bytes", "vobj_layers"]
-VOB_VERTEX_BYTES = 92  # engine/vobj/vob.h: struct vob_vertex (its size is asserted there)
+VOBJ_KEYS = ["vobj_rays", "vobj_paths", "vobj_vertices", "vobj_triangles", "vobj_bytes", "vobj_layers",
+             "vobj_tolerance_px", "vobj_leaves", "vobj_shadow_pieces"]
+VOB_VERTEX_BYTES = 32  # engine/vobj/vob.h: struct vob_vertex (its size is asserted there)
 
 
 def define(c):
@@ -377,6 +378,18 @@ def define(c):
             check(st["vobj_bytes"] == want, "%s: vobj_bytes %d, its vertices and indices are %d" %
                   (cam, st["vobj_bytes"], want))
             check(st["vobj_layers"] >= (2 if kind == "glass" else 1), "%s: %d layers" % (cam, st["vobj_layers"]))
+            check(st["vobj_shadow_pieces"] is False, "%s: shadows off, yet lights from pieces" % cam)
+            check(st["vobj_tolerance_px"] == 0 and st["vobj_leaves"] == st["cells"],
+                  "%s: the default tolerance %r merged %d cells into %d" %
+                  (cam, st["vobj_tolerance_px"], st["cells"], st["vobj_leaves"]))
+        # Lit with shadows: the lights come from the classified pieces; a
+        # tolerance merges cells.
+        r.ok("render", "funhouse", "--camera", "concave", "--size", "160x90", "--tolerance", "0.5", "-o", "sp.png",
+             "--stats", "sp.json")
+        st = stats(c.path("sp.json"))
+        check(st["vobj_shadow_pieces"] is True, "shadows on: lights not from the pieces: %r" % st)
+        check(st["vobj_tolerance_px"] == 0.5 and 0 < st["vobj_leaves"] < st["cells"],
+              "tolerance 0.5: %r, %d cells drawn of %d" % (st["vobj_tolerance_px"], st["vobj_leaves"], st["cells"]))
         # The texture filter the frame used: as asked, and none for supersampled frames.
         for args, want in ((["--anisotropy", "4"], 4), (["--anisotropy", "4", "--aa", "2"], 1)):
             r.ok("render", "gallery", "--camera", "grazing", "--size", "64x36", "-o", "an.png", "--stats", "an.json",

@@ -37,6 +37,7 @@
 #define CW 96        /* CPU request target */
 #define CH 54
 #define CSPACING 2
+#define CTOLERANCE 0.5f /* merged cells and error-driven refinement too, not only the default fixed lattice */
 #define GW 160       /* GPU frames */
 #define GH 90
 #define GAA 4        /* samples per pixel (GAA x GAA) of the frames measured against the reference */
@@ -568,7 +569,7 @@ static void check_pose(const pose *p, pose_check *pc)
                 vob_request r = {
                     .id = 1, .window = portal, .scene_hash = s->content_hash, .pose_version = L->pose.version,
                     .portal = portal, .x0 = 0, .y0 = 0, .x1 = CW, .y1 = CH, .width = CW, .height = CH,
-                    .spacing = CSPACING, .tolerance = VOB_DEFAULT_TOLERANCE, .depth = s->max_depth, .lit = p->lit,
+                    .spacing = CSPACING, .tolerance = CTOLERANCE, .depth = s->max_depth, .lit = p->lit,
                     .method = m ? VOB_PAPER : VOB_MIRAGE, .layer = (vob_layer)layer,
                 };
                 memcpy(r.eye, p->v.eye, sizeof r.eye);

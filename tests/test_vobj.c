@@ -54,7 +54,7 @@ static vob_request concave_request(uint32_t w, uint32_t h, uint32_t spacing)
     glm_mat4_mul(proj, view, vp);
     vob_request r = { .id = 1, .window = 1, .scene_hash = g.s->content_hash, .portal = g.concave,
                       .x0 = 0, .y0 = 0, .x1 = (int32_t)w, .y1 = (int32_t)h, .width = w, .height = h,
-                      .spacing = spacing, .tolerance = VOB_DEFAULT_TOLERANCE, .depth = g.s->max_depth,
+                      .spacing = spacing, .tolerance = 0.5f, .depth = g.s->max_depth, // merging exercised
                       .method = VOB_MIRAGE };
     memcpy(r.eye, g.view.eye, sizeof r.eye);
     memcpy(r.viewproj, vp, sizeof r.viewproj);
@@ -478,6 +478,28 @@ T_TEST(lights_come_from_the_classification_when_the_request_names_it)
     vob_result_free(other);
     release_all(tiles, n);
     vob_shadow_free(sh);
+}
+
+/* The tolerance merges smooth lattice cells: none at 0 (every cell is its
+ * own), many at half a pixel, with fewer vertices. */
+T_TEST(the_tolerance_merges_cells_and_zero_keeps_the_lattice)
+{
+    vob_request r = concave_request(320, 180, 2);
+    r.tolerance = 0;
+    vob_result *fixed = generate(&r);
+    r.tolerance = 0.5f;
+    vob_result *merged = generate(&r);
+    printf("# tolerance 0: %u cells drawn of %u, %u vertices; 0.5: %u cells drawn, %u vertices, %u refined (%u torn)\n",
+           fixed->leaves, fixed->cells, fixed->vertex_count, merged->leaves, merged->vertex_count,
+           merged->refined_cells, merged->torn_cells);
+    T_ASSERT_EQ(fixed->leaves, fixed->cells);
+    T_ASSERT_EQ(fixed->refined_cells, fixed->torn_cells); // no refinement by error at 0
+    T_ASSERT_EQ(merged->cells, fixed->cells);
+    T_ASSERT(merged->leaves < fixed->cells * 9 / 10);
+    T_ASSERT(merged->vertex_count < fixed->vertex_count);
+    T_ASSERT_EQ(merged->dropped, 0);
+    vob_result_free(fixed);
+    vob_result_free(merged);
 }
 
 static void teardown(void)

@@ -93,7 +93,7 @@
 #define VOB_MAX_GRID (1u << 18)    /* grid rays per request, at most (vob_request_check) */
 #define VOB_MAX_SPACING 64         /* pixels between grid rays, at most */
 #define VOB_MIN_WEIGHT (1.0f / 256) /* a Fresnel branch weighing less in the pixel is not traced */
-#define VOB_DEFAULT_TOLERANCE 0.5f /* pixels of screen error a cell may show (tau) */
+#define VOB_DEFAULT_TOLERANCE 0.0f /* tau by default: the fixed lattice (README: merging measured) */
 #define VOB_MAX_TOLERANCE 64.0f
 
 typedef enum vob_method { VOB_MIRAGE, VOB_PAPER } vob_method;

@@ -48,8 +48,9 @@ vob_cell_kind vob__classify(const scn_scene *s, const vob_hit *const q[4])
     return VOB_CELL_SMOOTH;
 }
 
-void vob__fit(const scn_scene *s, const vob_hit *const q[4], float size, bool lit, vob_fit *f)
+void vob__fit(const scn_scene *s, const vob_hit *const q[4], float size, bool lit, bool colour, vob_fit *f)
 {
+    f->colour = colour;
     for (int k = 0; k < 4; k++) f->q[k] = q[k];
     f->size = size;
     f->surface = q[0]->status == VOB_SURFACE;
@@ -97,10 +98,11 @@ float vob__fit_error(const scn_scene *s, const vob_fit *f, float u, float v, con
             tv[c] += w[k] * q[k]->to_viewer[c];
             nv[c] += w[k] * q[k]->normal[c];
         }
-        if (fabsf(wt - h->weight[c]) > VOB_COLOUR_ERROR || fabsf(add - h->add[c]) > VOB_COLOUR_ERROR) return INFINITY;
+        if (f->colour && (fabsf(wt - h->weight[c]) > VOB_COLOUR_ERROR || fabsf(add - h->add[c]) > VOB_COLOUR_ERROR))
+            return INFINITY;
     }
     float tn = sqrtf(tv[0] * tv[0] + tv[1] * tv[1] + tv[2] * tv[2]);
-    if (f->highlights && tn > 0 &&
+    if (f->colour && f->highlights && tn > 0 &&
         (tv[0] * h->to_viewer[0] + tv[1] * h->to_viewer[1] + tv[2] * h->to_viewer[2]) < VOB_TURN_COS * tn)
         return INFINITY;
     if (!f->surface) return 0; // the sky: one colour, any direction

@@ -35,12 +35,13 @@ typedef struct vob_fit {
     float area;                   /* receiver area per pixel, |ju x jv| */
     bool surface, ok;             /* surface: receiver points to compare; ok: a mapping to invert */
     bool highlights;              /* lit, and the receiver has highlights: the last direction matters */
+    bool colour;                  /* weigh what the path carries (weight, own colour, direction) too */
 } vob_fit;
-void vob__fit(const scn_scene *s, const vob_hit *const q[4], float size, bool lit, vob_fit *f);
+void vob__fit(const scn_scene *s, const vob_hit *const q[4], float size, bool lit, bool colour, vob_fit *f);
 /* The screen error in pixels of showing hit h at (u, v) through the fit:
- * INFINITY where h is on another sheet, its path length jumps, its weight,
- * own colour or last direction are not what the cell interpolates there,
- * or the mapping has no inverse (a fold). */
+ * INFINITY where h is on another surface, its path length or normal are not
+ * what the cell interpolates there (nor, with f->colour, its weight, own
+ * colour or last direction), or the mapping has no inverse (a fold). */
 float vob__fit_error(const scn_scene *s, const vob_fit *f, float u, float v, const vob_hit *h);
 
 /* ---- an indexed mesh under construction (vob_mesh.c): distinct vertices,

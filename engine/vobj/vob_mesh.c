@@ -303,7 +303,7 @@ static bool square_fits(const vob_ctx *c, const vob_request *r, const vob_tile *
     const vob_hit *q[4] = { HIT(t, i, j), HIT(t, i + n, j), HIT(t, i + n, j + n), HIT(t, i, j + n) };
     if (vob__classify(c->scene, q) != VOB_CELL_SMOOTH) return false;
     vob_fit f;
-    vob__fit(c->scene, q, (float)(n * r->spacing), r->lit, &f);
+    vob__fit(c->scene, q, (float)(n * r->spacing), r->lit, true, &f);
     for (uint32_t b = 0; b <= n; b++)
         for (uint32_t a = 0; a <= n; a++) {
             if ((a == 0 || a == n) && (b == 0 || b == n)) continue;

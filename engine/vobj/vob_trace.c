@@ -340,7 +340,11 @@ static void predicted_error(const vob_request *r, const vob_tile *t, const vob_c
                 continue;
             const vob_hit *q[4] = { CELL(t, i, j), CELL(t, i + 2, j), CELL(t, i + 2, j + 2), CELL(t, i, j + 2) };
             vob_fit f;
-            vob__fit(s, q, 2.0f * (float)r->spacing, r->lit, &f);
+            // What the path carries asks for refinement only where halving a cell
+            // leaves two pixels or more (supersampled targets, grown spacings):
+            // at one or two pixels the colour's interpolation is finer than what
+            // a refined cell's quadrants show.
+            vob__fit(s, q, 2.0f * (float)r->spacing, r->lit, r->spacing >= 4, &f);
             float worst = 0;
             static const uint8_t mid[5][2] = { { 1, 0 }, { 0, 1 }, { 1, 1 }, { 2, 1 }, { 1, 2 } };
             for (int k = 0; k < 5; k++)

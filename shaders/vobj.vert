@@ -6,7 +6,7 @@
 #extension GL_GOOGLE_include_directive : require
 #include "shared/mirage_shared.h"
 
-layout(location = 0) in uint in_xy;          // 1/8 pixel from the window's corner, x low
+layout(location = 0) in uint in_xy;          // 1/SH_VOB_SUBPIXEL pixel from the window's corner, x low
 layout(location = 1) in float in_length;
 layout(location = 2) in uint in_tri;         // 0xffffffff: the sky
 layout(location = 3) in vec2 in_bary;        // unorm16
@@ -41,7 +41,7 @@ vec3 oct_decode(vec2 e)
 void main()
 {
     // The virtual position, as the tracer placed it: eye + dir * length.
-    vec2 px = draw.d.window.xy + vec2(in_xy & 0xffffu, in_xy >> 16) * 0.125;
+    vec2 px = draw.d.window.xy + vec2(in_xy & 0xffffu, in_xy >> 16) / float(SH_VOB_SUBPIXEL);
     vec4 pn = draw.d.inv_viewproj * vec4(2.0 * px / draw.d.window.zw - 1.0, 1.0, 1.0);
     vec3 eye = draw.d.eye.xyz;
     vec3 vpos = eye + normalize(pn.xyz / pn.w - eye) * in_length;

@@ -16,6 +16,7 @@ _Static_assert(sizeof(sh_material) == 64, "sh_material layout");
 _Static_assert(sizeof(sh_light) == 32, "sh_light layout");
 _Static_assert(sizeof(sh_frame) == 48 + 32 * SH_MAX_LIGHTS, "sh_frame layout");
 _Static_assert(sizeof(sh_receiver_vertex) == 32, "sh_receiver_vertex layout");
+_Static_assert(VOB_SUBPIXEL == SH_VOB_SUBPIXEL, "a virtual vertex's screen position: one scale for C and GLSL");
 _Static_assert(sizeof(sh_vobj_draw) == 112, "sh_vobj_draw layout (push constants: at most 128 bytes)");
 _Static_assert(RDR_TREE_MAX == RDR_MAX_NODES, "tree size");
 

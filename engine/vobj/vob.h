@@ -214,10 +214,10 @@ void vob_tile_release(vob_tile *t);
  * screen it is and how far along its eye ray, the last segment's direction
  * (highlights), the path's weight and own colour, and the lights. */
 #define VOB_SKY UINT32_MAX        /* vob_vertex.tri of a ray that left the level */
-#define VOB_SUBPIXEL 8            /* vob_vertex.x, y: steps per pixel */
-#define VOB_MAX_WINDOW 8000       /* pixels a window spans at most (x, y fit 16 bits) */
+#define VOB_SUBPIXEL 4            /* vob_vertex.x, y: steps per pixel (shaders: SH_VOB_SUBPIXEL) */
+#define VOB_MAX_WINDOW 16000      /* pixels a window spans at most (x, y fit 16 bits) */
 struct vob_vertex {
-    uint16_t x, y;                /* screen position minus the window's corner (x0, y0), 1/8 pixel */
+    uint16_t x, y;                /* screen position minus the window's corner (x0, y0), 1/4 pixel */
     float length;                 /* along the eye ray through (x, y): the virtual position */
     uint32_t tri;                 /* the receiver triangle (loaded order), or VOB_SKY */
     uint16_t bary[2];             /* its barycentrics of vertices 1 and 2, unorm16 */

@@ -182,9 +182,10 @@ void vob_vertex_decode(const vob_request *r, const vob_vertex *v, vob_vertex_inf
 {
     out->px = (float)r->x0 + (float)v->x / VOB_SUBPIXEL;
     out->py = (float)r->y0 + (float)v->y / VOB_SUBPIXEL;
-    float inv[16], dir[3];
-    vob__viewproj_inverse(r, inv);
-    vob__direction(r, inv, out->px, out->py, dir);
+    mat4 inv; // aligned: cglm reads it with vector loads
+    float dir[3];
+    vob__viewproj_inverse(r, (float *)inv);
+    vob__direction(r, (float *)inv, out->px, out->py, dir);
     out->length = v->length;
     for (int k = 0; k < 3; k++) out->vpos[k] = r->eye[k] + dir[k] * v->length;
     out->tri = v->tri;

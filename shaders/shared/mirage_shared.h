@@ -25,6 +25,8 @@ typedef struct sh_vobj_draw sh_vobj_draw;
 
 #define SH_MAX_LIGHTS 64
 
+#define SH_VOB_SUBPIXEL 4   /* a virtual vertex's screen position: steps per pixel (vob.h VOB_SUBPIXEL) */
+
 #define SH_KIND_DIFFUSE 0
 #define SH_KIND_MIRROR 1
 #define SH_KIND_GLASS 2

@@ -178,6 +178,33 @@ def fmt(x):
     return s
 
 
+def write_mtl(path, materials, header, tex_dir='', textured=True):
+    """An MTL of `materials` (name -> kd, ks/ns or None, and optional ke, ni,
+    tf, illum, tex), in name order, after the comment lines `header`;
+    map_Kd is tex_dir + tex + '.png' (textured=False leaves them out)."""
+    with open(path, 'w', newline='\n') as f:
+        for line in header:
+            f.write('# %s\n' % line)
+        for name in sorted(materials):
+            mt = materials[name]
+            f.write('\nnewmtl %s\n' % name)
+            f.write('Kd %s\n' % ' '.join(fmt(c) for c in mt['kd']))
+            if mt['ks'] is not None:
+                f.write('Ks %s\n' % ' '.join(fmt(c) for c in mt['ks']))
+                f.write('Ns %s\n' % fmt(mt['ns']))
+            else:
+                f.write('Ks 0 0 0\n')
+            if mt.get('ke') is not None:
+                f.write('Ke %s\n' % ' '.join(fmt(c) for c in mt['ke']))
+            if mt.get('ni') is not None:
+                f.write('Ni %s\n' % fmt(mt['ni']))
+            if mt.get('tf') is not None:
+                f.write('Tf %s\n' % ' '.join(fmt(c) for c in mt['tf']))
+            f.write('illum %d\n' % mt['illum'])
+            if mt.get('tex') and textured:
+                f.write('map_Kd %s%s.png\n' % (tex_dir, mt['tex']))
+
+
 class Mesh:
     """A Wavefront OBJ under construction: shared positions, UVs and normals,
     named groups of material runs; title and tool go into its header.

@@ -467,27 +467,15 @@ typedef struct latency_row {
  * pixel (direction, tmin), malloc'd. */
 static uint32_t window_pixels(const level *L, const vob_request *r, float **dirs)
 {
-    mat4 vp, inv;
-    memcpy(vp, r->viewproj, sizeof vp);
-    glm_mat4_inv(vp, inv);
+    mat4 inv;
+    vob_request_inverse(r, (float *)inv);
     trc_ctx tc = { .scene = L->s, .rays = L->rays, .pose = &L->pose, .max_depth = r->depth };
     uint32_t n = 0, cap = (uint32_t)((r->x1 - r->x0) * (r->y1 - r->y0));
     *dirs = core_malloc((cap ? cap : 1) * 4 * sizeof **dirs);
     for (int32_t y = r->y0; y < r->y1; y++)
         for (int32_t x = r->x0; x < r->x1; x++) {
-            // As vob_trace.c's primary(): from the near plane's point, beyond the clip plane.
-            vec4 pn = { 2.0f * ((float)x + 0.5f) / (float)r->width - 1.0f,
-                        2.0f * ((float)y + 0.5f) / (float)r->height - 1.0f, 1.0f, 1.0f }, wn;
-            glm_mat4_mulv(inv, pn, wn);
-            vec3 d = { wn[0] / wn[3] - r->eye[0], wn[1] / wn[3] - r->eye[1], wn[2] / wn[3] - r->eye[2] };
-            glm_vec3_normalize(d);
-            float tmin = 0;
-            const float *cp = r->clip_plane;
-            if (cp[0] != 0 || cp[1] != 0 || cp[2] != 0) {
-                float d0 = cp[0] * r->eye[0] + cp[1] * r->eye[1] + cp[2] * r->eye[2] + cp[3];
-                float dn = cp[0] * d[0] + cp[1] * d[1] + cp[2] * d[2];
-                if (d0 < 0 && dn > 0) tmin = -d0 / dn + TRC_EPS;
-            }
+            float d[3], tmin;
+            vob_request_ray(r, (float *)inv, (float)x + 0.5f, (float)y + 0.5f, d, &tmin);
             trc_surface hit;
             if (!trc_hit(&tc, r->eye, d, tmin, TRC_FAR, &hit) || L->tri_portal[hit.tri] != r->portal + 1) continue;
             float *o = *dirs + 4 * n++;

@@ -60,8 +60,7 @@ bool app_write_gray_png(const char *path, const uint8_t *gray, uint32_t w, uint3
 typedef struct app_vobj_desc {
     uint32_t threads;        /* local regeneration threads (0: all cores but one) */
     uint32_t spacing;        /* pixels between lattice rays, at least (0: 2) */
-    float tolerance;         /* tau, pixels of screen error a cell may show (0: VOB_DEFAULT_TOLERANCE;
-                              * negative: none, the fixed grid) */
+    float tolerance;         /* tau, pixels of screen error a cell may show (0: the fixed lattice) */
     bool sync;               /* every frame waits for current objects (mirage render) */
     bool frozen;             /* each window's object is made once and kept (benchmarks) */
 } app_vobj_desc;

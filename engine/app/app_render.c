@@ -320,7 +320,7 @@ int app_render_main(int argc, char **argv)
         vsys = app_vobj_start(world, s,
                               &(app_vobj_desc){ .threads = (uint32_t)o.threads,
                                                 .spacing = (uint32_t)(o.spacing * o.aa),
-                                                .tolerance = o.tolerance > 0 ? (float)(o.tolerance * o.aa) : -1,
+                                                .tolerance = (float)(o.tolerance * o.aa),
                                                 .sync = true });
         if (!vsys) goto done;
         if (o.set.shadows) {

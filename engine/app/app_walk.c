@@ -302,7 +302,7 @@ static int no_display(const walk_opts *o, scn_scene *s, const scn_view *view, co
     if (rdr_world_create(sys, s, &world) || rdr_offscreen_create(sys, o->width, o->height, 1, &off)) goto done;
     if (!(vsys = app_vobj_start(world, s,
                                 &(app_vobj_desc){ .threads = (uint32_t)o->threads, .sync = true,
-                                                  .tolerance = o->tolerance > 0 ? (float)o->tolerance : -1 })))
+                                                  .tolerance = (float)o->tolerance })))
         goto done;
     rdr_settings set = o->set;
     set.shadows = o->shadows && set.shading == RDR_SHADING_LIT;
@@ -456,7 +456,7 @@ static bool walk_open(walk *w)
     // Virtual objects regenerate on worker threads; frames never wait for them.
     if (!(w->vsys = app_vobj_start(w->world, w->s,
                                    &(app_vobj_desc){ .threads = (uint32_t)w->o.threads,
-                                                     .tolerance = w->o.tolerance > 0 ? (float)w->o.tolerance : -1,
+                                                     .tolerance = (float)w->o.tolerance,
                                                      .frozen = w->o.freeze_vobj })))
         return false;
     int dw, dh;

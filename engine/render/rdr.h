@@ -87,8 +87,7 @@ typedef struct rdr_stats {
 typedef struct rdr_vobj_desc {
     vob_system *system;        /* NULL: curved portals show their own share only */
     uint32_t spacing;          /* pixels between lattice rays at least (0: 2) */
-    float tolerance;           /* tau: screen error a cell may show, pixels (0: VOB_DEFAULT_TOLERANCE;
-                                * negative: none, the fixed grid) */
+    float tolerance;           /* tau: screen error a cell may show, pixels (0: the fixed lattice) */
     uint32_t max_rays;         /* lattice rays per window (0: VOB_MAX_GRID); the spacing grows past it */
     bool sync;                 /* wait for current virtual objects every frame (mirage render) */
     bool frozen;               /* never replace a window's virtual object once it has one (benchmarks) */

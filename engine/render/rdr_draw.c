@@ -126,9 +126,8 @@ static void record_vobj(rec *r, uint32_t ni)
         sh_vobj_draw pc = { .draw = { ni, 0, SH_MODE_SHADE, w->scene->material_count },
                             .eye = { q->eye[0], q->eye[1], q->eye[2], 1.0f },
                             .window = { (float)q->x0, (float)q->y0, (float)q->width, (float)q->height } };
-        mat4 vp, inv;
-        memcpy(vp, q->viewproj, sizeof vp);
-        glm_mat4_inv(vp, inv);
+        mat4 inv;
+        vob_request_inverse(q, (float *)inv);
         memcpy(pc.inv_viewproj, inv, sizeof inv);
         vkCmdPushConstants(r->cmd, w->layout, VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0, sizeof pc,
                            &pc);

@@ -269,7 +269,7 @@ void rdr__vo_request(rdr_world *w, const rdr_target *t, const scn_pose *pose, co
             .width = t->width,
             .height = t->height,
             .spacing = spacing,
-            .tolerance = w->vo.tolerance > 0 ? w->vo.tolerance : w->vo.tolerance < 0 ? 0 : VOB_DEFAULT_TOLERANCE,
+            .tolerance = w->vo.tolerance,
             .depth = set->depth - (int)parent->level,
             .lit = set->shading == RDR_SHADING_LIT,
             .shadows = set->shading == RDR_SHADING_LIT && set->shadows,

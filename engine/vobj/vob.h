@@ -127,6 +127,13 @@ typedef struct vob_request {
 /* The grid of a request: nx x ny rays at pixel centres
  * (x0 + 0.5 + i * spacing, y0 + 0.5 + j * spacing), (nx - 1) x (ny - 1) cells. */
 void vob_grid_size(const vob_request *r, uint32_t *nx, uint32_t *ny);
+/* The inverse of a request's view-projection, into inv (a cglm mat4: 16-byte
+ * aligned). The request may sit anywhere (a network buffer). */
+void vob_request_inverse(const vob_request *r, float inv[16]);
+/* The eye ray of screen position (px, py) of a request, inv its inverse: the
+ * unit direction from its eye, and where the ray may start (beyond the
+ * node's clip plane). Any thread. */
+void vob_request_ray(const vob_request *r, const float inv[16], float px, float py, float dir[3], float *tmin);
 /* Tiles of VOB_TILE x VOB_TILE cells over the grid. */
 uint32_t vob_tile_count(const vob_request *r);
 /* Whether a request may be traced for scene s: a window of at least one

@@ -11,10 +11,6 @@
 
 typedef enum vob_cell_kind { VOB_CELL_EMPTY, VOB_CELL_SMOOTH, VOB_CELL_TORN } vob_cell_kind;
 
-/* The primary direction through screen position (px, py) of a request; inv
- * is the inverse of its view-projection. Any thread. */
-void vob__direction(const vob_request *r, const float inv[16], float px, float py, float dir[3]);
-void vob__viewproj_inverse(const vob_request *r, float inv[16]);
 
 /* ---- cells (vob_cell.c): pure functions of hits, shared by tracing (which
  * cells to refine) and meshing (which cells to draw how) ---- */

@@ -182,10 +182,10 @@ void vob_vertex_decode(const vob_request *r, const vob_vertex *v, vob_vertex_inf
 {
     out->px = (float)r->x0 + (float)v->x / VOB_SUBPIXEL;
     out->py = (float)r->y0 + (float)v->y / VOB_SUBPIXEL;
-    mat4 inv; // aligned: cglm reads it with vector loads
-    float dir[3];
-    vob__viewproj_inverse(r, (float *)inv);
-    vob__direction(r, (float *)inv, out->px, out->py, dir);
+    mat4 inv;
+    float dir[3], tmin;
+    vob_request_inverse(r, (float *)inv);
+    vob_request_ray(r, (float *)inv, out->px, out->py, dir, &tmin);
     out->length = v->length;
     for (int k = 0; k < 3; k++) out->vpos[k] = r->eye[k] + dir[k] * v->length;
     out->tri = v->tri;
@@ -365,10 +365,12 @@ void vob_mesh_tile(const vob_ctx *c, const vob_request *r, vob_tile *t)
     // Which squares are drawn whole: bottom-up, a square of 2n cells when its
     // four squares of n are and it fits as one.
     bool whole[LEVELS][VOB_TILE][VOB_TILE] = { { { false } } };
+    vob_cell_kind kinds[VOB_TILE][VOB_TILE];
     for (uint32_t j = 0; j + 1 < t->nj; j++)
         for (uint32_t i = 0; i + 1 < t->ni; i++) {
             const vob_hit *q[4] = { HIT(t, i, j), HIT(t, i + 1, j), HIT(t, i + 1, j + 1), HIT(t, i, j + 1) };
-            whole[0][j][i] = !(t->refined >> (j * VOB_TILE + i) & 1) && vob__classify(c->scene, q) == VOB_CELL_SMOOTH;
+            kinds[j][i] = vob__classify(c->scene, q);
+            whole[0][j][i] = !(t->refined >> (j * VOB_TILE + i) & 1) && kinds[j][i] == VOB_CELL_SMOOTH;
         }
     for (uint32_t k = 1; k < LEVELS && r->tolerance > 0; k++) {
         uint32_t n = 1u << k, h = n / 2;
@@ -396,7 +398,7 @@ void vob_mesh_tile(const vob_ctx *c, const vob_request *r, vob_tile *t)
             if (covered >> (j * VOB_TILE + i) & 1) continue;
             float x = m.ex0 + (float)(i * s), y = m.ey0 + (float)(j * s);
             const vob_hit *q[4] = { HIT(t, i, j), HIT(t, i + 1, j), HIT(t, i + 1, j + 1), HIT(t, i, j + 1) };
-            vob_cell_kind kind = vob__classify(c->scene, q);
+            vob_cell_kind kind = kinds[j][i];
             if (kind == VOB_CELL_EMPTY) continue;
             t->leaves++;
             bool refined = t->refined >> (j * VOB_TILE + i) & 1;

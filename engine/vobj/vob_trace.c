@@ -259,9 +259,8 @@ static void trace(const vob_ctx *c, const trc_ctx *tc, const vob_shadow *pieces,
     }
 }
 
-/* The inverse of a request's view-projection. The request may sit anywhere
- * (a network buffer): copy it into an aligned matrix before cglm sees it. */
-void vob__viewproj_inverse(const vob_request *r, float inv[16])
+/* The request is copied into an aligned matrix before cglm sees it. */
+void vob_request_inverse(const vob_request *r, float inv[16])
 {
     mat4 vp, m;
     memcpy(vp, r->viewproj, sizeof vp);
@@ -287,7 +286,7 @@ static trc_ctx trace_ctx(const vob_ctx *c, const vob_request *r)
 void vob_trace_ray(const vob_ctx *c, const vob_request *r, float px, float py, vob_hit *out, uint64_t *rays)
 {
     mat4 inv;
-    vob__viewproj_inverse(r, (float *)inv);
+    vob_request_inverse(r, (float *)inv);
     float dir[3], tmin, tnear;
     primary(r, inv, px, py, dir, &tmin, &tnear);
     trc_ctx tc = trace_ctx(c, r);
@@ -430,7 +429,7 @@ void vob_trace_tile(const vob_ctx *c, const vob_request *r, uint32_t index, vob_
     out->ni = CORE_MIN((uint32_t)VOB_TILE + 1, nx - out->i0);
     out->nj = CORE_MIN((uint32_t)VOB_TILE + 1, ny - out->j0);
     tile_tracer tt = { .c = c, .r = r, .tc = trace_ctx(c, r), .pieces = pieces_for(c, r), .s = r->spacing, .t = out };
-    vob__viewproj_inverse(r, (float *)tt.inv);
+    vob_request_inverse(r, (float *)tt.inv);
     out->shadow_pieces = tt.pieces != NULL;
     for (uint32_t j = 0; j < out->nj; j++)
         for (uint32_t i = 0; i < out->ni; i++) {
@@ -454,8 +453,8 @@ void vob_trace_tile(const vob_ctx *c, const vob_request *r, uint32_t index, vob_
     qsort(out->fine, out->fine_count, sizeof *out->fine, fine_order);
 }
 
-void vob__direction(const vob_request *r, const float inv[16], float px, float py, float dir[3])
+void vob_request_ray(const vob_request *r, const float inv[16], float px, float py, float dir[3], float *tmin)
 {
-    float tmin, tnear;
-    primary(r, (vec4 *)inv, px, py, dir, &tmin, &tnear);
+    float tnear;
+    primary(r, (vec4 *)inv, px, py, dir, tmin, &tnear);
 }

@@ -5,9 +5,11 @@
  * no snapping, nothing unreached, nothing at the origin. Smooth lattice
  * cells are merged into squares of 2, 4 or 8 cells where every lattice ray
  * inside lies within the tolerance of the square's triangles (vob_cell.c).
- * A torn cell is split into four quadrants, each carrying the ray of its own
- * corner (or the nearest corner that met the portal), so the sheets meet
- * without cracks and no triangle is stretched across a discontinuity; a
+ * A torn cell whose corners pair on two sheets along its sides is drawn as
+ * two halves, each interpolating its pair; any other is split into four
+ * quadrants, each carrying the ray of its own corner (or the nearest corner
+ * that met the portal). Either way the sheets meet without cracks and no
+ * triangle is stretched across a discontinuity; a
  * refined cell is drawn coarse and, over every tile's coarse cells, as its
  * one-pixel cells (each smooth or torn) with slivers along its border
  * (emit_skirt); no coarse cell overlaps another.
@@ -252,11 +254,50 @@ static void emit_quadrants(const vob_request *r, const vob_hit *const q[4], floa
     }
 }
 
-static void emit_cell(const vob_request *r, const vob_hit *const q[4], vob_cell_kind kind, float x, float y,
-                      float s, vob_mesh *m, int part)
+/* A torn cell whose corners pair on two sheets along its sides (a tear or
+ * shadow edge across it, not a fold): two halves, each interpolating its
+ * pair of rays as a smooth cell would, meeting in the middle. False where
+ * the corners do not pair so. */
+static bool emit_halves(const scn_scene *sc, const vob_request *r, const vob_hit *const q[4], float x, float y,
+                        float s, vob_mesh *m, int part)
 {
-    if (kind == VOB_CELL_TORN) emit_quadrants(r, q, x, y, s, m, part);
-    else if (kind != VOB_CELL_EMPTY) emit_smooth(r, q, x, y, s, m, part);
+    for (int k = 0; k < 4; k++)
+        if (q[k]->status == VOB_OUTSIDE) return false;
+    bool across = vob__same_sheet(sc, q[0], q[1]) && vob__same_sheet(sc, q[3], q[2]);
+    bool down = vob__same_sheet(sc, q[0], q[3]) && vob__same_sheet(sc, q[1], q[2]);
+    if (across == down) return false; // one sheet folded, or no pairs
+    float h = s * 0.5f;
+    for (int half = 0; half < 2; half++) {
+        // across: the top (q0 q1) and bottom (q3 q2) halves; down: the left (q0 q3) and right (q1 q2).
+        float o = half ? h : 0;
+        float px[4], py[4];
+        const vob_hit *own[4];
+        if (across) {
+            const vob_hit *a = q[half ? 3 : 0], *b = q[half ? 2 : 1];
+            px[0] = px[3] = x, px[1] = px[2] = x + s;
+            py[0] = py[1] = y + o, py[2] = py[3] = y + o + h;
+            own[0] = own[3] = a, own[1] = own[2] = b;
+        } else {
+            const vob_hit *a = q[half], *b = q[half ? 2 : 3];
+            px[0] = px[3] = x + o, px[1] = px[2] = x + o + h;
+            py[0] = py[1] = y, py[2] = py[3] = y + s;
+            own[0] = own[1] = a, own[2] = own[3] = b;
+        }
+        vob_vertex v[4];
+        for (int k = 0; k < 4; k++) vob__vertex_of(r, own[k], px[k], py[k], &v[k]);
+        mesh_quad(m, part, v, px, py);
+    }
+    return true;
+}
+
+static void emit_cell(const scn_scene *sc, const vob_request *r, const vob_hit *const q[4], vob_cell_kind kind,
+                      float x, float y, float s, vob_mesh *m, int part)
+{
+    if (kind == VOB_CELL_TORN) {
+        if (!emit_halves(sc, r, q, x, y, s, m, part)) emit_quadrants(r, q, x, y, s, m, part);
+    } else if (kind != VOB_CELL_EMPTY) {
+        emit_smooth(r, q, x, y, s, m, part);
+    }
 }
 
 #define SKIRT_PX (1.0f / VOB_SUBPIXEL) /* the finest step a vertex's position has */
@@ -330,7 +371,7 @@ static void emit_refined(const vob_ctx *c, const vob_request *r, const vob_tile 
                 else sq[k] = &t->fine[fine[(size_t)fb * fw + fa] - 1].hit;
             }
             float fx = x + (float)a, fy = y + (float)b;
-            emit_cell(r, sq, vob__classify(c->scene, sq), fx, fy, 1.0f, m, VOB_PART_OVER);
+            emit_cell(c->scene, r, sq, vob__classify(c->scene, sq), fx, fy, 1.0f, m, VOB_PART_OVER);
             // Slivers over the neighbours that are not refined (within the
             // tile; across its border the neighbour may be either, and a
             // sliver over a refined one shows the same rays). An added
@@ -407,7 +448,7 @@ void vob_mesh_tile(const vob_ctx *c, const vob_request *r, vob_tile *t)
             // twice): pixels the window holds whose rays missed the portal
             // show its nearest ray that met it, and the edge rules cannot
             // leave a pixel of it to neither.
-            if (!refined || r->layer != VOB_LAYER_REFLECTION) emit_cell(r, q, kind, x, y, (float)s, &m, VOB_PART_BASE);
+            if (!refined || r->layer != VOB_LAYER_REFLECTION) emit_cell(c->scene, r, q, kind, x, y, (float)s, &m, VOB_PART_BASE);
             if (refined) emit_refined(c, r, t, fine, fw, i, j, x, y, &m);
         }
     core_free(fine);

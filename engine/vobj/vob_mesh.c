@@ -5,11 +5,12 @@
  * no snapping, nothing unreached, nothing at the origin. Smooth lattice
  * cells are merged into squares of 2, 4 or 8 cells where every lattice ray
  * inside lies within the tolerance of the square's triangles (vob_cell.c).
- * A torn cell whose corners pair on two sheets along its sides is drawn as
- * two halves, each interpolating its pair; any other is split into four
- * quadrants, each carrying the ray of its own corner (or the nearest corner
- * that met the portal). Either way the sheets meet without cracks and no
- * triangle is stretched across a discontinuity; a
+ * In a torn cell each corner that missed the portal takes the ray of the
+ * nearest corner that met it; where those rays make one sheet the cell is
+ * drawn smooth over them, where they pair on two sheets along its sides as
+ * two halves, each interpolating its pair, and otherwise as four
+ * quadrants, each carrying its corner's ray. Either way the sheets meet
+ * without cracks and no triangle is stretched across a discontinuity; a
  * refined cell is drawn coarse and, over every tile's coarse cells, as its
  * one-pixel cells (each smooth or torn) with slivers along its border
  * (emit_skirt); no coarse cell overlaps another.
@@ -235,34 +236,38 @@ static void emit_flat(const vob_request *r, const vob_hit *own, const float px[4
     mesh_quad(m, part, v, px, py);
 }
 
-/* Four quadrants, each of one ray: its corner's, or the nearest that met the portal. */
-static void emit_quadrants(const vob_request *r, const vob_hit *const q[4], float x, float y, float s, vob_mesh *m,
+/* Each corner's ray, or where it missed the portal the nearest corner's
+ * that met it (the next, the previous, the opposite). */
+static void corner_owners(const vob_hit *const q[4], const vob_hit *own[4])
+{
+    for (int k = 0; k < 4; k++) {
+        own[k] = q[k];
+        const int order[3] = { (k + 1) % 4, (k + 3) % 4, (k + 2) % 4 };
+        for (int o = 0; o < 3 && own[k]->status == VOB_OUTSIDE; o++) own[k] = q[order[o]];
+    }
+}
+
+/* Four quadrants, each of one ray: its corner's owner. */
+static void emit_quadrants(const vob_request *r, const vob_hit *const own[4], float x, float y, float s, vob_mesh *m,
                            int part)
 {
     const float px[4] = { x, x + s, x + s, x }, py[4] = { y, y, y + s, y + s };
     float cx = x + s * 0.5f, cy = y + s * 0.5f;
     for (int k = 0; k < 4; k++) {
-        const vob_hit *own = q[k];
-        if (own->status == VOB_OUTSIDE) {
-            const int order[3] = { (k + 1) % 4, (k + 3) % 4, (k + 2) % 4 };
-            for (int o = 0; o < 3 && own->status == VOB_OUTSIDE; o++) own = q[order[o]];
-        }
         int kn = (k + 1) % 4, kp = (k + 3) % 4;
         float qx[4] = { px[k], (px[k] + px[kn]) * 0.5f, cx, (px[k] + px[kp]) * 0.5f };
         float qy[4] = { py[k], (py[k] + py[kn]) * 0.5f, cy, (py[k] + py[kp]) * 0.5f };
-        emit_flat(r, own, qx, qy, m, part);
+        emit_flat(r, own[k], qx, qy, m, part);
     }
 }
 
-/* A torn cell whose corners pair on two sheets along its sides (a tear or
- * shadow edge across it, not a fold): two halves, each interpolating its
- * pair of rays as a smooth cell would, meeting in the middle. False where
- * the corners do not pair so. */
+/* A torn cell whose corners' owners pair on two sheets along its sides (a
+ * tear or shadow edge across it, not a fold): two halves, each
+ * interpolating its pair of rays as a smooth cell would, meeting in the
+ * middle. False where they do not pair so. */
 static bool emit_halves(const scn_scene *sc, const vob_request *r, const vob_hit *const q[4], float x, float y,
                         float s, vob_mesh *m, int part)
 {
-    for (int k = 0; k < 4; k++)
-        if (q[k]->status == VOB_OUTSIDE) return false;
     bool across = vob__same_sheet(sc, q[0], q[1]) && vob__same_sheet(sc, q[3], q[2]);
     bool down = vob__same_sheet(sc, q[0], q[3]) && vob__same_sheet(sc, q[1], q[2]);
     if (across == down) return false; // one sheet folded, or no pairs
@@ -294,7 +299,13 @@ static void emit_cell(const scn_scene *sc, const vob_request *r, const vob_hit *
                       float x, float y, float s, vob_mesh *m, int part)
 {
     if (kind == VOB_CELL_TORN) {
-        if (!emit_halves(sc, r, q, x, y, s, m, part)) emit_quadrants(r, q, x, y, s, m, part);
+        // Corners that missed the portal (the window's raster holds pixels
+        // its exact surface does not) take their owners' rays: where those
+        // make one sheet, the cell is drawn smooth over them.
+        const vob_hit *own[4];
+        corner_owners(q, own);
+        if (vob__classify(sc, own) == VOB_CELL_SMOOTH) emit_smooth(r, own, x, y, s, m, part);
+        else if (!emit_halves(sc, r, own, x, y, s, m, part)) emit_quadrants(r, own, x, y, s, m, part);
     } else if (kind != VOB_CELL_EMPTY) {
         emit_smooth(r, q, x, y, s, m, part);
     }

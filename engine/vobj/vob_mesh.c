@@ -9,11 +9,14 @@
  * nearest corner that met it; where those rays make one sheet the cell is
  * drawn smooth over them, where they pair on two sheets along its sides as
  * two halves, each interpolating its pair, and otherwise as four
- * quadrants, each carrying its corner's ray. Either way the sheets meet
- * without cracks and no triangle is stretched across a discontinuity; a
- * refined cell is drawn coarse and, over every tile's coarse cells, as its
- * one-pixel cells (each smooth or torn) with slivers along its border
- * (emit_skirt); no coarse cell overlaps another.
+ * quadrants, each carrying its corner's ray (a one-pixel cell, which holds
+ * no pixel centre inside, as its corners and the diamond between them:
+ * emit_corners). Either way the sheets meet without cracks and no triangle
+ * is stretched across a discontinuity. A refined cell is drawn as its
+ * one-pixel cells (each smooth or torn; one whose corners all missed the
+ * portal shows the nearest coarse corner's ray), with slivers along its
+ * border drawn over every tile's cells (emit_skirt); no cell overlaps
+ * another.
  *
  * Meshes are indexed: a vertex that several triangles share (a ray's, used
  * by up to four cells) is stored once per tile, those on the tile's border
@@ -200,19 +203,26 @@ void vob_vertex_decode(const vob_request *r, const vob_vertex *v, vob_vertex_inf
     out->lights = v->lights;
 }
 
-/* Two triangles over four vertices, (0 1 2) and (0 2 3), at screen
- * positions (px, py): those on the tile's border are marked, since the next
- * tile holds the same rays there. */
-static void mesh_quad(vob_mesh *m, int part, const vob_vertex v[4], const float px[4], const float py[4])
+/* The index of hit h's vertex at screen position (px, py), marked where it
+ * lies on the tile's border (the next tile holds the same rays there). */
+static uint32_t mesh_vertex_at(vob_mesh *m, const vob_request *r, const vob_hit *h, float px, float py)
+{
+    vob_vertex v;
+    vob__vertex_of(r, h, px, py, &v);
+    uint32_t i = vob__mesh_vertex(m, &v);
+    if (i == VOB_NO_VERTEX) return i;
+    m->edge = core_grow(m->edge, 1, m->count, &m->edge_cap);
+    if (i + 1 == m->count) m->edge[i] = 0; // new
+    m->edge[i] |= px == m->ex0 || px == m->ex1 || py == m->ey0 || py == m->ey1;
+    return i;
+}
+
+/* Two triangles, (0 1 2) and (0 2 3), over hits h at screen positions (px, py). */
+static void mesh_quad(vob_mesh *m, const vob_request *r, int part, const vob_hit *const h[4], const float px[4],
+                      const float py[4])
 {
     uint32_t i[4];
-    for (int k = 0; k < 4; k++) {
-        i[k] = vob__mesh_vertex(m, &v[k]);
-        if (i[k] == VOB_NO_VERTEX) continue;
-        m->edge = core_grow(m->edge, 1, m->count, &m->edge_cap);
-        if (i[k] + 1 == m->count) m->edge[i[k]] = 0; // new
-        m->edge[i[k]] |= px[k] == m->ex0 || px[k] == m->ex1 || py[k] == m->ey0 || py[k] == m->ey1;
-    }
+    for (int k = 0; k < 4; k++) i[k] = mesh_vertex_at(m, r, h[k], px[k], py[k]);
     vob__mesh_tri(m, part, i[0], i[1], i[2]);
     vob__mesh_tri(m, part, i[0], i[2], i[3]);
 }
@@ -221,19 +231,16 @@ static void mesh_quad(vob_mesh *m, int part, const vob_vertex v[4], const float 
 static void emit_smooth(const vob_request *r, const vob_hit *const q[4], float x, float y, float s, vob_mesh *m,
                         int part)
 {
-    vob_vertex v[4];
     const float px[4] = { x, x + s, x + s, x }, py[4] = { y, y, y + s, y + s };
-    for (int k = 0; k < 4; k++) vob__vertex_of(r, q[k], px[k], py[k], &v[k]);
-    mesh_quad(m, part, v, px, py);
+    mesh_quad(m, r, part, q, px, py);
 }
 
 /* A quad of screen positions (px, py) all showing hit `own`. */
 static void emit_flat(const vob_request *r, const vob_hit *own, const float px[4], const float py[4], vob_mesh *m,
                       int part)
 {
-    vob_vertex v[4];
-    for (int k = 0; k < 4; k++) vob__vertex_of(r, own, px[k], py[k], &v[k]);
-    mesh_quad(m, part, v, px, py);
+    const vob_hit *h[4] = { own, own, own, own };
+    mesh_quad(m, r, part, h, px, py);
 }
 
 /* Each corner's ray, or where it missed the portal the nearest corner's
@@ -245,6 +252,25 @@ static void corner_owners(const vob_hit *const q[4], const vob_hit *own[4])
         const int order[3] = { (k + 1) % 4, (k + 3) % 4, (k + 2) % 4 };
         for (int o = 0; o < 3 && own[k]->status == VOB_OUTSIDE; o++) own[k] = q[order[o]];
     }
+}
+
+/* A one-pixel cell's corners, each a triangle of its owner's ray out to the
+ * middle of its two sides, and the diamond between them over those
+ * vertices: no new vertex inside the cell, which holds no pixel centre
+ * (its corners are), and around each corner only its own ray. */
+static void emit_corners(const vob_request *r, const vob_hit *const own[4], float x, float y, vob_mesh *m, int part)
+{
+    const float px[4] = { x, x + 1, x + 1, x }, py[4] = { y, y, y + 1, y + 1 };
+    uint32_t mid[4]; // mid[k]: the middle of side k -> k + 1, with own[k]'s ray
+    for (int k = 0; k < 4; k++) {
+        int kn = (k + 1) % 4, kp = (k + 3) % 4;
+        uint32_t c = mesh_vertex_at(m, r, own[k], px[k], py[k]);
+        mid[k] = mesh_vertex_at(m, r, own[k], (px[k] + px[kn]) * 0.5f, (py[k] + py[kn]) * 0.5f);
+        uint32_t back = mesh_vertex_at(m, r, own[k], (px[k] + px[kp]) * 0.5f, (py[k] + py[kp]) * 0.5f);
+        vob__mesh_tri(m, part, c, mid[k], back);
+    }
+    vob__mesh_tri(m, part, mid[0], mid[1], mid[2]);
+    vob__mesh_tri(m, part, mid[0], mid[2], mid[3]);
 }
 
 /* Four quadrants, each of one ray: its corner's owner. */
@@ -288,9 +314,7 @@ static bool emit_halves(const scn_scene *sc, const vob_request *r, const vob_hit
             py[0] = py[1] = y, py[2] = py[3] = y + s;
             own[0] = own[1] = a, own[2] = own[3] = b;
         }
-        vob_vertex v[4];
-        for (int k = 0; k < 4; k++) vob__vertex_of(r, own[k], px[k], py[k], &v[k]);
-        mesh_quad(m, part, v, px, py);
+        mesh_quad(m, r, part, own, px, py);
     }
     return true;
 }
@@ -305,7 +329,9 @@ static void emit_cell(const scn_scene *sc, const vob_request *r, const vob_hit *
         const vob_hit *own[4];
         corner_owners(q, own);
         if (vob__classify(sc, own) == VOB_CELL_SMOOTH) emit_smooth(r, own, x, y, s, m, part);
-        else if (!emit_halves(sc, r, own, x, y, s, m, part)) emit_quadrants(r, own, x, y, s, m, part);
+        else if (emit_halves(sc, r, own, x, y, s, m, part)) return;
+        else if (s == 1.0f) emit_corners(r, own, x, y, m, part);
+        else emit_quadrants(r, own, x, y, s, m, part);
     } else if (kind != VOB_CELL_EMPTY) {
         emit_smooth(r, q, x, y, s, m, part);
     }
@@ -328,9 +354,7 @@ static void emit_skirt(const scn_scene *s, const vob_request *r, const vob_hit *
     if (ha->status != VOB_OUTSIDE && vob__same_sheet(s, ha, hb)) {
         const float px[4] = { ax, bx, bx + dx, ax + dx }, py[4] = { ay, by, by + dy, ay + dy };
         const vob_hit *own[4] = { ha, hb, hb, ha };
-        vob_vertex v[4];
-        for (int k = 0; k < 4; k++) vob__vertex_of(r, own[k], px[k], py[k], &v[k]);
-        mesh_quad(m, VOB_PART_OVER, v, px, py);
+        mesh_quad(m, r, VOB_PART_OVER, own, px, py);
         return;
     }
     float mx = (ax + bx) * 0.5f, my = (ay + by) * 0.5f;
@@ -368,10 +392,12 @@ static bool square_fits(const vob_ctx *c, const vob_request *r, const vob_tile *
 
 /* A refined cell's one-pixel cells, drawn over every tile's coarse cells
  * with slivers along the border. fine: per fine position its hit + 1. */
-static void emit_refined(const vob_ctx *c, const vob_request *r, const vob_tile *t,
+static void emit_refined(const vob_ctx *c, const vob_request *r, const vob_tile *t, const vob_hit *const cq[4],
                          const uint32_t *fine, uint32_t fw, uint32_t i, uint32_t j, float x, float y, vob_mesh *m)
 {
     uint32_t s = r->spacing;
+    const vob_hit *cown[4];
+    corner_owners(cq, cown);
     for (uint32_t b = 0; b < s; b++)
         for (uint32_t a = 0; a < s; a++) {
             const vob_hit *sq[4];
@@ -382,7 +408,16 @@ static void emit_refined(const vob_ctx *c, const vob_request *r, const vob_tile 
                 else sq[k] = &t->fine[fine[(size_t)fb * fw + fa] - 1].hit;
             }
             float fx = x + (float)a, fy = y + (float)b;
-            emit_cell(c->scene, r, sq, vob__classify(c->scene, sq), fx, fy, 1.0f, m, VOB_PART_OVER);
+            vob_cell_kind kind = vob__classify(c->scene, sq);
+            if (kind == VOB_CELL_EMPTY && r->layer != VOB_LAYER_REFLECTION) {
+                // Pixels the window holds whose rays missed the portal: the
+                // ray of the cell's nearest corner that met it.
+                int k = (2 * b + 1 < s ? (2 * a + 1 < s ? 0 : 1) : (2 * a + 1 < s ? 3 : 2));
+                const float px[4] = { fx, fx + 1, fx + 1, fx }, py[4] = { fy, fy, fy + 1, fy + 1 };
+                emit_flat(r, cown[k], px, py, m, VOB_PART_BASE);
+            } else {
+                emit_cell(c->scene, r, sq, kind, fx, fy, 1.0f, m, VOB_PART_BASE);
+            }
             // Slivers over the neighbours that are not refined (within the
             // tile; across its border the neighbour may be either, and a
             // sliver over a refined one shows the same rays). An added
@@ -453,14 +488,8 @@ void vob_mesh_tile(const vob_ctx *c, const vob_request *r, vob_tile *t)
             vob_cell_kind kind = kinds[j][i];
             if (kind == VOB_CELL_EMPTY) continue;
             t->leaves++;
-            bool refined = t->refined >> (j * VOB_TILE + i) & 1;
-            // A refined cell is drawn coarse too, beneath its one-pixel cells
-            // (an added layer, glass's reflection, must not cover a pixel
-            // twice): pixels the window holds whose rays missed the portal
-            // show its nearest ray that met it, and the edge rules cannot
-            // leave a pixel of it to neither.
-            if (!refined || r->layer != VOB_LAYER_REFLECTION) emit_cell(c->scene, r, q, kind, x, y, (float)s, &m, VOB_PART_BASE);
-            if (refined) emit_refined(c, r, t, fine, fw, i, j, x, y, &m);
+            if (t->refined >> (j * VOB_TILE + i) & 1) emit_refined(c, r, t, q, fine, fw, i, j, x, y, &m);
+            else emit_cell(c->scene, r, q, kind, x, y, (float)s, &m, VOB_PART_BASE);
         }
     core_free(fine);
     // The vertices on the tile's border first, then the rest.

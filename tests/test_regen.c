@@ -120,7 +120,7 @@ T_TEST(the_upload_budget_holds_for_every_result_and_a_large_one_lands_in_slices)
     scn_scene *s = load("funhouse");
     scn_view v = camera(s, "concave");
     img want = waited_frame(s, &v);
-    const uint64_t budget = 256 << 10;
+    const uint64_t budget = 128 << 10; // well under the concave mirror's result (about 600 KB at the test size)
     gpu_ctx c;
     vob_system *vs = regen_begin(&c, s, (vob_system_desc){ 0 }, (rdr_vobj_desc){ .upload_budget = budget });
     run r;

@@ -374,7 +374,7 @@ def define(c):
             check(0 < st["vobj_vertices"] <= st["virtual_vertices"] == 3 * st["vobj_triangles"],
                   "%s: %d distinct vertices, %d drawn, %d triangles" %
                   (cam, st["vobj_vertices"], st["virtual_vertices"], st["vobj_triangles"]))
-            want = VOB_VERTEX_BYTES * st["vobj_vertices"] + 12 * st["vobj_triangles"]
+            want = VOB_VERTEX_BYTES * st["vobj_vertices"] + 6 * st["vobj_triangles"]  # 16-bit indices
             check(st["vobj_bytes"] == want, "%s: vobj_bytes %d, its vertices and indices are %d" %
                   (cam, st["vobj_bytes"], want))
             check(st["vobj_layers"] >= (2 if kind == "glass" else 1), "%s: %d layers" % (cam, st["vobj_layers"]))

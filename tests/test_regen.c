@@ -94,22 +94,29 @@ T_TEST(a_result_dropped_for_want_of_room_is_asked_for_again)
     scn_view v = camera(s, "sphere"); // lit glass: two layers, two requests at once
     img want = waited_frame(s, &v);
     // Room for one finished result: the second is dropped every time it
-    // finishes before the frame that takes the first.
-    gpu_ctx c;
-    vob_system *vs = regen_begin(&c, s, (vob_system_desc){ .queue = 4, .results = 1 }, (rdr_vobj_desc){ 0 });
-    run r;
-    img got = walk_frames(&c, vs, &v, &r);
-    printf("# %u frames, %u requests, %u lost and asked again; system dropped %llu\n", r.frames, r.requests, r.lost,
-           (unsigned long long)vob_system_lost_total(vs));
-    // Every window and layer as the waiting render has them: nothing stuck.
-    T_ASSERT_EQ(img_compare(&got, &want, 0).max_abs, 0);
-    T_ASSERT_EQ(r.missing_last, 0);
-    T_ASSERT(r.lost > 0); // the case really happened
-    T_ASSERT_EQ((uint64_t)r.lost, vob_system_lost_total(vs));
-    T_ASSERT(r.requests > r.lost);
-    img_free(&got);
+    // finishes before the frame that takes the first. Both are submitted in
+    // one frame unless a waking worker holds the queue's lock at the second
+    // (the render thread only try-locks it): then nothing is lost, so the
+    // walk is run again, fresh, until the case happens.
+    uint32_t lost = 0;
+    for (int attempt = 0; attempt < 8 && !lost; attempt++) {
+        gpu_ctx c;
+        vob_system *vs = regen_begin(&c, s, (vob_system_desc){ .queue = 4, .results = 1 }, (rdr_vobj_desc){ 0 });
+        run r;
+        img got = walk_frames(&c, vs, &v, &r);
+        printf("# %u frames, %u requests, %u lost and asked again; system dropped %llu\n", r.frames, r.requests,
+               r.lost, (unsigned long long)vob_system_lost_total(vs));
+        // Every window and layer as the waiting render has them: nothing stuck.
+        T_ASSERT_EQ(img_compare(&got, &want, 0).max_abs, 0);
+        T_ASSERT_EQ(r.missing_last, 0);
+        T_ASSERT_EQ((uint64_t)r.lost, vob_system_lost_total(vs));
+        T_ASSERT(r.requests > r.lost);
+        lost = r.lost;
+        img_free(&got);
+        regen_end(&c, vs);
+    }
+    T_ASSERT(lost > 0); // the case really happened
     img_free(&want);
-    regen_end(&c, vs);
     scn_destroy(s);
     gpu_assert_no_validation_messages();
 }

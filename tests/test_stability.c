@@ -520,14 +520,20 @@ static void check_hit(const vob_hit *h, const char *portal, int layer, pose_chec
 static void check_vertices(const vob_result *res, const float eye[3], uint32_t tri_count, const char *portal,
                            const char *method, int layer, pose_check *pc)
 {
-    if (res->index_count % 3)
-        bad(pc, "%s %s layer %d: index count %u is not a triangle list", portal, method, layer, res->index_count);
-    for (uint32_t i = 0; i < res->index_count; i++)
-        if (res->indices[i] >= res->vertex_count) {
-            bad(pc, "%s %s layer %d: index %u is %u of %u vertices", portal, method, layer, i, res->indices[i],
-                res->vertex_count);
-            break;
-        }
+    for (uint32_t k = 0; k < res->chunk_count; k++) {
+        const vob_chunk *ch = &res->chunks[k];
+        if (ch->base_count % 3 || ch->over_count % 3 ||
+            ch->first_index + ch->base_count + ch->over_count > res->index_count)
+            bad(pc, "%s %s layer %d: chunk %u (%u + %u indices from %u) is not a triangle list", portal, method,
+                layer, k, ch->base_count, ch->over_count, ch->first_index);
+        else
+            for (uint32_t i = 0; i < ch->base_count + ch->over_count; i++)
+                if (ch->base_vertex + res->indices[ch->first_index + i] >= res->vertex_count) {
+                    bad(pc, "%s %s layer %d: chunk %u index %u is vertex %u of %u", portal, method, layer, k, i,
+                        ch->base_vertex + res->indices[ch->first_index + i], res->vertex_count);
+                    break;
+                }
+    }
     for (uint32_t i = 0; i < res->vertex_count; i++) {
         vob_vertex_info v;
         vob_vertex_decode(&res->req, &res->vertices[i], &v);

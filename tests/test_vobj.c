@@ -516,3 +516,59 @@ int main(int argc, char **argv)
     teardown();
     return rc;
 }
+
+T_TEST(a_mesh_past_65536_vertices_is_drawn_in_chunks_in_the_tiles_order)
+{
+    // The concave mirror at 1920x1080 (default lattice and tolerance):
+    // past one chunk's vertices, so 16-bit indices need several.
+    vob_request r = concave_request(1920, 1080, 2);
+    r.tolerance = 0;
+    uint32_t n = vob_tile_count(&r);
+    vob_tile *tiles = core_malloc(n * sizeof *tiles);
+    for (uint32_t t = 0; t < n; t++) {
+        vob_trace_tile(&g.vc, &r, t, &tiles[t]);
+        vob_mesh_tile(&g.vc, &r, &tiles[t]);
+    }
+    vob_result *res = vob_assemble(&g.vc, &r, tiles, n);
+    printf("# %u vertices in %u chunks, %u indices\n", res->vertex_count, res->chunk_count, res->index_count);
+    T_ASSERT(res->vertex_count > VOB_CHUNK_VERTICES && res->chunk_count >= 2);
+    // The chunks' vertex blocks follow each other and each fits 16 bits;
+    // their index ranges follow each other and cover the index list.
+    uint32_t next_vertex = 0, next_index = 0;
+    for (uint32_t k = 0; k < res->chunk_count; k++) {
+        const vob_chunk *ch = &res->chunks[k];
+        uint32_t end = k + 1 < res->chunk_count ? res->chunks[k + 1].base_vertex : res->vertex_count;
+        T_ASSERT_EQ(ch->base_vertex, next_vertex);
+        T_ASSERT(end > ch->base_vertex && end - ch->base_vertex <= VOB_CHUNK_VERTICES);
+        T_ASSERT_EQ(ch->first_index, next_index);
+        T_ASSERT(ch->base_count % 3 == 0 && ch->over_count % 3 == 0);
+        for (uint32_t i = 0; i < ch->base_count + ch->over_count; i++)
+            T_ASSERT(ch->base_vertex + res->indices[ch->first_index + i] < end);
+        next_vertex = end;
+        next_index = ch->first_index + ch->base_count + ch->over_count;
+    }
+    T_ASSERT_EQ(next_index, res->index_count);
+    // Drawn in order (every chunk's base part, then every over part), the
+    // triangles' vertices are the tiles' own, tile by tile, base then over.
+    const vob_vertex **want = core_malloc(res->index_count * sizeof *want);
+    size_t nw = 0;
+    for (int part = 0; part < 2; part++)
+        for (uint32_t t = 0; t < n; t++) {
+            uint32_t from = part ? tiles[t].over_first : 0, to = part ? tiles[t].index_count : tiles[t].over_first;
+            for (uint32_t i = from; i < to; i++) want[nw++] = &tiles[t].vertices[tiles[t].indices[i]];
+        }
+    T_ASSERT_EQ(nw, res->index_count);
+    size_t at = 0, differ = 0;
+    for (int part = 0; part < 2; part++)
+        for (uint32_t k = 0; k < res->chunk_count; k++) {
+            const vob_chunk *ch = &res->chunks[k];
+            uint32_t from = ch->first_index + (part ? ch->base_count : 0), count = part ? ch->over_count : ch->base_count;
+            for (uint32_t i = 0; i < count; i++)
+                differ += memcmp(&res->vertices[ch->base_vertex + res->indices[from + i]], want[at++], sizeof(vob_vertex)) != 0;
+        }
+    T_ASSERT_EQ(differ, 0);
+    core_free(want);
+    vob_result_free(res);
+    for (uint32_t t = 0; t < n; t++) vob_tile_release(&tiles[t]);
+    core_free(tiles);
+}

@@ -132,9 +132,17 @@ static void record_vobj(rec *r, uint32_t ni)
         vkCmdPushConstants(r->cmd, w->layout, VK_SHADER_STAGE_VERTEX_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0, sizeof pc,
                            &pc);
         vkCmdBindVertexBuffers(r->cmd, 0, 1, &e->layer[L].buf.buffer, (VkDeviceSize[]){ 0 });
-        vkCmdBindIndexBuffer(r->cmd, e->layer[L].buf.buffer, e->layer[L].index_offset, VK_INDEX_TYPE_UINT32);
-        vkCmdDrawIndexed(r->cmd, e->layer[L].index_count, 1, 0, 0, 0);
-        r->stats->draws++;
+        vkCmdBindIndexBuffer(r->cmd, e->layer[L].buf.buffer, e->layer[L].index_offset, VK_INDEX_TYPE_UINT16);
+        // Every chunk's cells, then what is drawn over them.
+        for (int part = 0; part < 2; part++)
+            for (uint32_t k = 0; k < e->layer[L].chunk_count; k++) {
+                const vob_chunk *ch = &e->layer[L].chunks[k];
+                uint32_t count = part ? ch->over_count : ch->base_count;
+                if (!count) continue;
+                vkCmdDrawIndexed(r->cmd, count, 1, ch->first_index + (part ? ch->base_count : 0), (int32_t)ch->base_vertex,
+                                 0);
+                r->stats->draws++;
+            }
         r->stats->virtual_vertices += e->layer[L].index_count;
         r->stats->triangles_drawn += e->layer[L].index_count / 3;
         r->stats->vobj_vertices += e->layer[L].vertex_count;

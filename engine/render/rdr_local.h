@@ -90,6 +90,8 @@ typedef struct rdr_vo_entry {
     struct {
         gpu_buffer buf;          /* its vertices, then its indices */
         uint32_t vertex_count, index_count;
+        vob_chunk *chunks;       /* the draws (malloc'd), chunk_count of them */
+        uint32_t chunk_count;
         VkDeviceSize index_offset;
         bool valid;
         vob_request req;         /* what the shown mesh answers */

@@ -96,6 +96,10 @@ static void land(rdr_world *w, gpu_frames *frames, const vob_result *res, gpu_bu
     e->layer[L].buf = nb;
     e->layer[L].vertex_count = res->vertex_count;
     e->layer[L].index_count = res->index_count;
+    core_free(e->layer[L].chunks);
+    e->layer[L].chunks = core_malloc((res->chunk_count ? res->chunk_count : 1) * sizeof(vob_chunk));
+    if (res->chunk_count) memcpy(e->layer[L].chunks, res->chunks, res->chunk_count * sizeof(vob_chunk));
+    e->layer[L].chunk_count = res->chunk_count;
     e->layer[L].index_offset = (VkDeviceSize)res->vertex_count * sizeof(vob_vertex);
     e->layer[L].valid = true;
     e->layer[L].req = res->req;
@@ -314,8 +318,10 @@ void rdr__vo_evict(rdr_world *w, gpu_frames *frames)
         rdr_vo_entry *e = &w->vo_entries[i];
         bool busy = e->layer[0].inflight || e->layer[1].inflight;
         if (!busy && w->frame_serial - e->last_used > 240) {
-            retire(w, frames, &e->layer[0].buf);
-            retire(w, frames, &e->layer[1].buf);
+            for (int L = 0; L < 2; L++) {
+                retire(w, frames, &e->layer[L].buf);
+                core_free(e->layer[L].chunks);
+            }
             w->vo_entries[i] = w->vo_entries[--w->vo_count];
             continue;
         }
@@ -326,7 +332,10 @@ void rdr__vo_evict(rdr_world *w, gpu_frames *frames)
 void rdr__vo_destroy_all(rdr_world *w)
 {
     for (uint32_t i = 0; i < w->vo_count; i++)
-        for (int L = 0; L < 2; L++) gpu_buffer_destroy(w->sys->dev, &w->vo_entries[i].layer[L].buf);
+        for (int L = 0; L < 2; L++) {
+            gpu_buffer_destroy(w->sys->dev, &w->vo_entries[i].layer[L].buf);
+            core_free(w->vo_entries[i].layer[L].chunks);
+        }
     gpu_buffer_destroy(w->sys->dev, &w->vo_upload);
     for (uint32_t i = 0; i < w->vo_pending_count; i++) vob_result_free(w->vo_pending[i]);
     core_free(w->vo_pending);

@@ -245,12 +245,24 @@ typedef struct vob_vertex_info {
 } vob_vertex_info;
 void vob_vertex_decode(const vob_request *r, const vob_vertex *v, vob_vertex_info *out);
 
+/* A run of a virtual object's triangles over at most VOB_CHUNK_VERTICES
+ * vertices from base_vertex on, with 16-bit indices: base_count from
+ * first_index on, then over_count drawn only after every chunk's base. */
+#define VOB_CHUNK_VERTICES 65536
+typedef struct vob_chunk {
+    uint32_t base_vertex, first_index, base_count, over_count;
+} vob_chunk;
+
 typedef struct vob_result {
     uint64_t request, window, pose_version;
     vob_request req;              /* what it answers */
-    vob_vertex *vertices;         /* distinct vertices */
-    uint32_t *indices;            /* triangle list over them, in drawing order */
-    uint32_t vertex_count, index_count;
+    /* Its mesh: vertices, distinct within a chunk (a chunk's own block),
+     * and the chunks' triangle lists, each indexed from its base vertex.
+     * Drawing order: every chunk's base part, then every chunk's over part. */
+    vob_vertex *vertices;
+    uint16_t *indices;
+    vob_chunk *chunks;
+    uint32_t vertex_count, index_count, chunk_count;
     uint64_t rays;                /* ray casts spent */
     uint32_t paths;               /* paths traced (grid and refinement) */
     uint32_t grid_rays;           /* eye rays of the grid */
@@ -263,7 +275,8 @@ typedef struct vob_result {
 } vob_result;
 
 void vob_result_free(vob_result *r); /* NULL is a no-op */
-/* Bytes of its vertex and index arrays (what the GPU holds of it). */
+/* Bytes of its vertex and index arrays (what the GPU holds of it; the
+ * chunks stay on the CPU, draw parameters). */
 uint64_t vob_result_bytes(const vob_result *r);
 
 /* ---- the work itself (any thread) -------------------------------------------------- */

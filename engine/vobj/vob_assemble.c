@@ -1,10 +1,11 @@
 /* vob_assemble: a request's meshed tiles -> one virtual object.
  *
- * Mirage's placement: the tiles' pieces (vob_mesh.c) in one vertex array
- * and one index list (every tile's cells, then every tile's slivers drawn
- * over them); a ray on the border between two tiles is traced by
- * both, bit for bit alike, so the vertices on a tile's border are stored
- * once.
+ * Mirage's placement: the tiles' pieces (vob_mesh.c) in one vertex array;
+ * a ray on the border between two tiles is traced by both, bit for bit
+ * alike, so the vertices on a tile's border are stored once. Both
+ * placements are then cut into chunks of whole tiles (or runs of
+ * triangles) over at most 65,536 vertices each, so that indices take 16
+ * bits; drawn in order, every chunk's cells, then every chunk's slivers.
  *
  * The paper's placement: each hit goes to the nearest vertex of its receiver
  * triangle, the closest hit wins, and the receiver triangles whose three
@@ -23,12 +24,104 @@ void vob_result_free(vob_result *r)
     if (!r) return;
     core_free(r->vertices);
     core_free(r->indices);
+    core_free(r->chunks);
     core_free(r);
 }
 
 uint64_t vob_result_bytes(const vob_result *r)
 {
-    return (uint64_t)r->vertex_count * sizeof(vob_vertex) + (uint64_t)r->index_count * sizeof(uint32_t);
+    return (uint64_t)r->vertex_count * sizeof(vob_vertex) + (uint64_t)r->index_count * sizeof(uint16_t);
+}
+
+/* ---- chunks: a mesh over global vertex ids -> runs of at most
+ * VOB_CHUNK_VERTICES vertices with 16-bit indices. Groups (tiles, or runs
+ * of the paper's triangles) are never split: a chunk takes the next group
+ * while the vertices it adds fit, so a vertex is stored again only where
+ * groups of two chunks share it (a tile row's border). ---- */
+typedef struct chunker {
+    const vob_vertex *gv;         /* the global vertices */
+    uint32_t *chunk_of, *local;   /* per global vertex: the chunk (+ 1) holding it, its place there */
+    uint32_t *group_of;           /* per global vertex: the group (+ 1) last counting it */
+    vob_vertex *v;
+    size_t nv, vcap;
+    uint16_t *idx;
+    size_t ni, icap;
+    uint32_t *part[2];            /* the open chunk's base and over indices (local) */
+    size_t np[2], pcap[2];
+    vob_chunk *chunks;
+    size_t nc, ccap;
+    uint32_t open_vertices;       /* in the open chunk */
+} chunker;
+
+static void chunk_close(chunker *k)
+{
+    if (!k->np[0] && !k->np[1]) return;
+    k->chunks = core_grow(k->chunks, sizeof *k->chunks, k->nc + 1, &k->ccap);
+    k->chunks[k->nc++] = (vob_chunk){ .base_vertex = (uint32_t)(k->nv - k->open_vertices),
+                                      .first_index = (uint32_t)k->ni,
+                                      .base_count = (uint32_t)k->np[0],
+                                      .over_count = (uint32_t)k->np[1] };
+    k->idx = core_grow(k->idx, sizeof *k->idx, k->ni + k->np[0] + k->np[1], &k->icap);
+    for (int p = 0; p < 2; p++)
+        for (size_t i = 0; i < k->np[p]; i++) k->idx[k->ni++] = (uint16_t)k->part[p][i];
+    k->np[0] = k->np[1] = 0;
+    k->open_vertices = 0;
+}
+
+/* Group g's triangles: n[p] global indices of part p (base, over). */
+static void chunk_group(chunker *k, uint32_t g, const uint32_t *const ids[2], const size_t n[2])
+{
+    uint32_t cur = (uint32_t)k->nc + 1, add = 0;
+    for (int p = 0; p < 2; p++)
+        for (size_t i = 0; i < n[p]; i++) {
+            uint32_t id = ids[p][i];
+            if (k->chunk_of[id] != cur && k->group_of[id] != g + 1) add++;
+            k->group_of[id] = g + 1;
+        }
+    CORE_ASSERT(add <= VOB_CHUNK_VERTICES);
+    if (k->open_vertices + add > VOB_CHUNK_VERTICES) {
+        chunk_close(k);
+        cur = (uint32_t)k->nc + 1;
+    }
+    for (int p = 0; p < 2; p++) {
+        k->part[p] = core_grow(k->part[p], sizeof(uint32_t), k->np[p] + n[p], &k->pcap[p]);
+        for (size_t i = 0; i < n[p]; i++) {
+            uint32_t id = ids[p][i];
+            if (k->chunk_of[id] != cur) {
+                k->chunk_of[id] = cur;
+                k->local[id] = k->open_vertices++;
+                k->v = core_grow(k->v, sizeof *k->v, k->nv + 1, &k->vcap);
+                k->v[k->nv++] = k->gv[id];
+            }
+            k->part[p][k->np[p]++] = k->local[id];
+        }
+    }
+}
+
+static void chunker_init(chunker *k, const vob_vertex *gv, size_t nv)
+{
+    memset(k, 0, sizeof *k);
+    k->gv = gv;
+    k->chunk_of = core_calloc(nv ? nv : 1, sizeof(uint32_t));
+    k->local = core_malloc((nv ? nv : 1) * sizeof(uint32_t));
+    k->group_of = core_calloc(nv ? nv : 1, sizeof(uint32_t));
+}
+
+/* Closes the last chunk and hands the mesh to res. */
+static void chunker_finish(chunker *k, vob_result *res)
+{
+    chunk_close(k);
+    res->vertices = k->v;
+    res->vertex_count = (uint32_t)k->nv;
+    res->indices = k->idx;
+    res->index_count = (uint32_t)k->ni;
+    res->chunks = k->chunks;
+    res->chunk_count = (uint32_t)k->nc;
+    core_free(k->chunk_of);
+    core_free(k->local);
+    core_free(k->group_of);
+    core_free(k->part[0]);
+    core_free(k->part[1]);
 }
 
 typedef struct vertex_claim {
@@ -125,12 +218,15 @@ vob_result *vob_assemble(const vob_ctx *c, const vob_request *r, const vob_tile 
         vob_mesh m = { 0 };
         assemble_paper(c, r, grid, nx, tile_count ? nx * ny : 0, &m);
         core_free(grid);
-        res->vertices = m.v;
-        res->vertex_count = (uint32_t)m.count;
-        res->indices = m.idx[VOB_PART_BASE];
-        res->index_count = (uint32_t)m.icount[VOB_PART_BASE];
-        m.v = NULL;
-        m.idx[VOB_PART_BASE] = NULL;
+        chunker k;
+        chunker_init(&k, m.v, m.count);
+        const size_t run = 3 * 4096; // triangles a group
+        for (size_t at = 0; at < m.icount[VOB_PART_BASE]; at += run) {
+            const uint32_t *ids[2] = { m.idx[VOB_PART_BASE] + at, NULL };
+            const size_t n[2] = { CORE_MIN(run, m.icount[VOB_PART_BASE] - at), 0 };
+            chunk_group(&k, (uint32_t)(at / run), ids, n);
+        }
+        chunker_finish(&k, res);
         vob__mesh_free(&m);
     } else {
         // All the tiles' vertices in one array. A ray on the border between
@@ -159,19 +255,22 @@ vob_result *vob_assemble(const vob_ctx *c, const vob_request *r, const vob_tile 
             for (uint32_t k = 0; k < own; k++) remap[base[t] + tile->edge_vertices + k] = (uint32_t)(m.count + k);
             m.count += own;
         }
-        res->indices = core_malloc((ni ? ni : 1) * sizeof *res->indices);
-        // Every tile's cells, then what is drawn over them.
-        for (int pass = 0; pass < 2; pass++)
-            for (uint32_t t = 0; t < tile_count; t++) {
-                const vob_tile *tile = &tiles[t];
-                uint32_t from = pass ? tile->over_first : 0, to = pass ? tile->index_count : tile->over_first;
-                for (uint32_t k = from; k < to; k++) res->indices[res->index_count++] = remap[base[t] + tile->indices[k]];
-            }
+        // Chunks of whole tiles: each tile's cells, and what is drawn over
+        // every tile's cells.
+        chunker k;
+        chunker_init(&k, m.v, m.count);
+        uint32_t *ids = core_malloc((ni ? ni : 1) * sizeof *ids);
+        for (uint32_t t = 0; t < tile_count; t++) {
+            const vob_tile *tile = &tiles[t];
+            for (uint32_t i = 0; i < tile->index_count; i++) ids[i] = remap[base[t] + tile->indices[i]];
+            const uint32_t *part[2] = { ids, ids + tile->over_first };
+            const size_t n[2] = { tile->over_first, tile->index_count - tile->over_first };
+            chunk_group(&k, t, part, n);
+        }
+        core_free(ids);
+        chunker_finish(&k, res);
         core_free(base);
         core_free(remap);
-        res->vertices = m.v;
-        res->vertex_count = (uint32_t)m.count;
-        m.v = NULL;
         vob__mesh_free(&m);
     }
     res->assemble_ms = (double)(core_time_ns() - t0) * 1e-6;

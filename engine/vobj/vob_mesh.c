@@ -9,10 +9,11 @@
  * nearest corner that met it; where those rays make one sheet the cell is
  * drawn smooth over them, where they pair on two sheets along its sides as
  * two halves, each interpolating its pair, and otherwise as four
- * quadrants, each carrying its corner's ray (a one-pixel cell, which holds
- * no pixel centre inside, as its corners and the diamond between them:
- * emit_corners). Either way the sheets meet without cracks and no triangle
- * is stretched across a discontinuity. A refined cell is drawn as its
+ * quadrants, each carrying its corner's ray. Either way the sheets meet
+ * without cracks and no triangle is stretched across a discontinuity. (A
+ * torn one-pixel cell drawn as corner triangles around a diamond that
+ * mixes its four rays -- it holds no pixel centre, so that saves vertices
+ * -- made one frame of the funhouse walk take lavapipe 22 s: not kept.) A refined cell is drawn as its
  * one-pixel cells (each smooth or torn; one whose corners all missed the
  * portal shows the nearest coarse corner's ray), with slivers along its
  * border drawn over every tile's cells (emit_skirt); no cell overlaps
@@ -254,25 +255,6 @@ static void corner_owners(const vob_hit *const q[4], const vob_hit *own[4])
     }
 }
 
-/* A one-pixel cell's corners, each a triangle of its owner's ray out to the
- * middle of its two sides, and the diamond between them over those
- * vertices: no new vertex inside the cell, which holds no pixel centre
- * (its corners are), and around each corner only its own ray. */
-static void emit_corners(const vob_request *r, const vob_hit *const own[4], float x, float y, vob_mesh *m, int part)
-{
-    const float px[4] = { x, x + 1, x + 1, x }, py[4] = { y, y, y + 1, y + 1 };
-    uint32_t mid[4]; // mid[k]: the middle of side k -> k + 1, with own[k]'s ray
-    for (int k = 0; k < 4; k++) {
-        int kn = (k + 1) % 4, kp = (k + 3) % 4;
-        uint32_t c = mesh_vertex_at(m, r, own[k], px[k], py[k]);
-        mid[k] = mesh_vertex_at(m, r, own[k], (px[k] + px[kn]) * 0.5f, (py[k] + py[kn]) * 0.5f);
-        uint32_t back = mesh_vertex_at(m, r, own[k], (px[k] + px[kp]) * 0.5f, (py[k] + py[kp]) * 0.5f);
-        vob__mesh_tri(m, part, c, mid[k], back);
-    }
-    vob__mesh_tri(m, part, mid[0], mid[1], mid[2]);
-    vob__mesh_tri(m, part, mid[0], mid[2], mid[3]);
-}
-
 /* Four quadrants, each of one ray: its corner's owner. */
 static void emit_quadrants(const vob_request *r, const vob_hit *const own[4], float x, float y, float s, vob_mesh *m,
                            int part)
@@ -329,9 +311,7 @@ static void emit_cell(const scn_scene *sc, const vob_request *r, const vob_hit *
         const vob_hit *own[4];
         corner_owners(q, own);
         if (vob__classify(sc, own) == VOB_CELL_SMOOTH) emit_smooth(r, own, x, y, s, m, part);
-        else if (emit_halves(sc, r, own, x, y, s, m, part)) return;
-        else if (s == 1.0f) emit_corners(r, own, x, y, m, part);
-        else emit_quadrants(r, own, x, y, s, m, part);
+        else if (!emit_halves(sc, r, own, x, y, s, m, part)) emit_quadrants(r, own, x, y, s, m, part);
     } else if (kind != VOB_CELL_EMPTY) {
         emit_smooth(r, q, x, y, s, m, part);
     }

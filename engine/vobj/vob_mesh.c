@@ -13,11 +13,11 @@
  * without cracks and no triangle is stretched across a discontinuity. (A
  * torn one-pixel cell drawn as corner triangles around a diamond that
  * mixes its four rays -- it holds no pixel centre, so that saves vertices
- * -- made one frame of the funhouse walk take lavapipe 22 s: not kept.) A refined cell is drawn as its
- * one-pixel cells (each smooth or torn; one whose corners all missed the
- * portal shows the nearest coarse corner's ray), with slivers along its
- * border drawn over every tile's cells (emit_skirt); no cell overlaps
- * another.
+ * -- made one frame of the funhouse walk take lavapipe 22 s: not kept.)
+ * A refined cell is drawn as its one-pixel cells (each smooth or torn; one
+ * whose corners all missed the portal shows the nearest coarse corner's
+ * ray), with slivers along its border drawn over every tile's cells
+ * (emit_skirt); no cell overlaps another.
  *
  * Meshes are indexed: a vertex that several triangles share (a ray's, used
  * by up to four cells) is stored once per tile, those on the tile's border

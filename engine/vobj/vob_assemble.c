@@ -232,10 +232,10 @@ vob_result *vob_assemble(const vob_ctx *c, const vob_request *r, const vob_tile 
         // All the tiles' vertices in one array. A ray on the border between
         // two tiles is traced by both, bit for bit alike: the vertices on a
         // tile's border are stored once (the rest are its own).
-        size_t ni = 0, nv = 0, ne = 0;
+        size_t ni = 0, nv = 0, ne = 0; // ni: the most indices a tile has
         uint32_t *base = core_malloc((tile_count ? tile_count : 1) * sizeof *base);
         for (uint32_t t = 0; t < tile_count; t++) {
-            ni += tiles[t].index_count;
+            ni = CORE_MAX(ni, (size_t)tiles[t].index_count);
             base[t] = (uint32_t)nv;
             nv += tiles[t].vertex_count;
             ne += tiles[t].edge_vertices;

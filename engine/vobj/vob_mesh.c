@@ -370,8 +370,9 @@ static bool square_fits(const vob_ctx *c, const vob_request *r, const vob_tile *
     return true;
 }
 
-/* A refined cell's one-pixel cells, drawn over every tile's coarse cells
- * with slivers along the border. fine: per fine position its hit + 1. */
+/* A refined cell's one-pixel cells, with slivers along its border drawn
+ * over every tile's cells. cq: the cell's lattice rays; fine: per fine
+ * position its hit + 1. */
 static void emit_refined(const vob_ctx *c, const vob_request *r, const vob_tile *t, const vob_hit *const cq[4],
                          const uint32_t *fine, uint32_t fw, uint32_t i, uint32_t j, float x, float y, vob_mesh *m)
 {

@@ -37,6 +37,7 @@
 #include <math.h>
 #include <stdbool.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "scn.h"
@@ -472,7 +473,8 @@ typedef struct an_glass_report {
 } an_glass_report;
 
 /* lit: depth 1, lit; unlit: depth 1, unlit; cut: depth 0, lit. */
-static inline an_glass_report an_measure_glass(const an_scene *a, const float *lit, const float *unlit, const float *cut)
+static inline an_glass_report an_measure_glass(const an_scene *a, const float *lit, const float *unlit,
+                                               const float *cut)
 {
     an_glass_report r = { .inc_min = 90, .closest_wrong = INFINITY, .closest_missing = INFINITY,
                           .closest_no_one_minus_f = INFINITY };
@@ -530,7 +532,8 @@ static inline an_chain_report an_measure_chain(const an_scene *a, const float *i
     double tv[3];
     // The target through both mirrors: (1 - KsA) KdA + KsA ((1 - KsB) KdB + KsB Kd).
     for (int k = 0; k < 3; k++)
-        tv[k] = (1 - an_ks_a[k]) * an_kd_a[k] + an_ks_a[k] * ((1 - an_ks_b[k]) * an_kd_b[k] + an_ks_b[k] * an_target_kd[k]);
+        tv[k] = (1 - an_ks_a[k]) * an_kd_a[k] +
+                an_ks_a[k] * ((1 - an_ks_b[k]) * an_kd_b[k] + an_ks_b[k] * an_target_kd[k]);
     for (int y = 0; y < AN_H; y++)
         for (int x = 0; x < AN_W; x++) {
             const float *p = an_px(img, x, y);
@@ -618,8 +621,9 @@ static inline an_hl_report an_measure_highlight(const an_scene *a, const float *
 
 static inline void an_highlight_print(const char *who, const an_hl_report *r)
 {
-    printf("# %s, highlight: brightest pixel (%d, %d), expected (%d, %d), H = N at (%.3f, %.3f); there (%.5f %.5f %.5f), "
-           "expected (%.5f %.5f %.5f); worst |image - expected| %.2e over the floor; N.L at H = N %.3f\n",
+    printf("# %s, highlight: brightest pixel (%d, %d), expected (%d, %d), H = N at (%.3f, %.3f); there "
+           "(%.5f %.5f %.5f), expected (%.5f %.5f %.5f); worst |image - expected| %.2e over the floor; "
+           "N.L at H = N %.3f\n",
            who, r->bx, r->by, r->ex, r->ey, r->hx, r->hy, r->value[0], r->value[1], r->value[2], r->expect[0],
            r->expect[1], r->expect[2], r->worst, r->ndl);
 }

@@ -48,6 +48,7 @@ gpu_tests = {
   'leaks': files('test_leaks.c'),
   'stability': files('test_stability.c'),
   'regen': files('test_regen.c'),
+  'analytic': files('test_analytic.c'),
 }
 foreach name, src : gpu_tests
   exe = executable('test_' + name, src, dependencies: [render_dep, level_dep, ray_dep, trace_dep, stb_dep, cglm_dep])

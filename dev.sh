@@ -6,7 +6,7 @@
 #   ./dev.sh test                     install, build (plain and ASan/UBSan), run every test
 #                                     in both builds, print "N passed, N failed"
 #   ./dev.sh bench                    build, run the benchmarks, write bench/*.json (and charts)
-#   ./dev.sh charts                   bench/*.json and build/accuracy.json -> bench/*.png
+#   ./dev.sh charts                   bench/*.json (accuracy.json too) -> bench/*.png
 #   ./dev.sh build                    install and build only
 #
 # Packages come from Debian 12 with apt-get (through sudo when not root).
@@ -34,17 +34,18 @@ install_packages() {
     DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends $missing >/dev/null
 }
 
-# The accuracy tests measure FLIP with flip-evaluator, in a virtualenv of our own.
-FLIP_PIP="flip-evaluator==1.7 numpy==2.4.6"
+# The accuracy tests measure FLIP with flip-evaluator, and tools/chart.py draws with matplotlib,
+# in a virtualenv of our own.
+VENV_PIP="flip-evaluator==1.7 numpy==2.4.6 matplotlib==3.11.2"
 make_venv() {
-    if [ -x .venv/bin/python3 ] && .venv/bin/python3 -c "import flip_evaluator, numpy" 2>/dev/null; then
+    if [ -x .venv/bin/python3 ] && .venv/bin/python3 -c "import flip_evaluator, numpy, matplotlib" 2>/dev/null; then
         return 0
     fi
-    log "making .venv with $FLIP_PIP"
+    log "making .venv with $VENV_PIP"
     rm -rf .venv
     python3 -m venv .venv
     # shellcheck disable=SC2086
-    .venv/bin/pip install -q --disable-pip-version-check $FLIP_PIP
+    .venv/bin/pip install -q --disable-pip-version-check $VENV_PIP
 }
 
 build() { # dir [meson options]
@@ -74,15 +75,11 @@ print(ok, bad)
 PY
 }
 
-# Charts (PNG) from the benchmarks' JSON: with matplotlib when the venv or the
-# system Python has it (`.venv/bin/pip install matplotlib`), else a plain
-# standard-library PNG writer.
+# Charts (PNG) from the benchmarks' and the accuracy suite's JSON in bench/, drawn by
+# tools/chart.py with the venv's matplotlib.
 charts() {
-    py=python3
-    if [ -x .venv/bin/python3 ] && .venv/bin/python3 -c "import matplotlib" 2>/dev/null; then
-        py=.venv/bin/python3
-    fi
-    $py tools/chart.py --out bench
+    make_venv
+    .venv/bin/python3 tools/chart.py --out bench
 }
 
 cmd=${1:-walk}

@@ -19,7 +19,8 @@
 # p99 moving / median still, median moving / median still, frames in which
 # the render thread waited for regeneration (target 0; the window never waits
 # by design, so this checks that), regeneration results and their latency in
-# frames and ms (median; target: at most 1 frame).
+# frames and ms (median; target: at most 1 frame). The JSON also names the
+# machine and date of the run (tools/bench_machine.py).
 #
 # Environment: MIRAGE_BIN (default build/engine/app/mirage), REGEN_THREADS,
 # REGEN_FRAMES (default 400), VK_ICD_FILENAMES (default lavapipe).
@@ -60,6 +61,8 @@ done
 mkdir -p "$(dirname "$out")"
 python3 - "$out" "$tmp" "$frames" $threads <<'PY'
 import json, os, sys
+sys.path.insert(0, "tools")
+from bench_machine import stamp
 
 out, tmp, frames = sys.argv[1], sys.argv[2], int(sys.argv[3])
 threads = [int(t) for t in sys.argv[4:]]
@@ -113,7 +116,7 @@ try:
     load_avg = list(os.getloadavg())
 except OSError:
     load_avg = None
-doc = {"level": "funhouse", "camera": "concave", "width": 1280, "height": 720, "frames": frames,
+doc = {**stamp(), "level": "funhouse", "camera": "concave", "width": 1280, "height": 720, "frames": frames,
        "moving_script": "tools/walk/funhouse_mirrors.script", "still_script": "tools/walk/funhouse_still.script",
        "target_p99_ratio": 1.5, "target_p99_frozen_ratio": 1.5, "target_latency_frames_median": 1, "cores": os.cpu_count(), "load_average_after": load_avg, "runs": runs}
 with open(out, "w") as f:

@@ -32,7 +32,8 @@ tracer's time on the same window pixels lit with shadows, 0.5x unlit
 (gen/ref, from mirage-bench-vobj --part 3). With --sweep, the lit frames
 (shadows off) are rendered again at each --tolerance of the sweep: FLIP
 against bytes per window pixel, for tools/chart.py. Nothing here fails on
-time or on a target: it prints, and writes the same numbers as JSON.
+time or on a target: it prints, and writes the same numbers as JSON, with
+the machine and date of the run (tools/bench_machine.py).
 """
 import argparse
 import json
@@ -44,6 +45,7 @@ import tempfile
 SRC = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 sys.path.insert(0, os.path.join(SRC, "tests"))
 import mirage_png  # noqa: E402
+from bench_machine import stamp  # noqa: E402
 
 CASES = ["funhouse:concave", "funhouse:convex", "funhouse:wavy", "funhouse:focus", "atrium:sphere",
          "atrium:glass_wall", "atrium:tour"]
@@ -237,7 +239,7 @@ def main():
     print_table(rows, a.baseline)
     os.makedirs(os.path.dirname(os.path.abspath(a.json)), exist_ok=True)
     with open(a.json, "w") as f:
-        json.dump({"size": a.size, "targets": TARGET, "baseline": a.baseline, "rows": rows}, f, indent=1)
+        json.dump(dict(stamp(), size=a.size, targets=TARGET, baseline=a.baseline, rows=rows), f, indent=1)
     return 0
 
 

@@ -41,9 +41,10 @@ make_venv() {
     if [ -x .venv/bin/python3 ] && .venv/bin/python3 -c "import flip_evaluator, numpy, matplotlib" 2>/dev/null; then
         return 0
     fi
-    log "making .venv with $VENV_PIP"
-    rm -rf .venv
-    python3 -m venv .venv
+    # Into the venv that is there, if any: what else it holds (mitsuba for
+    # tools/mitsuba_truth.py) stays.
+    [ -x .venv/bin/python3 ] || { log "making .venv"; python3 -m venv .venv; }
+    log "installing into .venv: $VENV_PIP"
     # shellcheck disable=SC2086
     .venv/bin/pip install -q --disable-pip-version-check $VENV_PIP
 }

@@ -1,5 +1,7 @@
-/* core: errors, logging sink, queue, paths. */
+/* core: errors, logging sink, queue, counted waits, paths. */
+#include <stdatomic.h>
 #include <string.h>
+#include <threads.h>
 
 #include "core.h"
 #include "t.h"
@@ -77,6 +79,56 @@ T_TEST(queue_pop_nowait_takes_items_like_try_pop)
     T_ASSERT(!core_queue_pop_nowait(q, &out));
     T_ASSERT_EQ(core_queue_push(q, &a), CORE_OK);
     T_ASSERT(core_queue_pop_nowait(q, &out) && out == &a);
+    core_queue_destroy(q);
+}
+
+typedef struct holder {
+    mtx_t mtx;
+    atomic_bool held;
+} holder;
+
+static int hold_30ms(void *arg)
+{
+    holder *h = arg;
+    mtx_lock(&h->mtx);
+    atomic_store(&h->held, true);
+    core_sleep_ms(30);
+    mtx_unlock(&h->mtx);
+    return 0;
+}
+
+T_TEST(lock_counts_a_wait_only_when_another_thread_holds_the_mutex)
+{
+    holder h;
+    T_ASSERT_EQ(mtx_init(&h.mtx, mtx_plain), thrd_success);
+    atomic_init(&h.held, false);
+    core_waits w0 = core_waits_get();
+    core_lock(&h.mtx); // free: taken at once, no wait
+    mtx_unlock(&h.mtx);
+    T_ASSERT_EQ(core_waits_get().count, w0.count);
+    thrd_t th;
+    T_ASSERT_EQ(thrd_create(&th, hold_30ms, &h), thrd_success);
+    while (!atomic_load(&h.held)) core_sleep_ms(1);
+    core_lock(&h.mtx);
+    mtx_unlock(&h.mtx);
+    thrd_join(th, NULL);
+    core_waits w1 = core_waits_get();
+    T_ASSERT_EQ(w1.count, w0.count + 1);
+    T_ASSERT(w1.ns - w0.ns >= 5000000ull); // the holder kept it 30 ms
+    mtx_destroy(&h.mtx);
+}
+
+T_TEST(queue_pop_wait_counts_its_wait_for_an_item)
+{
+    core_queue *q = core_queue_create(2);
+    int a = 1;
+    void *out;
+    core_waits w0 = core_waits_get();
+    T_ASSERT_EQ(core_queue_push(q, &a), CORE_OK);
+    T_ASSERT(core_queue_pop_wait(q, &out, 50) && out == &a); // an item: no wait
+    T_ASSERT_EQ(core_waits_get().count, w0.count);
+    T_ASSERT(!core_queue_pop_wait(q, &out, 20));
+    T_ASSERT_EQ(core_waits_get().count, w0.count + 1);
     core_queue_destroy(q);
 }
 

@@ -46,7 +46,7 @@ core_log_level core_log_get_level(void) { return g_level; }
 void core_log_set_sink(core_log_sink sink, void *user)
 {
     call_once(&g_log_once, log_init);
-    mtx_lock(&g_log_mtx);
+    core_lock(&g_log_mtx);
     g_sink = sink;
     g_sink_user = user;
     mtx_unlock(&g_log_mtx);
@@ -58,7 +58,7 @@ void core_logv(core_log_level level, const char *module, const char *fmt, va_lis
     call_once(&g_log_once, log_init);
     char msg[1024];
     vsnprintf(msg, sizeof msg, fmt, ap);
-    mtx_lock(&g_log_mtx);
+    core_lock(&g_log_mtx);
     if (g_sink) {
         g_sink(level, module, msg, g_sink_user);
     } else {
@@ -237,6 +237,32 @@ void core_thread_background(void)
     // Linux keeps a nice value per thread: the thread id names this one alone.
     (void)setpriority(PRIO_PROCESS, (id_t)syscall(SYS_gettid), 19);
 #endif
+}
+
+/* ---- counted waits ------------------------------------------------------------- */
+static _Thread_local core_waits t_waits;
+
+core_waits core_waits_get(void) { return t_waits; }
+
+void core_wait_note(uint64_t ns)
+{
+    t_waits.count++;
+    t_waits.ns += ns;
+}
+
+void core_lock(mtx_t *m)
+{
+    if (mtx_trylock(m) == thrd_success) return;
+    uint64_t t0 = core_time_ns();
+    mtx_lock(m);
+    core_wait_note(core_time_ns() - t0);
+}
+
+void core_cnd_wait(cnd_t *c, mtx_t *m)
+{
+    uint64_t t0 = core_time_ns();
+    cnd_wait(c, m);
+    core_wait_note(core_time_ns() - t0);
 }
 
 /* ---- progress bar ------------------------------------------------------------- */

@@ -13,6 +13,7 @@
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <threads.h>
 
 #define MIRAGE_VERSION "0.1.0"
 
@@ -112,6 +113,29 @@ void core_sleep_ms(unsigned ms);
  * updates): the scheduler gives it the CPU time frames leave. On Linux the thread alone
  * gets nice 19; elsewhere, and where the system refuses, nothing changes. */
 void core_thread_background(void);
+
+/* ---- counted waits -----------------------------------------------------------
+ * The render thread must block on nothing but its own frame fence, the
+ * swapchain's acquire and present. Every other place where a thread could
+ * block goes through these, so that a wait is counted, not assumed away:
+ * each thread keeps its own totals (thread-local), and the walkthrough
+ * compares the render thread's before and after each frame (frames_waited
+ * in `mirage walk --stats`). A wait at load or teardown falls outside every
+ * frame and counts for none. */
+typedef struct core_waits {
+    uint64_t count;            /* times the calling thread blocked */
+    uint64_t ns;               /* time it spent blocked, nanoseconds */
+} core_waits;
+/* The calling thread's totals so far. Any thread. */
+core_waits core_waits_get(void);
+/* Counts one wait of ns on the calling thread (a fence that was not yet
+ * signalled, a device drained): the caller found it would block. Any thread. */
+void core_wait_note(uint64_t ns);
+/* Locks m: at once when it is free; when another thread holds it, counts
+ * a wait on the calling thread and blocks until it has it. Any thread. */
+void core_lock(mtx_t *m);
+/* cnd_wait(c, m) (m held) that counts a wait on the calling thread. */
+void core_cnd_wait(cnd_t *c, mtx_t *m);
 
 /* ---- progress bar -----------------------------------------------------------
  * Shown on stderr only when it is a terminal and the job has run for over a

@@ -1,5 +1,6 @@
 /* core_queue: a bounded ring of pointers behind one mutex (redis bio.c style).
- * Push never blocks; a worker may wait for an item on the condition variable. */
+ * Push never blocks; a worker may wait for an item on the condition variable.
+ * Every wait, for the lock or for an item, is counted (core_lock). */
 #include "core.h"
 
 #include <threads.h>
@@ -35,7 +36,7 @@ void core_queue_destroy(core_queue *q)
 
 int core_queue_push(core_queue *q, void *item)
 {
-    mtx_lock(&q->mtx);
+    core_lock(&q->mtx);
     if (q->closed) {
         mtx_unlock(&q->mtx);
         return CORE_ECLOSED;
@@ -62,7 +63,7 @@ static bool pop_locked(core_queue *q, void **item)
 
 bool core_queue_try_pop(core_queue *q, void **item)
 {
-    mtx_lock(&q->mtx);
+    core_lock(&q->mtx);
     bool ok = pop_locked(q, item);
     mtx_unlock(&q->mtx);
     return ok;
@@ -86,9 +87,13 @@ bool core_queue_pop_wait(core_queue *q, void **item, unsigned timeout_ms)
         until.tv_sec++;
         until.tv_nsec -= 1000000000L;
     }
-    mtx_lock(&q->mtx);
-    while (q->count == 0 && !q->closed && timeout_ms > 0) {
-        if (cnd_timedwait(&q->cnd, &q->mtx, &until) != thrd_success) break;
+    core_lock(&q->mtx);
+    if (q->count == 0 && !q->closed && timeout_ms > 0) {
+        uint64_t t0 = core_time_ns();
+        while (q->count == 0 && !q->closed) {
+            if (cnd_timedwait(&q->cnd, &q->mtx, &until) != thrd_success) break;
+        }
+        core_wait_note(core_time_ns() - t0);
     }
     bool ok = pop_locked(q, item);
     mtx_unlock(&q->mtx);
@@ -97,7 +102,7 @@ bool core_queue_pop_wait(core_queue *q, void **item, unsigned timeout_ms)
 
 void core_queue_close(core_queue *q)
 {
-    mtx_lock(&q->mtx);
+    core_lock(&q->mtx);
     q->closed = true;
     cnd_broadcast(&q->cnd);
     mtx_unlock(&q->mtx);
@@ -105,7 +110,7 @@ void core_queue_close(core_queue *q)
 
 uint32_t core_queue_count(core_queue *q)
 {
-    mtx_lock(&q->mtx);
+    core_lock(&q->mtx);
     uint32_t n = q->count;
     mtx_unlock(&q->mtx);
     return n;

@@ -112,7 +112,17 @@ int gpu_image_upload(gpu_device *dev, gpu_image *img, const void *texels, VkDevi
 
 /* ---- one-shot submissions (load time) ----------------------------------------- */
 VkCommandBuffer gpu_oneshot_begin(gpu_device *dev);
-int gpu_oneshot_end(gpu_device *dev, VkCommandBuffer cmd); /* submits and waits */
+int gpu_oneshot_end(gpu_device *dev, VkCommandBuffer cmd); /* submits and waits (gpu_fence_wait) */
+
+/* ---- counted waits (core_waits) ---------------------------------------------------
+ * Every wait on the GPU besides a frame slot's own (gpu_frames_begin) and the
+ * swapchain's acquire and present goes through these, so that a frame that
+ * makes one is counted on its thread (core_wait_note). */
+/* Waits for fence: vkGetFenceStatus first; only when it has not signalled
+ * yet does the wait count. */
+void gpu_fence_wait(gpu_device *dev, VkFence fence);
+/* vkDeviceWaitIdle, always counted (it drains every frame in flight). */
+void gpu_device_wait_idle(gpu_device *dev);
 
 /* ---- barriers (synchronization2) -------------------------------------------------- */
 void gpu_image_barrier(VkCommandBuffer cmd, VkImage image, VkImageAspectFlags aspect,

@@ -329,10 +329,27 @@ int gpu_oneshot_end(gpu_device *dev, VkCommandBuffer cmd)
                                  },
                              },
                              fence));
-    GPU_CHECK(vkWaitForFences(dev->device, 1, &fence, VK_TRUE, UINT64_MAX));
+    gpu_fence_wait(dev, fence);
     vkDestroyFence(dev->device, fence, NULL);
     vkFreeCommandBuffers(dev->device, dev->oneshot_pool, 1, &cmd);
     return CORE_OK;
+}
+
+void gpu_fence_wait(gpu_device *dev, VkFence fence)
+{
+    VkResult r = vkGetFenceStatus(dev->device, fence);
+    if (r == VK_SUCCESS) return;
+    if (r != VK_NOT_READY) gpu__check_fail(__FILE__, __LINE__, "vkGetFenceStatus", r);
+    uint64_t t0 = core_time_ns();
+    GPU_CHECK(vkWaitForFences(dev->device, 1, &fence, VK_TRUE, UINT64_MAX));
+    core_wait_note(core_time_ns() - t0);
+}
+
+void gpu_device_wait_idle(gpu_device *dev)
+{
+    uint64_t t0 = core_time_ns();
+    GPU_CHECK(vkDeviceWaitIdle(dev->device));
+    core_wait_note(core_time_ns() - t0);
 }
 
 void gpu_image_barrier(VkCommandBuffer cmd, VkImage image, VkImageAspectFlags aspect,

@@ -112,7 +112,7 @@ int gpu_swapchain_create(gpu_device *dev, VkSurfaceKHR surface, uint32_t width, 
 
 int gpu_swapchain_resize(gpu_device *dev, gpu_swapchain *sc, uint32_t width, uint32_t height)
 {
-    vkDeviceWaitIdle(dev->device); // resize only, never in the steady loop
+    gpu_device_wait_idle(dev); // resize only, never in the steady loop (and counted)
     destroy_views(dev, sc);
     return build(dev, sc, width, height);
 }

@@ -175,10 +175,12 @@ typedef struct rdr_overlay {
 } rdr_overlay;
 
 /* Renders and presents one frame. Waits only on the fence of the frame
- * GPU_FRAMES back. When screenshot is non-NULL (width*height*4, see
- * rdr_window_size), the presented image is also read back into it (that one
- * frame waits for its own fence). stats receives the counts of this frame
- * (portal_pixels: of the frame GPU_FRAMES back). */
+ * GPU_FRAMES back, and on acquire and present. When screenshot is non-NULL
+ * (width*height*4, see rdr_window_size), the presented image is also read
+ * back into it (that one frame waits for its own fence); a resize drains
+ * the device. Those two waits, and any other, count on the calling thread
+ * (core_waits). stats receives the counts of this frame (portal_pixels: of
+ * the frame GPU_FRAMES back). */
 int rdr_window_frame(rdr_window *win, rdr_world *w, const scn_view *view, const scn_pose *pose,
                      const rdr_settings *settings, const rdr_overlay *overlay,
                      uint8_t *screenshot, rdr_stats *stats);

@@ -383,7 +383,8 @@ int rdr_window_frame(rdr_window *win, rdr_world *w, const scn_view *view, const 
     else if (r != VK_SUCCESS) gpu__check_fail(__FILE__, __LINE__, "vkQueuePresentKHR", r);
     if (screenshot) {
         // The one frame that waits for itself: the user asked for its pixels.
-        GPU_CHECK(vkWaitForFences(dev->device, 1, &fr->fence, VK_TRUE, UINT64_MAX));
+        // It is not the wait for a free slot, so it counts (core_waits).
+        gpu_fence_wait(dev, fr->fence);
         const uint8_t *src = win->readback.mapped;
         bool bgra = win->sc.format == VK_FORMAT_B8G8R8A8_SRGB || win->sc.format == VK_FORMAT_B8G8R8A8_UNORM;
         for (size_t i = 0; i < (size_t)t.width * t.height; i++) {

@@ -205,7 +205,7 @@ void rdr__vo_pump(rdr_world *w, gpu_frames *frames, rdr_stats *st)
         uint64_t n = 0;
         if (total && w->vo_upload.mapped) {
             n = copy_slice(w->vo_upload.mapped, res, w->vo_upload_done, room);
-        } else if (total) { // not host-visible: one staged copy (this memory type is never chosen on lavapipe)
+        } else if (total) { // not host-visible: one staged copy, whose wait counts (never chosen on lavapipe)
             uint8_t *tmp = core_malloc(total);
             copy_slice(tmp, res, 0, total);
             gpu_buffer_upload(w->sys->dev, &w->vo_upload, tmp, total);

@@ -6,7 +6,9 @@
  * assembles the mesh and pushes the result. The render thread only copies a
  * request in and pops results out: it never waits on a worker. A result that
  * finds the result queue full is freed and its request reported lost
- * (vob_system_lost), so that whoever asked can ask again.
+ * (vob_system_lost), so that whoever asked can ask again. Only
+ * vob_system_drain (sync mode) and vob_system_lost_total may block the
+ * caller, and they count it (core_lock).
  */
 #include <stdatomic.h>
 #include <string.h>
@@ -230,8 +232,10 @@ vob_result *vob_system_poll(vob_system *v)
 
 void vob_system_drain(vob_system *v)
 {
-    mtx_lock(&v->mtx);
-    while (v->queue_count > 0 || v->active || v->assembling > 0) cnd_wait(&v->cnd, &v->mtx);
+    // The one place the render thread waits for regeneration (sync mode):
+    // counted as a wait like any other (core_lock).
+    core_lock(&v->mtx);
+    while (v->queue_count > 0 || v->active || v->assembling > 0) core_cnd_wait(&v->cnd, &v->mtx);
     mtx_unlock(&v->mtx);
 }
 
@@ -252,7 +256,7 @@ uint32_t vob_system_lost(vob_system *v, uint64_t *ids, uint32_t max)
 
 uint64_t vob_system_lost_total(vob_system *v)
 {
-    mtx_lock(&v->mtx);
+    core_lock(&v->mtx);
     uint64_t n = v->lost_total;
     mtx_unlock(&v->mtx);
     return n;

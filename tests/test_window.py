@@ -1,6 +1,9 @@
 #!/usr/bin/env python3
 """The walkthrough window under Xvfb on lavapipe, validation on: scripted
-walks that move the player, stop at walls, take screenshots and quit on Esc.
+walks that move the player, stop at walls, take screenshots and quit on Esc,
+and a funhouse walk with live regeneration in which no frame waits
+(frames_waited, counted by the render thread itself; MIRAGE_TEST_BLOCK_RENDER=1
+makes frames wait on purpose to show that they are counted).
 Prints TAP. Without xvfb-run the test skips locally and fails in CI."""
 import json
 import os
@@ -25,11 +28,13 @@ def png_size_and_colours(path):
     return w, h, len(colours)
 
 
-def walk(tmp, script, frames, size="480x270"):
+def walk(tmp, script, frames, size="480x270", level="gallery", args=(), env_add=None):
     env = dict(os.environ)
-    cmd = ["xvfb-run", "-a", "-s", "-screen 0 1024x768x24", BIN, "walk", "gallery", "--frames", str(frames),
+    env.pop("MIRAGE_TEST_BLOCK_RENDER", None)
+    env.update(env_add or {})
+    cmd = ["xvfb-run", "-a", "-s", "-screen 0 1024x768x24", BIN, "walk", level, "--frames", str(frames),
            "--script", os.path.join(SCRIPTS, script), "--size", size, "--stats", os.path.join(tmp, "stats.json"),
-           "--screenshot-dir", tmp]
+           "--screenshot-dir", tmp] + list(args)
     p = subprocess.run(cmd, cwd=tmp, env=env, capture_output=True, text=True, timeout=600)
     stats = None
     if os.path.exists(os.path.join(tmp, "stats.json")):
@@ -69,6 +74,8 @@ def t_tour():
         w, h, colours = png_size_and_colours(os.path.join(tmp, shots[0]))
         assert (w, h) == (480, 270), (w, h)
         assert colours > 50, "screenshot looks blank (%d colours)" % colours
+        # The screenshot's frame waits for its own pixels; no other frame waits.
+        assert st["frames_waited"] <= st["screenshots"], st
 
 
 def t_wall():
@@ -90,6 +97,35 @@ def t_escape():
         assert st["frames"] < 60, "Esc twice did not quit (%d frames)" % st["frames"]
 
 
+FUNHOUSE = ("funhouse.script", ["--camera", "concave"])
+
+
+def t_no_frame_waits():
+    with tempfile.TemporaryDirectory() as tmp:
+        p, st, shots = walk(tmp, FUNHOUSE[0], 120, level="funhouse", args=FUNHOUSE[1])
+        common(p, st)
+        assert st["frames"] == 120, st
+        # Regeneration was live: the moving eye's virtual objects kept landing.
+        assert not st["vobj_frozen"] and st["regen_results"] >= 60, st
+        assert st["frames_waited"] == 0, "%d frames waited (%.1f ms in all)" % (st["frames_waited"], st["wait_ms"])
+        assert st["wait_ms"] == 0, st
+        print("# funhouse, 120 frames: %d results landed, frames_waited %d, median %.1f ms"
+              % (st["regen_results"], st["frames_waited"], st["median_ms"]))
+
+
+def t_blocked_frames_are_counted():
+    with tempfile.TemporaryDirectory() as tmp:
+        p, st, shots = walk(tmp, FUNHOUSE[0], 40, level="funhouse", args=FUNHOUSE[1],
+                            env_add={"MIRAGE_TEST_BLOCK_RENDER": "1"})
+        common(p, st)
+        assert st["frames"] == 40, st
+        # A lock held 20 ms of every 40, taken once a frame: some frames find it held.
+        assert 0 < st["frames_waited"] <= st["frames"], st
+        assert st["wait_ms"] > 0, st
+        print("# funhouse, 40 frames with MIRAGE_TEST_BLOCK_RENDER=1: frames_waited %d, %.1f ms waited"
+              % (st["frames_waited"], st["wait_ms"]))
+
+
 def main():
     if not shutil.which("xvfb-run"):
         if os.environ.get("CI", "") not in ("", "0"):
@@ -100,6 +136,8 @@ def main():
     check("scripted_walk_moves_the_player_and_takes_a_screenshot", t_tour)
     check("walking_into_a_wall_stops_at_the_body_radius", t_wall)
     check("escape_twice_quits", t_escape)
+    check("funhouse_walk_with_live_regeneration_never_waits", t_no_frame_waits)
+    check("frames_that_block_on_a_lock_are_counted", t_blocked_frames_are_counted)
     print("1..%d" % len(results))
     failed = 0
     for i, (name, err) in enumerate(results, 1):

@@ -5,12 +5,21 @@
  * frame GPU_FRAMES back). A scripted mode (--frames N, --script FILE) feeds
  * the same event path with SDL events from a file and a fixed 1/60 s step,
  * so tests walk the real window under Xvfb.
+ *
+ * Frames that wait: every place where the render thread could block in a
+ * frame, other than its frame slot's fence, acquire and present, counts the
+ * wait on the thread (core_waits: core_lock, gpu_fence_wait,
+ * gpu_device_wait_idle). A frame whose count grew from its events to its
+ * present is one of `frames_waited` (--stats, F1). MIRAGE_TEST_BLOCK_RENDER=1
+ * (tests only) makes frames wait on purpose, to show that they are counted.
  */
 #include <errno.h>
 #include <math.h>
+#include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <threads.h>
 #include <time.h>
 
 #include <SDL2/SDL.h>
@@ -354,6 +363,51 @@ static int cmp_double(const void *a, const void *b)
     return x < y ? -1 : x > y;
 }
 
+/* ---- test only: a lock the render thread has to wait for -------------------------------
+ * MIRAGE_TEST_BLOCK_RENDER=1 is for tests/test_window.py, never for users:
+ * a thread of its own holds a mutex 20 ms out of every 40, and the render
+ * thread takes that mutex once a frame through core_lock, as any lock in
+ * the frame path is taken. Frames that find it held wait, and
+ * frames_waited must count them (the test asserts it is not 0). */
+typedef struct test_blocker {
+    thrd_t thread;
+    mtx_t mtx;
+    atomic_bool stop;
+} test_blocker;
+
+static int blocker_main(void *arg)
+{
+    test_blocker *b = arg;
+    while (!atomic_load(&b->stop)) {
+        mtx_lock(&b->mtx);
+        core_sleep_ms(20);
+        mtx_unlock(&b->mtx);
+        core_sleep_ms(20);
+    }
+    return 0;
+}
+
+static test_blocker *blocker_start(void)
+{
+    const char *e = getenv("MIRAGE_TEST_BLOCK_RENDER");
+    if (!e || strcmp(e, "1")) return NULL;
+    test_blocker *b = core_calloc(1, sizeof *b);
+    atomic_init(&b->stop, false);
+    if (mtx_init(&b->mtx, mtx_plain) != thrd_success || thrd_create(&b->thread, blocker_main, b) != thrd_success)
+        core_panic("MIRAGE_TEST_BLOCK_RENDER: cannot start the blocking thread");
+    core_log(CORE_LOG_WARN, "walk", "MIRAGE_TEST_BLOCK_RENDER=1: frames wait on a test lock on purpose");
+    return b;
+}
+
+static void blocker_stop(test_blocker *b)
+{
+    if (!b) return;
+    atomic_store(&b->stop, true);
+    thrd_join(b->thread, NULL);
+    mtx_destroy(&b->mtx);
+    core_free(b);
+}
+
 /* ---- the walkthrough, phase by phase over one state ------------------------------------ */
 typedef struct walk {
     walk_opts o;
@@ -383,7 +437,9 @@ typedef struct walk {
     size_t frame_cap;
     uint8_t *shot;
     int shots;
-    long blocked_frames, landed, hidden_skips, lost;
+    long frames_waited, landed, hidden_skips, lost; /* frames_waited: see the file's top */
+    double wait_ms;           /* the render thread's time blocked in those frames */
+    test_blocker *blocker;    /* MIRAGE_TEST_BLOCK_RENDER=1 only */
     double latency_sum_ms, latency_sum_frames, latency_max_ms;
     double *lat_ms, *lat_frames;  /* per landed result, for medians */
     size_t lat_cap[2];
@@ -471,6 +527,7 @@ static bool walk_open(walk *w)
     app_player_spawn(&w->player, &w->view, w->rays);
     w->captured = SDL_SetRelativeMouseMode(SDL_TRUE) == 0;
     if (!w->captured) core_log(CORE_LOG_WARN, "walk", "cannot capture the mouse: %s", SDL_GetError());
+    w->blocker = blocker_start();
     w->running = true;
     w->tap_release = SDL_SCANCODE_UNKNOWN;
     w->t_prev = w->t_begin = core_time_ns();
@@ -575,7 +632,8 @@ static void walk_overlay(const walk *w, char lines[OVERLAY_LINES][160], rdr_over
 {
     const rdr_stats *st = &w->st;
     const rdr_settings *set = &w->o.set;
-    snprintf(lines[0], 160, "%.1f fps   %.2f ms/frame", w->fps_smooth, w->fps_smooth > 0 ? 1000.0 / w->fps_smooth : 0.0);
+    snprintf(lines[0], 160, "%.1f fps   %.2f ms/frame   %ld frames waited (%.0f ms)", w->fps_smooth,
+             w->fps_smooth > 0 ? 1000.0 / w->fps_smooth : 0.0, w->frames_waited, w->wait_ms);
     snprintf(lines[1], 160, "portals %u drawn (%u views), depth %u of %d%s; pixels: planar %u, curved %u, glass %u",
              st->portals_visible, st->portal_nodes, st->depth_reached, set->depth, st->truncated ? ", cut" : "",
              st->portal_pixels_planar, st->portal_pixels_curved, st->portal_pixels_glass);
@@ -611,9 +669,12 @@ static bool walk_frame(walk *w)
     rdr_window_size(w->rw, &ww, &wh);
     if (w->want_shot) w->shot = core_realloc(w->shot, (size_t)ww * wh * 4);
     rdr_stats *st = &w->st;
+    if (w->blocker) {
+        core_lock(&w->blocker->mtx);
+        mtx_unlock(&w->blocker->mtx);
+    }
     if (rdr_window_frame(w->rw, w->world, &w->view, &w->pose, &w->o.set, &ov, w->want_shot ? w->shot : NULL, st))
         return false;
-    if (st->waited) w->blocked_frames++;
     w->hidden_skips += st->vobj_hidden;
     w->lost += st->lost;
     w->upload_max = CORE_MAX(w->upload_max, st->upload_bytes);
@@ -678,7 +739,11 @@ static bool walk_write_stats(walk *w)
     core_json_real(j, "regen_latency_ms_median", w->landed ? w->lat_ms[w->landed / 2] : 0.0, 3);
     core_json_real(j, "regen_latency_frames_median", w->landed ? w->lat_frames[w->landed / 2] : 0.0, 3);
     cJSON_AddBoolToObject(j, "vobj_frozen", w->o.freeze_vobj);
-    core_json_count(j, "frames_blocked_on_regen", (uint64_t)w->blocked_frames);
+    core_json_count(j, "frames_waited", (uint64_t)w->frames_waited);
+    core_json_real(j, "wait_ms", w->wait_ms, 3);
+    // The older name (tools/bench_regen.sh reads it): a frame that waited on
+    // regeneration waited, so this count bounds it from above.
+    core_json_count(j, "frames_blocked_on_regen", (uint64_t)w->frames_waited);
     core_json_count(j, "regen_hidden_skips", (uint64_t)w->hidden_skips);
     core_json_count(j, "regen_lost", (uint64_t)w->lost);
     core_json_count(j, "vobj_rays", w->vobj_rays);
@@ -700,6 +765,7 @@ static void walk_close(walk *w)
     core_free(w->frame_ms);
     core_free(w->lat_ms);
     core_free(w->lat_frames);
+    blocker_stop(w->blocker);
     ray_world_destroy(w->rays);
     app_shadows_stop(w->shadows);
     rdr_window_destroy(w->rw);
@@ -727,9 +793,17 @@ int app_walk_main(int argc, char **argv)
     if (walk_open(w)) {
         bool ok = true;
         while (ok && w->running) {
+            // A frame is its events, its step and its draw: a wait anywhere in
+            // them makes it one of frames_waited.
+            core_waits before = core_waits_get();
             walk_events(w);
             if (!w->running) break;
             ok = walk_step(w) && walk_frame(w);
+            core_waits after = core_waits_get();
+            if (after.count > before.count) {
+                w->frames_waited++;
+                w->wait_ms += (double)(after.ns - before.ns) * 1e-6;
+            }
         }
         if (ok) rc = APP_EXIT_OK;
         if (ok && w->o.stats && !walk_write_stats(w)) rc = APP_EXIT_FAIL;

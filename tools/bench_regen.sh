@@ -68,7 +68,7 @@ out, tmp, frames = sys.argv[1], sys.argv[2], int(sys.argv[3])
 threads = [int(t) for t in sys.argv[4:]]
 KEYS = ("frames", "seconds", "fps", "median_ms", "p99_ms", "regen_threads", "regen_results", "regen_latency_ms",
         "regen_latency_max_ms", "regen_latency_frames", "regen_latency_ms_median", "regen_latency_frames_median",
-        "frames_blocked_on_regen", "feet", "device")
+        "frames_waited", "feet", "device")
 
 
 def load(mode, n):
@@ -96,10 +96,10 @@ for n in threads:
         row["p99_ratio"] = moving["p99_ms"] / still["median_ms"]
         row["p99_frozen_ratio"] = moving["p99_ms"] / frozen["p99_ms"]
         row["median_ratio"] = moving["median_ms"] / still["median_ms"]
-        row["frames_blocked_on_regen"] = moving["frames_blocked_on_regen"] + still["frames_blocked_on_regen"]
+        row["frames_waited"] = moving["frames_waited"] + still["frames_waited"]
         print("%7d %9.1f %9.1f %9.1f %9.1f %9.1f %9.2fx %8.2fx %7.2fx %7d %8d %8.1f %8.1f" % (
             n, still["median_ms"], frozen["median_ms"], frozen["p99_ms"], moving["median_ms"], moving["p99_ms"],
-            row["p99_frozen_ratio"], row["p99_ratio"], row["median_ratio"], row["frames_blocked_on_regen"],
+            row["p99_frozen_ratio"], row["p99_ratio"], row["median_ratio"], row["frames_waited"],
             moving["regen_results"], moving.get("regen_latency_frames_median", float("nan")),
             moving.get("regen_latency_ms_median", float("nan"))))
     else:

@@ -741,9 +741,6 @@ static bool walk_write_stats(walk *w)
     cJSON_AddBoolToObject(j, "vobj_frozen", w->o.freeze_vobj);
     core_json_count(j, "frames_waited", (uint64_t)w->frames_waited);
     core_json_real(j, "wait_ms", w->wait_ms, 3);
-    // The older name (tools/bench_regen.sh reads it): a frame that waited on
-    // regeneration waited, so this count bounds it from above.
-    core_json_count(j, "frames_blocked_on_regen", (uint64_t)w->frames_waited);
     core_json_count(j, "regen_hidden_skips", (uint64_t)w->hidden_skips);
     core_json_count(j, "regen_lost", (uint64_t)w->lost);
     core_json_count(j, "vobj_rays", w->vobj_rays);

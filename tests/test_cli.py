@@ -198,6 +198,16 @@ def define(c):
          ["--workers", "not in this build yet"]),
         ("--method foo", ["render", "gallery", "-o", "x.png", "--method", "foo"], ["--method", "foo"]),
         ("--eye without --at", ["render", "gallery", "-o", "x.png", "--eye", "1,2,3"], ["--eye", "--at"]),
+        ("--eye equal to --at", ["render", "gallery", "-o", "x.png", "--eye", "0,1.6,0", "--at", "0,1.6,0"],
+         ["--eye", "--at", "same point"]),
+        ("--eye/--at straight down, default up", ["render", "gallery", "-o", "x.png", "--eye", "0,1.6,0",
+                                                  "--at", "0,0,0"], ["--eye", "--at", "up 0,1,0"]),
+        ("--up along the view", ["render", "gallery", "-o", "x.png", "--eye", "0,1.6,0", "--at", "0,1.6,-1",
+                                 "--up", "0,0,2"], ["--up", "parallel"]),
+        ("--up against the view", ["render", "gallery", "-o", "x.png", "--eye", "0,1.6,0", "--at", "0,1.6,-1",
+                                   "--up", "0,0,-1"], ["--up", "parallel"]),
+        ("--up 0,0,0", ["render", "gallery", "-o", "x.png", "--eye", "0,1.6,0", "--at", "0,1.6,-1",
+                        "--up", "0,0,0"], ["--up", "zero"]),
         ("--frames 3 without a %d pattern", ["render", "gallery", "--frames", "3", "-o", "x.png"],
          ["-o", "x.png"]),
         ("render without LEVEL", ["render", "-o", "x.png"], "LEVEL"),
@@ -249,6 +259,17 @@ def define(c):
         js = c.write("vec.json", '{\n  "mesh": "tri.obj",\n  "ambient": [0.1, 0.1]\n}\n')
         res = r.fails(1, "check", js, must_name=["ambient"])
         check(res.err.startswith(js + ":3:"), "the line does not start with %s:3:\n%s" % (js, res.describe()))
+
+    @c.case("a camera path that turns through eye = at: exit 1 naming file, line and key")
+    def _():
+        c.write("tri.obj", tri_obj)
+        js = c.write("turn.json", '{\n  "mesh": "tri.obj",\n  "cameras": { "turn": { "path": [\n'
+                     '    { "eye": [0, 1, 2], "at": [0, 1, 1] },\n'
+                     '    { "eye": [0, 1, 2], "at": [0, 1, 3] } ] } }\n}\n')
+        for cmd in (["check", js], ["render", js, "--camera", "turn", "--size", "16x16", "-o", "x.png"]):
+            res = r.fails(1, *cmd, must_name=["cameras.turn.path[1]", "up"])
+            check(res.err.startswith(js + ":5:"), "the line does not start with %s:5:\n%s" % (js, res.describe()))
+        check(not os.path.exists(c.path("x.png")), "x.png was written for a broken level")
 
     @c.case("OBJ with an out-of-range face index: exit 1 naming the .obj and line")
     def _():

@@ -711,6 +711,46 @@ T_TEST(lvl_rejects_camera_up_along_view_with_line)
                 CORE_EINVAL, "bad.json:3: cameras.c", "parallel");
 }
 
+T_TEST(lvl_rejects_camera_path_turning_through_eye_with_line)
+{
+    // Each point looks along a fine direction; half-way "at" is at "eye".
+    EXPECT_FAIL(json_case("{ \"mesh\": \"m.obj\", \"cameras\": { \"c\": { \"path\": [\n"
+                          "  { \"eye\": [0, 1, 0], \"at\": [1, 1, 0] },\n"
+                          "  { \"eye\": [0, 1, 0], \"at\": [-1, 1, 0] } ] } } }"),
+                CORE_EINVAL, "bad.json:3: cameras.c.path[1]", "from path[0]");
+}
+
+T_TEST(lvl_rejects_camera_path_tilting_over_the_vertical_with_line)
+{
+    EXPECT_FAIL(json_case("{ \"mesh\": \"m.obj\", \"cameras\": { \"c\": { \"path\": [\n"
+                          "  { \"eye\": [0, 1, 0], \"at\": [0, 2, -1] },\n"
+                          "  { \"eye\": [0, 1, 0], \"at\": [0, 2, -0.5] },\n"
+                          "  { \"eye\": [0, 1, 0], \"at\": [0, 2, 1] } ] } } }"),
+                CORE_EINVAL, "bad.json:4: cameras.c.path[2]", "\"up\"");
+}
+
+T_TEST(lvl_accepts_camera_path_turning_beside_eye)
+{
+    fresh_dir();
+    put("m.obj", TRI_OBJ);
+    put("ok.json", "{ \"mesh\": \"m.obj\", \"cameras\": { \"c\": { \"path\": [\n"
+                   "  { \"eye\": [0, 1, 0], \"at\": [1, 1, 0] },\n"
+                   "  { \"eye\": [0, 1, 0], \"at\": [-1, 1, 0.01] } ] } } }");
+    EXPECT_OK(load(tpath("ok.json")));
+    scn_destroy(g_scene);
+    g_scene = NULL;
+}
+
+T_TEST(lvl_rejects_spawn_looking_straight_up_with_line)
+{
+    EXPECT_FAIL(json_case("{ \"mesh\": \"m.obj\",\n  \"spawn\": { \"eye\": [0, 1, 0],\n"
+                          "    \"pitch_deg\": 90 } }"),
+                CORE_ERANGE, "bad.json:3: spawn.pitch_deg", "(-90, 90)");
+    EXPECT_FAIL(json_case("{ \"mesh\": \"m.obj\",\n  \"spawn\": { \"eye\": [0, 1, 0],\n"
+                          "    \"pitch_deg\": -90.5 } }"),
+                CORE_ERANGE, "bad.json:3: spawn.pitch_deg", "(-90, 90)");
+}
+
 T_TEST(lvl_rejects_missing_mesh_file_with_json_line)
 {
     EXPECT_FAIL(json_case("{\n  \"name\": \"x\",\n  \"mesh\": \"missing.obj\"\n}"), CORE_ENOENT,

@@ -8,6 +8,7 @@
 #include "app.h"
 #include "core.h"
 #include "core_json.h"
+#include "core_math.h"
 #include "trc.h"
 
 static const char k_render_help[] =
@@ -173,6 +174,27 @@ static int parse(int argc, char **argv, render_opts *o)
     if (o->camera && o->has_eye) {
         fprintf(stderr, "mirage --camera: give either --camera or --eye/--at\n");
         return APP_EXIT_USAGE;
+    }
+    if (o->has_eye) {
+        // gluLookAt needs a direction, and an up that is not along it.
+        vec3 dir, up = { 0, 1, 0 };
+        glm_vec3_sub(o->at, o->eye, dir);
+        if (o->has_up) glm_vec3_copy(o->up, up);
+        if (glm_vec3_eqv(o->eye, o->at)) {
+            fprintf(stderr, "mirage --eye, --at: the same point, so no view direction\n");
+            return APP_EXIT_USAGE;
+        }
+        if (o->has_up && glm_vec3_norm(up) == 0.0f) {
+            fprintf(stderr, "mirage --up: must not be zero\n");
+            return APP_EXIT_USAGE;
+        }
+        if (core_vec3_nearly_parallel(dir, up)) {
+            if (o->has_up)
+                fprintf(stderr, "mirage --up: parallel to the view direction from --eye to --at\n");
+            else
+                fprintf(stderr, "mirage --eye, --at: the view is along the default up 0,1,0 (give --up)\n");
+            return APP_EXIT_USAGE;
+        }
     }
     if (o->frames > 0 && !app_check_frame_pattern("-o", o->out)) return APP_EXIT_USAGE;
     o->set.shadows = o->shadows && o->set.shading == RDR_SHADING_LIT;

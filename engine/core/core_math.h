@@ -37,6 +37,16 @@ static inline void core_look_at(const vec3 eye, const vec3 at, const vec3 up, ma
     glm_lookat_rh((float *)eye, (float *)at, (float *)up, out);
 }
 
+/* Whether a and b are parallel within a sine of 1e-6, a zero vector counting
+ * as parallel to everything: a view direction and an up vector that are
+ * leave core_look_at without a sideways axis. */
+static inline bool core_vec3_nearly_parallel(const vec3 a, const vec3 b)
+{
+    vec3 cr;
+    glm_vec3_cross((float *)a, (float *)b, cr);
+    return glm_vec3_norm(cr) <= 1e-6f * glm_vec3_norm((float *)a) * glm_vec3_norm((float *)b);
+}
+
 /* Reflection about the plane n.p + d = 0 (|n| = 1): p' = p - 2 (n.p + d) n. */
 static inline void core_reflection(const vec4 plane, mat4 out)
 {

@@ -344,11 +344,22 @@ static int want_array(ctx *c, const cJSON *v, const char *path, int min, int max
     return CORE_OK;
 }
 
-static bool nearly_parallel(const float a[3], const float b[3])
+/* The view direction closest to "up" on a path segment. Between two points
+ * the eye and the point looked at move by the same fraction (scn_camera_view),
+ * so the direction runs along the line from d0 to d1; its part across up is
+ * smallest where that line comes nearest the up axis. */
+static void segment_nearest_up(const float d0[3], const float d1[3], const float up[3], float out[3])
 {
-    float cr[3];
-    glm_vec3_cross((float *)a, (float *)b, cr);
-    return glm_vec3_norm(cr) <= 1e-6f * glm_vec3_norm((float *)a) * glm_vec3_norm((float *)b);
+    vec3 u, p0, p1, dp;
+    glm_vec3_normalize_to((float *)up, u);
+    glm_vec3_copy((float *)d0, p0);
+    glm_vec3_copy((float *)d1, p1);
+    glm_vec3_muladds(u, -glm_vec3_dot(p0, u), p0);
+    glm_vec3_muladds(u, -glm_vec3_dot(p1, u), p1);
+    glm_vec3_sub(p1, p0, dp);
+    float len2 = glm_vec3_dot(dp, dp);
+    float f = len2 > 0 ? glm_clamp(-glm_vec3_dot(p0, dp) / len2, 0.0f, 1.0f) : 0.0f;
+    glm_vec3_lerp((float *)d0, (float *)d1, f, out);
 }
 
 /* ---- sections ------------------------------------------------------------------------ */
@@ -364,8 +375,12 @@ static int read_spawn(ctx *c, const cJSON *v, scn_scene *s)
     if (!rc && yaw) rc = want_float(c, yaw, "spawn.yaw_deg", &s->spawn.yaw_deg);
     if (!rc && pitch) {
         rc = want_float(c, pitch, "spawn.pitch_deg", &s->spawn.pitch_deg);
-        if (!rc && fabsf(s->spawn.pitch_deg) > 90.0f)
-            rc = fail(c, pitch, CORE_ERANGE, "spawn.pitch_deg: must be within [-90, 90]");
+        vec3 dir;
+        core_yaw_pitch_dir(s->spawn.yaw_deg, s->spawn.pitch_deg, dir);
+        // At +-90 the spawn view (up 0,1,0) would look along its own up.
+        if (!rc && (fabsf(s->spawn.pitch_deg) > 90.0f || core_vec3_nearly_parallel(dir, (vec3){ 0, 1, 0 })))
+            rc = fail(c, pitch, CORE_ERANGE,
+                      "spawn.pitch_deg: must be within (-90, 90) (straight up or down has no sideways axis)");
     }
     if (!rc) s->has_spawn = true;
     return rc;
@@ -500,14 +515,30 @@ static int read_camera(ctx *c, const cJSON *v, scn_scene *s)
     const cJSON *bad = NULL;
     float dir[3];
     glm_vec3_sub(cam.at, cam.eye, dir);
-    if (nearly_parallel(cam.up, dir)) bad = up ? up : v;
+    if (core_vec3_nearly_parallel(cam.up, dir)) bad = up ? up : v;
     for (uint32_t i = 0; !bad && i < cam.path_count; i++) {
         glm_vec3_sub(pts[i].at, pts[i].eye, dir);
-        if (nearly_parallel(cam.up, dir)) bad = up ? up : v;
+        if (core_vec3_nearly_parallel(cam.up, dir)) bad = up ? up : v;
     }
     if (bad) {
         core_free(pts);
         return fail(c, bad, CORE_EINVAL, "%s: \"up\" is parallel to the view direction", p);
+    }
+    // Each point may be fine and the way between them not: a camera that
+    // turns about by moving "at" through "eye", or tilts over the vertical.
+    const cJSON *e = path ? path->child : NULL;
+    for (uint32_t i = 0; e && e->next && i + 1 < cam.path_count; i++, e = e->next) {
+        float d0[3], d1[3];
+        glm_vec3_sub(pts[i].at, pts[i].eye, d0);
+        glm_vec3_sub(pts[i + 1].at, pts[i + 1].eye, d1);
+        segment_nearest_up(d0, d1, cam.up, dir);
+        if (core_vec3_nearly_parallel(cam.up, dir)) {
+            core_free(pts);
+            return fail(c, e->next, CORE_EINVAL,
+                        "%s.path[%u]: on the way from path[%u] the view meets \"up\" (eye reaches at, or it "
+                        "looks straight along up)",
+                        p, i + 1, i);
+        }
     }
     scn_add_camera(s, &cam);
     core_free(pts);

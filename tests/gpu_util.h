@@ -18,6 +18,13 @@
 #include <stb_image.h>
 #include <stb_image_write.h>
 
+/* Whether this run is CI (CI set, not empty or "0"): skips become failures. */
+static inline bool gpu_in_ci(void)
+{
+    const char *ci = getenv("CI");
+    return ci && *ci && strcmp(ci, "0") != 0;
+}
+
 static rdr_system *g_sys;
 static bool g_sys_tried;
 
@@ -30,8 +37,7 @@ static inline rdr_system *gpu_sys(void)
         rdr_system_create(&(rdr_init){ .validation = true, .require_validation = true }, &g_sys);
     }
     if (!g_sys) {
-        const char *ci = getenv("CI");
-        if (ci && *ci && strcmp(ci, "0") != 0) T_FAIL("no Vulkan device with the validation layer (CI: a failure)");
+        if (gpu_in_ci()) T_FAIL("no Vulkan device with the validation layer (CI: a failure)");
         T_SKIP("no Vulkan device with the validation layer");
     }
     return g_sys;

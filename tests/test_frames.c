@@ -560,6 +560,16 @@ T_TEST(mipmaps_and_anisotropy_bring_a_minified_floor_closer_to_its_integral)
 /* ---- golden images: the shipped gallery must not drift ------------------------------ */
 T_TEST(gallery_cameras_match_their_golden_images)
 {
+    // Rewriting the images compares nothing: never a pass, and never in CI.
+    const char *update = getenv("MIRAGE_UPDATE_GOLDEN");
+    bool updating = update && *update && strcmp(update, "0") != 0;
+    if (updating && gpu_in_ci()) {
+        // On stderr too: meson shows a failed test's stderr, not its TAP lines.
+        fprintf(stderr, "MIRAGE_UPDATE_GOLDEN=%s with CI=%s: CI compares with tests/golden, it never rewrites it\n",
+                update, getenv("CI"));
+        T_FAIL("MIRAGE_UPDATE_GOLDEN=%s with CI=%s: CI compares with tests/golden, it never rewrites it", update,
+               getenv("CI"));
+    }
     gpu_sys();
     char path[SCN_PATH_MAX], err[1024];
     scn_scene *g = NULL;
@@ -568,7 +578,6 @@ T_TEST(gallery_cameras_match_their_golden_images)
     gpu_ctx c;
     gpu_ctx_begin(&c, g, 160, 90, 1);
     const char *cams[] = { "corridor", "hall", "grazing", "door", "library" };
-    const char *update = getenv("MIRAGE_UPDATE_GOLDEN");
     for (size_t i = 0; i < CORE_COUNTOF(cams); i++) {
         const scn_camera *cam = scn_find_camera(g, cams[i]);
         T_ASSERT(cam != NULL);
@@ -581,8 +590,9 @@ T_TEST(gallery_cameras_match_their_golden_images)
             char gp[1024];
             snprintf(gp, sizeof gp, "%s/tests/golden/gallery_%s_%s.png", MIRAGE_SOURCE_DIR, cams[i],
                      lit ? "lit" : "unlit");
-            if (update && *update) {
+            if (updating) {
                 T_ASSERT(stbi_write_png(gp, 160, 90, 4, got.px, 160 * 4));
+                printf("# wrote %s\n", gp);
             } else {
                 int w, h, n;
                 uint8_t *gold = stbi_load(gp, &w, &h, &n, 4);
@@ -603,6 +613,7 @@ T_TEST(gallery_cameras_match_their_golden_images)
     gpu_ctx_end(&c);
     scn_destroy(g);
     gpu_assert_no_validation_messages();
+    if (updating) T_SKIP("MIRAGE_UPDATE_GOLDEN: wrote the golden images, compared none");
 }
 
 int main(int argc, char **argv) { return gpu_finish(t_main(argc, argv)); }

@@ -23,7 +23,9 @@ masks, and their edges (pixels whose 4-neighbours differ) are compared:
            on frames without shadows)
 
 Thresholds, stated here and justified in the README:
-  edges  >= 0.97 both ways, on cameras with at least 200 edge pixels
+  edges  >= 0.97 both ways, on cameras whose traced frame has at least 200
+         edge pixels (the reference's count alone: a raster that draws no
+         shadow edge there fails, its traced edges having none near them)
   wrong  <= 0.002
 Results go to shadows.json beside the build's accuracy.json.
 
@@ -124,14 +126,16 @@ def main():
                 wrong = float(((sr != st) & ~near_t).mean())
                 _, fl, _ = flip.evaluate(frames["raytrace", "on"], frames["raster", "on"], "LDR", applyMagma=False)
                 row = {"level": lvl, "camera": cam, "shadow_pixels": int(st.sum()), "edge_pixels": nt,
+                       "raster_edge_pixels": nr,
                        "raster_edges_near": r_ok, "traced_edges_near": t_ok, "wrong": wrong, "flip": float(fl)}
                 results.append(row)
                 bad = []
-                if min(nr, nt) >= MIN_EDGE_PIXELS and min(r_ok, t_ok) < EDGES_MIN:
+                if nt >= MIN_EDGE_PIXELS and min(r_ok, t_ok) < EDGES_MIN:
                     bad.append("edges within %d px %.3f / %.3f < %.2f" % (REACH, r_ok, t_ok, EDGES_MIN))
                 if wrong > WRONG_MAX:
                     bad.append("wrong %.4f > %.3f" % (wrong, WRONG_MAX))
-                line = "edges %.3f / %.3f (%d px), wrong %.4f, flip %.4f" % (r_ok, t_ok, nt, wrong, fl)
+                line = "edges %.3f / %.3f (%d px traced, %d raster), wrong %.4f, flip %.4f" % (
+                    r_ok, t_ok, nt, nr, wrong, fl)
                 if bad:
                     failures += 1
                     print("not ok %d - %s: %s" % (n, name, "; ".join(bad)))

@@ -34,13 +34,19 @@ test('optics', test_optics, protocol: 'tap', suite: 'embree', env: test_env, tim
 test_shadow = executable('test_shadow', 'test_shadow.c', dependencies: [shadow_dep])
 test('shadow', test_shadow, protocol: 'tap', suite: 'embree', env: test_env, timeout: 120)
 
-# SPIR-V of every shader passes spirv-val.
+sh = find_program('sh')
+
+# SPIR-V of every shader passes spirv-val. Without spirv-val one test stands
+# in for them: a skip locally, a failure in CI (CI=true).
 spirv_val = find_program('spirv-val', required: false)
 if spirv_val.found()
   foreach spv : shader_spv
     test('spirv-val ' + spv.full_path().split('/')[-1], spirv_val,
       args: ['--target-env', 'vulkan1.3', spv], suite: 'unit')
   endforeach
+else
+  test('spirv-val', sh, args: [files('missing_tool.sh'), 'spirv-val', 'spirv-tools'], protocol: 'tap',
+    suite: 'unit', env: test_env)
 endif
 
 gpu_tests = {
@@ -72,7 +78,6 @@ add_test_setup('sanitize',
   },
   timeout_multiplier: 4)
 
-sh = find_program('sh')
 test('layers', sh, args: [files('check_layers.sh')], protocol: 'tap', suite: 'unit', env: test_env)
 test('headers', sh, args: [files('headers.sh')], protocol: 'tap', suite: 'unit', env: test_env)
 

@@ -1,6 +1,8 @@
 # Mirage's tests. Suites: unit (pure CPU), embree, gpu (lavapipe, validation
-# on), window (Xvfb), cli. `meson test --setup sanitize` in an
-# -Db_sanitize=address,undefined build runs them all under ASan/UBSan.
+# on), window (Xvfb), cli, accuracy (against the Embree reference); the
+# README's Tests section names the same ones (the readme-suites test).
+# `meson test --setup sanitize` in an -Db_sanitize=address,undefined build
+# runs them all under ASan/UBSan.
 lvp_icd = '/usr/share/vulkan/icd.d/lvp_icd.x86_64.json'
 test_env = environment({
   'MIRAGE_VALIDATION': '1',
@@ -78,6 +80,8 @@ add_test_setup('sanitize',
   },
   timeout_multiplier: 4)
 
+test('readme-suites', python3, args: [files('check_suites.py'), meson.project_build_root()], protocol: 'tap',
+  suite: 'unit', env: test_env)
 test('layers', sh, args: [files('check_layers.sh')], protocol: 'tap', suite: 'unit', env: test_env)
 test('headers', sh, args: [files('headers.sh')], protocol: 'tap', suite: 'unit', env: test_env)
 

@@ -3,8 +3,9 @@
 #
 #   ./dev.sh walk [LEVEL] [options]   install what is missing, build, walk LEVEL
 #                                     (no display: the spawn view goes to mirage-spawn.png)
-#   ./dev.sh test                     install, build (plain and ASan/UBSan), run every test
-#                                     in both builds, print "N passed, N failed"
+#   ./dev.sh test [ARGS]              install, build (plain and ASan/UBSan), run every test
+#                                     in both builds (ARGS go to both `meson test` runs), print
+#                                     "N passed, N failed, N skipped"; with CI=true a skip fails
 #   ./dev.sh bench                    build, run the benchmarks, write bench/*.json (and charts)
 #   ./dev.sh charts                   bench/*.json (accuracy.json too) -> bench/*.png
 #   ./dev.sh build                    install and build only
@@ -49,31 +50,94 @@ make_venv() {
     .venv/bin/pip install -q --disable-pip-version-check $VENV_PIP
 }
 
-build() { # dir [meson options]
+# What each tree is configured with; every option named, so that a tree
+# configured otherwise (a build-asan/ without sanitizers) is told apart.
+PLAIN_OPTS="-Dbuildtype=debugoptimized -Db_sanitize=none -Db_lundef=true"
+ASAN_OPTS="-Dbuildtype=debugoptimized -Db_sanitize=address,undefined -Db_lundef=false"
+
+in_ci() { case "${CI:-}" in "" | 0) return 1 ;; *) return 0 ;; esac }
+
+# The options of a configured tree that differ from -Dname=value..., as
+# "name is HAVE, not WANT" joined by "; " (nothing when they all agree).
+options_differ() { # dir -Dname=value...
     dir=$1
     shift
-    if [ ! -f "$dir/build.ninja" ]; then
+    meson introspect --buildoptions "$dir" | python3 -c '
+import json, sys
+have = {o["name"]: o["value"] for o in json.load(sys.stdin)}
+def text(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return ",".join(v) if isinstance(v, list) else str(v)
+out = []
+for a in sys.argv[1:]:
+    name, _, want = a[2:].partition("=")
+    if name not in have or text(have[name]) != want:
+        out.append("%s is %s, not %s" % (name, text(have[name]) if name in have else "unset", want))
+print("; ".join(out))
+' "$@"
+}
+
+build() { # dir -Dname=value...
+    dir=$1
+    shift
+    if [ -f "$dir/build.ninja" ]; then
+        stale=$(options_differ "$dir" "$@") || stale="its options cannot be read"
+        if [ -n "$stale" ]; then
+            log "$dir: configured otherwise ($stale): configuring it again"
+            # meson configure, not setup --reconfigure: meson 1.0's reconfigure
+            # leaves b_* options as they were.
+            meson configure "$dir" "$@" >/dev/null ||
+                { log "$dir: meson configure failed: wiping it"; meson setup --wipe "$dir" "$@" >/dev/null; }
+            stale=$(options_differ "$dir" "$@")
+            if [ -n "$stale" ]; then
+                log "$dir: still configured otherwise after configuring it again ($stale)"
+                exit 1
+            fi
+        fi
+    else
         meson setup "$dir" "$@" >/dev/null
     fi
     ninja -C "$dir" >/dev/null
 }
 
-# Totals of one `meson test` run, from its machine-readable log.
-count_results() { # log file
-    python3 - "$1" <<'PY'
-import json, os, sys
-ok = bad = 0
-if not os.path.exists(sys.argv[1]):
-    print(0, 1)  # no log: the run itself failed
+# Totals of one `meson test` run, from its machine-readable log: "PASSED FAILED
+# SKIPPED", a tab, and the skipped tests named, comma-separated. A test counts
+# as skipped when meson says so or when any of its TAP cases says "# SKIP":
+# it did not run whole, so it did not pass.
+count_results() { # log file, the tree's name in the names
+    python3 - "$1" "$2" <<'PY'
+import json, os, re, sys
+log, tree = sys.argv[1], sys.argv[2]
+passed = failed = 0
+skipped = []
+if not os.path.exists(log):
+    print("0 1 0\t")  # no log: the run itself failed
     sys.exit(0)
-for line in open(sys.argv[1]):
-    r = json.loads(line).get("result")
-    if r in ("OK", "EXPECTEDFAIL", "SKIP"):
-        ok += 1
+for line in open(log):
+    t = json.loads(line)
+    name, r, out = t["name"].split(" / ", 1)[-1], t.get("result"), t.get("stdout") or ""
+    cases = re.findall(r"^ok \d+ - (.*?) # SKIP\b ?(.*)$", out, re.M)
+    whole = re.search(r"^1\.\.0 # SKIP\b ?(.*)$", out, re.M)
+    why = whole.group(1) if whole else "; ".join("%s: %s" % c if c[1] else c[0] for c in cases)
+    if r == "SKIP" or (r in ("OK", "EXPECTEDFAIL") and cases):
+        skipped.append("%s: %s%s" % (tree, name, " (%s)" % why if why else ""))
+    elif r in ("OK", "EXPECTEDFAIL"):
+        passed += 1
     else:
-        bad += 1
-print(ok, bad)
+        failed += 1
+print("%d %d %d\t%s" % (passed, failed, len(skipped), ", ".join(skipped)))
 PY
+}
+
+# Adds one run's totals to passed, failed, skipped and skipped_names.
+add_results() { # log file, the tree's name
+    line=$(count_results "$1" "$2")
+    tab=$(printf '\t')
+    names=${line#*"$tab"}
+    set -- ${line%%"$tab"*}
+    passed=$((passed + $1)) failed=$((failed + $2)) skipped=$((skipped + $3))
+    [ -z "$names" ] || skipped_names="${skipped_names:+$skipped_names, }$names"
 }
 
 # Charts (PNG) from the benchmarks' and the accuracy suite's JSON in bench/, drawn by
@@ -88,35 +152,46 @@ cmd=${1:-walk}
 case "$cmd" in
 walk)
     install_packages
-    build build
+    # shellcheck disable=SC2086
+    build build $PLAIN_OPTS
     exec build/engine/app/mirage walk "$@"
     ;;
 build)
     install_packages
-    build build
-    build build-asan -Db_sanitize=address,undefined -Db_lundef=false
+    # shellcheck disable=SC2086
+    build build $PLAIN_OPTS
+    # shellcheck disable=SC2086
+    build build-asan $ASAN_OPTS
     ;;
 test)
     install_packages
     make_venv
-    build build
-    build build-asan -Db_sanitize=address,undefined -Db_lundef=false
-    status=0
+    # shellcheck disable=SC2086
+    build build $PLAIN_OPTS
+    # shellcheck disable=SC2086
+    build build-asan $ASAN_OPTS
+    status=0 passed=0 failed=0 skipped=0 skipped_names=""
+    # Stale logs must not be counted as this run's.
+    rm -f build/meson-logs/testlog.json build-asan/meson-logs/testlog-sanitize.json
     log "tests (debugoptimized build)"
     meson test -C build --print-errorlogs "$@" || status=1
-    set -- $(count_results build/meson-logs/testlog.json)
-    passed=$1 failed=$2
+    add_results build/meson-logs/testlog.json build
     log "tests (ASan/UBSan build)"
-    meson test -C build-asan --setup sanitize --print-errorlogs || status=1
-    set -- $(count_results build-asan/meson-logs/testlog-sanitize.json)
-    passed=$((passed + $1)) failed=$((failed + $2))
-    echo "$passed passed, $failed failed"
+    meson test -C build-asan --setup sanitize --print-errorlogs "$@" || status=1
+    add_results build-asan/meson-logs/testlog-sanitize.json build-asan
+    [ -z "$skipped_names" ] || log "skipped: $skipped_names"
+    echo "$passed passed, $failed failed, $skipped skipped"
     [ "$failed" -eq 0 ] || status=1
+    if in_ci && [ "$skipped" -gt 0 ]; then
+        log "CI: $skipped skipped test(s), which CI counts as failures: $skipped_names"
+        status=1
+    fi
     exit $status
     ;;
 bench)
     install_packages
-    build build
+    # shellcheck disable=SC2086
+    build build $PLAIN_OPTS
     mkdir -p bench
     export VK_ICD_FILENAMES=${VK_ICD_FILENAMES:-/usr/share/vulkan/icd.d/lvp_icd.x86_64.json}
     build/tools/mirage-bench-frames gallery --json bench/frames.json
@@ -141,7 +216,7 @@ charts)
     charts
     ;;
 *)
-    echo "usage: ./dev.sh walk [LEVEL] | test | bench | charts | build" >&2
+    echo "usage: ./dev.sh walk [LEVEL] | test [MESON TEST ARGS] | bench | charts | build" >&2
     exit 2
     ;;
 esac

@@ -155,6 +155,12 @@ static const float k_poses[][6] = {
     { 2.8f, 1.5f, 0.3f, -2.8f, 1.5f, 0.05f }, // grazing along the wall
 };
 
+/* The tolerance of every planar-mirror construction below (room, facing
+ * mirrors), against 320 x 240 frames: a pixel is off when a channel
+ * differs by more than 16 levels. */
+#define MIRROR_MAX_FRAC_OVER 1e-4 /* 7 pixels; measured 1 at worst */
+#define MIRROR_MAX_MEAN 0.01      /* levels; measured 0.0025 at worst (facing, depth 1 to 3) */
+
 T_TEST(planar_mirror_equals_the_explicitly_reflected_room)
 {
     scn_scene *a = single_mirror_scene(false), *b = single_mirror_scene(true);
@@ -177,11 +183,12 @@ T_TEST(planar_mirror_equals_the_explicitly_reflected_room)
         img_diff d = img_compare(&ia, &ib, 16);
         if (d.mean_abs > worst_mean) worst_mean = d.mean_abs;
         if (d.frac_over > worst_frac) worst_frac = d.frac_over;
-        // Stated tolerance: at most 0.2 % of pixels off by more than 16 levels
-        // (edge pixels whose coverage flips under float rounding of the two
-        // constructions), and a mean difference under half a level.
-        T_ASSERT_LE(d.frac_over, 0.002);
-        T_ASSERT_LE(d.mean_abs, 0.5);
+        // Stated tolerance: at most 0.01 % of the pixels (7 of 76,800) off by
+        // more than 16 levels (edge pixels whose coverage flips under float
+        // rounding of the two constructions), mean under 0.01 levels.
+        // Measured (lavapipe): 1 pixel at worst, worst mean 0.0007.
+        T_ASSERT_LE(d.frac_over, MIRROR_MAX_FRAC_OVER);
+        T_ASSERT_LE(d.mean_abs, MIRROR_MAX_MEAN);
         img_free(&ia);
         img_free(&ib);
     }
@@ -303,10 +310,11 @@ T_TEST(facing_mirrors_equal_the_unfolded_corridor_at_each_depth)
             img_diff d = img_compare(&ia, &ib, 16);
             printf("# facing depth %d pose %zu: mean |diff| %.4f, %.4f %% over 16\n", depth, i, d.mean_abs,
                    d.frac_over * 100);
-            // Deeper copies are smaller on screen, so more of their pixels are
-            // edges: the stated tolerance is 0.3 % of pixels and 0.75 levels.
-            T_ASSERT_LE(d.frac_over, 0.003);
-            T_ASSERT_LE(d.mean_abs, 0.75);
+            // Stated tolerance as the room's: 0.01 % of the pixels over 16
+            // levels, mean 0.01. Measured (lavapipe), depths 1 to 3 alike:
+            // 1 pixel at worst, worst mean 0.0025.
+            T_ASSERT_LE(d.frac_over, MIRROR_MAX_FRAC_OVER);
+            T_ASSERT_LE(d.mean_abs, MIRROR_MAX_MEAN);
             img_free(&ia);
             img_free(&ib);
         }

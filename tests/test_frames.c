@@ -9,7 +9,11 @@
  * code with the renderer. For two parallel facing mirrors the explicit
  * construction is the unfolded corridor: copies of the room tiling space,
  * each seen through the previous one's opening, the last opening closed in
- * black (the depth limit shows a Ks = 1 mirror's own share: nothing).
+ * black (the depth limit shows a Ks = 1 mirror's own share: nothing). For a
+ * free-standing mirror panel, open hall around it and objects behind its
+ * plane, the construction is the hall cut at the panel's plane and
+ * reflected, composited through the panel's silhouette (cast by rays): the
+ * stencil window and the clip plane both have to be right.
  */
 #include <stdio.h>
 
@@ -155,8 +159,8 @@ static const float k_poses[][6] = {
     { 2.8f, 1.5f, 0.3f, -2.8f, 1.5f, 0.05f }, // grazing along the wall
 };
 
-/* The tolerance of every planar-mirror construction below (room, facing
- * mirrors), against 320 x 240 frames: a pixel is off when a channel
+/* The tolerance of every planar-mirror construction below (room, panel,
+ * facing mirrors), against 320 x 240 frames: a pixel is off when a channel
  * differs by more than 16 levels. */
 #define MIRROR_MAX_FRAC_OVER 1e-4 /* 7 pixels; measured 1 at worst */
 #define MIRROR_MAX_MEAN 0.01      /* levels; measured 0.0025 at worst (facing, depth 1 to 3) */
@@ -198,6 +202,274 @@ T_TEST(planar_mirror_equals_the_explicitly_reflected_room)
     gpu_ctx_end(&cb);
     scn_destroy(a);
     scn_destroy(b);
+    gpu_assert_no_validation_messages();
+}
+
+/* ---- a free-standing mirror panel -----------------------------------------------
+ * Local frame (tilted as the room): a hall x in [-4, 4], y in [0, 3.5], z in
+ * [-6, 6], a rectangular mirror panel standing free in the plane z = 0 facing
+ * +z, open hall all around it, objects on both sides of its plane and two
+ * crossing it. The renderer must show, inside the panel's outline, the world
+ * in front of the plane reflected (what lies behind the plane must not appear
+ * in it), and around the panel the world directly.
+ *
+ * The construction, all by this file's code: W, the hall with the panel a
+ * diffuse surface of a key colour; R, the hall clipped to z >= 0 (quads and
+ * boxes cut at the plane by hand) and reflected by z -> -z, both drawn flat
+ * (no portal in either); the panel's silhouette, the pixels whose centre ray
+ * meets the panel first (cast by Embree against W, not rasterised: the eye
+ * may stand closer to the panel than the near plane); the frame is R inside
+ * the silhouette, W outside. */
+#define PANEL_X0 -1.0f
+#define PANEL_X1 1.2f
+#define PANEL_Y0 0.5f
+#define PANEL_Y1 2.6f
+#define HALL_HW 4.0f
+#define HALL_H 3.5f
+#define HALL_L 6.0f
+
+typedef struct hall_mats {
+    room_mats r;
+    uint32_t cyan, purple, orange, bar, beam, end_back[2], key;
+} hall_mats;
+
+static hall_mats hall_materials(bld *b)
+{
+    hall_mats m;
+    m.r = room_materials(b);
+    m.cyan = bld_mat(b, "cyan", SCN_MAT_DIFFUSE, 0.1f, 0.8f, 0.8f, 0);
+    m.purple = bld_mat(b, "purple", SCN_MAT_DIFFUSE, 0.5f, 0.1f, 0.7f, 0);
+    m.orange = bld_mat(b, "orange", SCN_MAT_DIFFUSE, 0.95f, 0.5f, 0.1f, 0);
+    m.bar = bld_mat(b, "bar", SCN_MAT_DIFFUSE, 0.35f, 0.3f, 0.25f, 0);
+    m.beam = bld_mat(b, "beam", SCN_MAT_DIFFUSE, 0.7f, 0.35f, 0.4f, 0);
+    m.end_back[0] = bld_mat(b, "end_back0", SCN_MAT_DIFFUSE, 0.25f, 0.5f, 0.15f, 0);
+    m.end_back[1] = bld_mat(b, "end_back1", SCN_MAT_DIFFUSE, 0.6f, 0.55f, 0.5f, 0);
+    m.key = bld_mat(b, "key", SCN_MAT_DIFFUSE, 1, 0, 1, 0); // unlit: (255, 0, 255), no other surface's
+    return m;
+}
+
+/* A box, kept where z >= zmin (cut there: the cut face closes it). */
+static void hall_box(bld *b, uint32_t mat, uint32_t obj, float zmin, float x0, float y0, float z0, float x1,
+                     float y1, float z1)
+{
+    z0 = fmaxf(z0, zmin);
+    if (z0 < z1) bld_box(b, mat, obj, x0, y0, z0, x1, y1, z1);
+}
+
+/* A rectangle spanning z0..z1 (cut at zmin): horizontal at height y (x0..x1),
+ * or vertical in the plane x = x0 (heights y..y1). */
+static void hall_strip(bld *b, uint32_t mat, uint32_t obj, float zmin, bool vertical, float x0, float x1, float y,
+                       float y1, float z0, float z1)
+{
+    z0 = fmaxf(z0, zmin);
+    if (z0 >= z1) return;
+    if (vertical)
+        bld_quad(b, mat, obj, (float[3]){ x0, y, z0 }, (float[3]){ x0, y1, z0 }, (float[3]){ x0, y1, z1 },
+                 (float[3]){ x0, y, z1 });
+    else
+        bld_quad(b, mat, obj, (float[3]){ x0, y, z0 }, (float[3]){ x1, y, z0 }, (float[3]){ x1, y, z1 },
+                 (float[3]){ x0, y, z1 });
+}
+
+/* The hall and everything in it but the panel, where z >= zmin. Tiles and
+ * stripes run across z = 0, so that the cut goes through polygons. */
+static void hall_contents(bld *b, const hall_mats *m, uint32_t obj, float zmin)
+{
+    const float hw = HALL_HW, h = HALL_H, L = HALL_L;
+    for (int i = 0; i < 8; i++)
+        for (int k = 0; k < 8; k++) {
+            float x0 = -hw + (float)i, z0 = -L + 1.6f * (float)k, z1 = fminf(z0 + 1.6f, L);
+            hall_strip(b, (i + k) % 2 ? m->r.floor_a : m->r.floor_b, obj, zmin, false, x0, x0 + 1, 0, 0, z0, z1);
+        }
+    hall_strip(b, m->r.ceiling, obj, zmin, false, -hw, hw, h, h, -L, L);
+    for (int k = 0; k < 8; k++) {
+        float z0 = -L + 1.7f * (float)k, z1 = fminf(z0 + 1.7f, L);
+        hall_strip(b, k % 2 ? m->r.left : m->r.ring, obj, zmin, true, -hw, -hw, 0, h, z0, z1);
+    }
+    for (int k = 0; k < 3; k++) {
+        float y0 = (float)k * h / 3, y1 = (float)(k + 1) * h / 3;
+        hall_strip(b, m->r.back[k], obj, zmin, true, hw, hw, y0, y1, -L, L);
+    }
+    // The end walls: stripes behind the viewer, two halves beyond the panel.
+    for (int i = 0; i < 8; i++) {
+        float x0 = -hw + (float)i;
+        bld_quad(b, m->r.back[i % 3], obj, (float[3]){ x0, 0, L }, (float[3]){ x0 + 1, 0, L },
+                 (float[3]){ x0 + 1, h, L }, (float[3]){ x0, h, L });
+    }
+    if (-L >= zmin)
+        for (int k = 0; k < 2; k++)
+            bld_quad(b, m->end_back[k], obj, (float[3]){ -hw, h * (float)k / 2, -L },
+                     (float[3]){ hw, h * (float)k / 2, -L }, (float[3]){ hw, h * (float)(k + 1) / 2, -L },
+                     (float[3]){ -hw, h * (float)(k + 1) / 2, -L });
+    // In front of the panel's plane.
+    hall_box(b, m->r.red, obj, zmin, -2.5f, 0, 1.5f, -1.7f, 0.8f, 2.3f);
+    hall_box(b, m->r.green, obj, zmin, 2.6f, 0, 3.5f, 3.0f, 2.8f, 3.9f);
+    hall_box(b, m->r.yellow, obj, zmin, -1.6f, 1.9f, 2.6f, -0.9f, 2.5f, 3.2f);
+    // Behind it: a box right behind the panel (its mirror image would stand
+    // between the eye and the panel), a column and a low box beside it.
+    hall_box(b, m->cyan, obj, zmin, -0.5f, 1.0f, -1.4f, 0.6f, 2.1f, -0.5f);
+    hall_box(b, m->purple, obj, zmin, 1.8f, 0, -3.0f, 2.4f, 3.0f, -2.4f);
+    hall_box(b, m->orange, obj, zmin, -2.2f, 0, -2.6f, -1.4f, 0.9f, -1.8f);
+    // Across it: a bar on the floor beside the panel, a beam above it.
+    hall_box(b, m->bar, obj, zmin, -3.4f, 0, -2.5f, -2.8f, 1.3f, 1.0f);
+    hall_box(b, m->beam, obj, zmin, -1.0f, 2.8f, -1.5f, 1.0f, 3.0f, 0.8f);
+}
+
+typedef enum { PANEL_MIRROR, PANEL_KEY, PANEL_REFLECTED, PANEL_REFLECTED_UNCLIPPED } panel_kind;
+
+/* PANEL_MIRROR: the hall with the mirror panel. PANEL_KEY: the panel in the
+ * key colour. PANEL_REFLECTED: the hall's front half reflected, no panel.
+ * PANEL_REFLECTED_UNCLIPPED: the whole hall reflected (a renderer without the
+ * clip plane), only to show that the poses tell the two apart. */
+static scn_scene *panel_scene(panel_kind kind)
+{
+    scn_scene *s = scn_create();
+    snprintf(s->path, sizeof s->path, "mirror-panel-%d", (int)kind);
+    bld b;
+    bld_init(&b, s);
+    tilt(b.xf);
+    hall_mats m = hall_materials(&b);
+    uint32_t obj = scn_add_object(s, "hall");
+    bool reflected = kind == PANEL_REFLECTED || kind == PANEL_REFLECTED_UNCLIPPED;
+    if (reflected) b.zs = -1; // the reflection, by construction
+    hall_contents(&b, &m, obj, kind == PANEL_REFLECTED ? 0.0f : -INFINITY);
+    if (!reflected) {
+        uint32_t po = scn_add_object(s, "panel");
+        bld_quad(&b, kind == PANEL_MIRROR ? m.r.mirror : m.key, po, (float[3]){ PANEL_X0, PANEL_Y0, 0 },
+                 (float[3]){ PANEL_X1, PANEL_Y0, 0 }, (float[3]){ PANEL_X1, PANEL_Y1, 0 },
+                 (float[3]){ PANEL_X0, PANEL_Y1, 0 });
+    }
+    char err[256];
+    CORE_ASSERT(scn_finalize(s, err, sizeof err) == CORE_OK);
+    return s;
+}
+
+/* The panel's silhouette: pixels whose centre ray first meets object
+ * `panel` of the ray world. Returns its pixel count. */
+static uint32_t panel_silhouette(const ray_world *rw, uint32_t panel, const scn_view *v, uint8_t *mask)
+{
+    uint32_t n = 0;
+    for (uint32_t y = 0; y < FH; y++)
+        for (uint32_t x = 0; x < FW; x++) {
+            float org[3], dir[3], tnear;
+            trc_primary(v, FW, FH, (float)x + 0.5f, (float)y + 0.5f, org, dir, &tnear);
+            ray_hit h;
+            bool in = ray_cast(rw, org, dir, 0, TRC_FAR, &h) && h.object == panel;
+            mask[y * FW + x] = in;
+            n += in;
+        }
+    return n;
+}
+
+/* r inside the mask, w outside. */
+static img panel_composite(const img *w, const img *r, const uint8_t *mask)
+{
+    img out = { w->w, w->h, core_malloc((size_t)w->w * w->h * 4) };
+    for (size_t i = 0; i < (size_t)w->w * w->h; i++) memcpy(&out.px[i * 4], mask[i] ? &r->px[i * 4] : &w->px[i * 4], 4);
+    return out;
+}
+
+/* Pixels where the mask and w's key colour (the rasterised panel) disagree. */
+static uint32_t key_disagreements(const img *w, const uint8_t *mask)
+{
+    uint32_t n = 0;
+    for (size_t i = 0; i < (size_t)w->w * w->h; i++) {
+        const uint8_t *p = &w->px[i * 4];
+        n += (p[0] == 255 && p[1] == 0 && p[2] == 255) != (mask[i] != 0);
+    }
+    return n;
+}
+
+/* Poses in the hall frame, in front of the panel's plane. */
+static const float k_panel_poses[][6] = {
+    { 0, 1.6f, 4.5f, 0, 1.5f, 0 },             // straight on: the box behind would stand before the panel
+    { 1.5f, 1.7f, 3.0f, -0.5f, 1.4f, -1.0f },  // oblique, the column beside the panel
+    { -2.5f, 1.2f, 2.5f, 0.5f, 1.6f, 0 },      // from the left: the bar, directly and reflected
+    { 2.8f, 2.8f, 5.0f, -0.8f, 1.0f, -0.5f },  // high, looking down
+    { 0.3f, 1.4f, 1.2f, 0.1f, 1.5f, 0 },       // close: the panel fills most of the frame
+    { -0.8f, 0.4f, 3.5f, 0.3f, 2.0f, 0 },      // low, looking up at the beam
+    { 3.5f, 1.5f, 0.4f, -2.0f, 1.5f, -0.6f },  // from the side, near the plane
+    { 0.1f, 1.5f, 0.001f, 0.1f, 1.5f, -1 },    // a millimetre before the panel
+    { 3.8f, 1.5f, 0.2f, -3.8f, 1.5f, 0.05f },  // grazing along the plane
+    { 2.0f, 1.6f, 1.5f, -3.0f, 1.2f, -3.0f },  // past the panel's edge into the hall behind it
+};
+
+T_TEST(free_standing_mirror_panel_equals_the_clipped_reflection_seen_through_its_outline)
+{
+    scn_scene *a = panel_scene(PANEL_MIRROR), *w = panel_scene(PANEL_KEY), *r = panel_scene(PANEL_REFLECTED),
+              *u = panel_scene(PANEL_REFLECTED_UNCLIPPED);
+    gpu_ctx ca, cw, cr, cu;
+    gpu_ctx_begin(&ca, a, FW, FH, 1);
+    gpu_ctx_begin(&cw, w, FW, FH, 1);
+    gpu_ctx_begin(&cr, r, FW, FH, 1);
+    gpu_ctx_begin(&cu, u, FW, FH, 1);
+    ray_world *rw = NULL;
+    char err[256];
+    T_ASSERT_EQ(ray_world_create(w, 0, &rw, err, sizeof err), CORE_OK);
+    ray_thread_init();
+    uint32_t panel_obj = 1;
+    T_ASSERT(strcmp(w->objects[panel_obj].name, "panel") == 0);
+    uint8_t *mask = core_malloc((size_t)FW * FH);
+    const rdr_settings flat = { .method = RDR_METHOD_FLAT, .shading = RDR_SHADING_UNLIT, .depth = 0 };
+    double worst_mean = 0, worst_frac = 0;
+    uint32_t clip_shows = 0, around = 0, worst_key = 0;
+    const size_t n = CORE_COUNTOF(k_panel_poses);
+    for (size_t i = 0; i < n; i++) {
+        scn_view v = local_view(k_panel_poses[i], k_panel_poses[i] + 3, 60);
+        img ia = gpu_ctx_render(&ca, &v, k_unlit, NULL), iw = gpu_ctx_render(&cw, &v, flat, NULL),
+            ir = gpu_ctx_render(&cr, &v, flat, NULL), iu = gpu_ctx_render(&cu, &v, flat, NULL);
+        uint32_t key = panel_silhouette(rw, panel_obj, &v, mask);
+        img ib = panel_composite(&iw, &ir, mask), ibu = panel_composite(&iw, &iu, mask);
+        uint32_t kd = key_disagreements(&iw, mask);
+        T_ASSERT(img_distinct_colours(&ia, 8) >= 6u); // not a blank frame
+        char name[64];
+        snprintf(name, sizeof name, "panel_%zu_a", i);
+        img_dump(&ia, name);
+        snprintf(name, sizeof name, "panel_%zu_b", i);
+        img_dump(&ib, name);
+        img_diff d = img_compare(&ia, &ib, 16), du = img_compare(&ia, &ibu, 16);
+        double key_frac = (double)key / (FW * FH);
+        printf("# panel pose %zu: %.1f %% of the frame in the panel (%u pixels off the rasterised key); mean |diff| "
+               "%.4f, %.4f %% over 16; unclipped reflection %.2f %% over 16\n",
+               i, key_frac * 100, kd, d.mean_abs, d.frac_over * 100, du.frac_over * 100);
+        // Nearer than the near plane, the rasterised key is clipped away; the mirror is not.
+        if (k_panel_poses[i][2] >= CORE_NEAR && kd > worst_key) worst_key = kd;
+        if (d.mean_abs > worst_mean) worst_mean = d.mean_abs;
+        if (d.frac_over > worst_frac) worst_frac = d.frac_over;
+        if (du.frac_over > 0.01) clip_shows++;
+        if (key_frac > 0.02 && key_frac < 0.8) around++;
+        // Stated tolerance as the room's: 0.01 % of the pixels over 16 levels,
+        // mean 0.01. Measured (lavapipe): 1 pixel at worst (the silhouette,
+        // a centre ray, and the rasterised window part on 2 pixels at most),
+        // worst mean 0.0014.
+        T_ASSERT_LE(d.frac_over, MIRROR_MAX_FRAC_OVER);
+        T_ASSERT_LE(d.mean_abs, MIRROR_MAX_MEAN);
+        img_free(&ia);
+        img_free(&iw);
+        img_free(&ir);
+        img_free(&iu);
+        img_free(&ib);
+        img_free(&ibu);
+    }
+    printf("# mirror panel: worst mean |diff| %.4f levels, worst %.4f %% pixels over 16; %u of %zu poses see the "
+           "panel with open hall around it, %u where the unclipped reflection is off in over 1 %% of pixels; "
+           "silhouette and rasterised key differ in %u pixels at most\n",
+           worst_mean, worst_frac * 100, around, n, clip_shows, worst_key);
+    // The poses exercise both: the window's outline (open hall around the
+    // panel) and the clip plane (the hall behind it, reflected unclipped,
+    // would be seen in it). Measured 7 of the 10 poses each; half asked.
+    T_ASSERT(around * 2 >= n);
+    T_ASSERT(clip_shows * 2 >= n);
+    gpu_ctx_end(&ca);
+    gpu_ctx_end(&cw);
+    gpu_ctx_end(&cr);
+    gpu_ctx_end(&cu);
+    core_free(mask);
+    ray_world_destroy(rw);
+    scn_destroy(a);
+    scn_destroy(w);
+    scn_destroy(r);
+    scn_destroy(u);
     gpu_assert_no_validation_messages();
 }
 

@@ -218,7 +218,11 @@ static void trace(const vob_ctx *c, const trc_ctx *tc, const vob_shadow *pieces,
             sig = hash_u32(hash_u32(sig, c->tri_portal[cur.tri]), 1);
         } else if (first && r->layer == VOB_LAYER_REFLECTION) {
             trc_glass_reflect(tc, &cur, d, &b);
-            for (int k = 0; k < 3; k++) out->weight[k] *= b.fresnel;
+            // Past the critical angle the main layer carries the whole
+            // reflection (trc_refract's total bounce, weight 1): this layer
+            // adds nothing, or the portal would show it twice.
+            float f = b.total ? 0.0f : b.fresnel;
+            for (int k = 0; k < 3; k++) out->weight[k] *= f;
             sig = hash_u32(hash_u32(sig, c->tri_portal[cur.tri]), 2);
         } else {
             trc_refract(tc, &cur, d, &b);

@@ -17,9 +17,11 @@
  *    outside their stencil window. The poses with the eye exactly on a
  *    portal's vertex are a test of their own.
  * 3. The same poses at 4 x 4 samples per pixel against the Embree reference
- *    at 4 x 4 inside the windows (PSNR, per pose family), with a loose floor:
- *    the truth for a pixel is its integral, and both sides estimate it from
- *    the same samples.
+ *    at 4 x 4 inside the windows (PSNR, per pose family, unlit and, for every
+ *    other pose, lit), the 10th percentile and the median of each family
+ *    floored: the truth for a pixel is its integral, and both sides estimate
+ *    it from the same samples. A family with too few measurable frames fails.
+ *    Funhouse, atrium and cornell-sphere all get GPU frames.
  * 4. Sync mode (mirage render's) draws every window's current virtual object
  *    in the first frame of a pose, and a complete frame repeats exactly.
  */
@@ -798,7 +800,8 @@ typedef struct gpu_rec {
     uint32_t late;             /* vobj frames (unlit, lit) whose first render lacked a current virtual object */
     uint32_t late_requests;    /* requests the renders after the first still made */
     bool unrepeatable;         /* a complete frame rendered again came out different */
-    double psnr;               /* inside the curved/glass windows (eroded); < 0: too few pixels */
+    double psnr[2];            /* unlit, lit, inside the curved/glass windows (eroded); -1: too few
+                                * pixels; -2: not rendered in that shading */
 } gpu_rec;
 
 #define GPU_MAX 128
@@ -917,7 +920,7 @@ typedef struct gpu_pick {
 static const gpu_pick k_gpu_picks[] = {
     { LV_FUNHOUSE, FAM_FOLD, 10, 1 },   { LV_FUNHOUSE, FAM_GRAZING, 10, 1 }, { LV_FUNHOUSE, FAM_CONTACT, 9, 3 },
     { LV_FUNHOUSE, FAM_RANDOM, 12, 1 }, { LV_ATRIUM, FAM_CONTACT, 9, 3 },    { LV_ATRIUM, FAM_TIR, 20, 1 },
-    { LV_ATRIUM, FAM_RANDOM, 12, 1 },
+    { LV_ATRIUM, FAM_RANDOM, 12, 1 },   { LV_CORNELL, FAM_RANDOM, 12, 1 },
 };
 
 static void gpu_level(int lv)
@@ -941,6 +944,8 @@ static void gpu_level(int lv)
     const int depth = L->s->max_depth;
     trc_ctx tc = { .scene = L->s, .rays = L->rw, .pose = &L->pose, .lit = false, .shadows = false,
                    .max_depth = depth };
+    trc_ctx tc_lit = tc;
+    tc_lit.lit = true; // shadows off on both sides: what is measured is the optics
     uint8_t *mask = core_malloc((size_t)GW * GH);
     img ref = { GW, GH, core_malloc((size_t)GW * GH * 4) }, ref_aa = { GW, GH, core_malloc((size_t)GW * GH * 4) };
     for (size_t k = 0; k < CORE_COUNTOF(k_gpu_picks); k++) {
@@ -977,16 +982,24 @@ static void gpu_level(int lv)
             img a_aa = render_current(&ctx_aa, &p->v, vset, &(gpu_rec){ 0 });
             trc_render(&tc, &p->v, &(trc_image_desc){ .width = GW, .height = GH, .aa = GAA, .rgba = ref_aa.px },
                        &(trc_image_stats){ 0 });
-            rec->psnr = window_psnr(&a_aa, &ref_aa, mask);
+            rec->psnr[0] = window_psnr(&a_aa, &ref_aa, mask);
+            rec->psnr[1] = -2;
             img_free(&a_aa);
             if (j % 2) {
-                // Lit: glass adds its reflection layer on top.
+                // Lit: glass adds its reflection layer on top, and every
+                // virtual vertex carries its own shading.
                 vset.shading = fset.shading = RDR_SHADING_LIT;
                 img al = render_current(&ctx, &p->v, vset, rec), fl = gpu_ctx_render(&ctx, &p->v, fset, NULL);
                 rec->outside_diff_lit = outside_differences(&al, &fl, mask);
                 if (rec->outside_diff_lit) dump_pose(&al, &fl, &ref, mask, pi);
                 img_free(&al);
                 img_free(&fl);
+                img al_aa = render_current(&ctx_aa, &p->v, vset, &(gpu_rec){ 0 });
+                trc_render(&tc_lit, &p->v,
+                           &(trc_image_desc){ .width = GW, .height = GH, .aa = GAA, .rgba = ref_aa.px },
+                           &(trc_image_stats){ 0 });
+                rec->psnr[1] = window_psnr(&al_aa, &ref_aa, mask);
+                img_free(&al_aa);
             }
             if (rec->outside_diff) dump_pose(&a, &f, &ref, mask, pi);
             img_free(&a);
@@ -1013,6 +1026,7 @@ static void gpu_sweep(void)
     ray_thread_init();
     gpu_level(LV_FUNHOUSE);
     gpu_level(LV_ATRIUM);
+    gpu_level(LV_CORNELL);
     g_gpu.seconds = (double)(core_time_ns() - t0) * 1e-9;
     g_gpu.done = true;
 }
@@ -1087,35 +1101,81 @@ T_TEST(virtual_objects_change_no_pixel_outside_the_windows_with_the_eye_exactly_
     gpu_assert_no_validation_messages();
 }
 
-/* The floor per family, from measurement (see the summary lines). */
-#define PSNR_MEDIAN_FLOOR 25.0
+/* Each family's window PSNR, unlit and lit (its 10th percentile by nearest
+ * rank), must stay above its floor: 3 dB under what lavapipe measures, in
+ * dB (measured in brackets). Lit frames put the reflection layer of glass
+ * and every vertex's shading to the test: with its total reflection counted
+ * twice, lit TIR measured 17.1 dB. Atrium contact unlit is low for one pose,
+ * the eye 0.1 mm before the convex mirror looking 5 degrees into it: part of
+ * its window shows the background (13.9 dB; the paper's placement draws
+ * nothing there either). */
+static const double k_psnr_p10_floor[][2] = {
+    { 36, 42 }, // funhouse fold      (39.5, 45.7)
+    { 28, 36 }, // funhouse grazing   (31.7, 39.0)
+    { 32, 39 }, // funhouse contact   (35.0, 42.2)
+    { 24, 25 }, // funhouse random    (27.7, 28.4)
+    { 10, 40 }, // atrium contact     (13.9, 43.4)
+    { 33, 29 }, // atrium tir         (36.3, 32.5)
+    { 31, 35 }, // atrium random      (34.1, 38.2)
+    { 37, 34 }, // cornell-sphere random (40.5, 37.8)
+};
+/* And every family's median (lowest measured: funhouse random unlit, 32.7 dB). */
+#define PSNR_MEDIAN_FLOOR 30.0
+_Static_assert(CORE_COUNTOF(k_psnr_p10_floor) == CORE_COUNTOF(k_gpu_picks), "a floor for every pick");
 
 T_TEST(virtual_object_frames_stay_near_the_reference_in_every_pose_family)
 {
     gpu_sweep();
-    bool low = false;
-    for (int lv = 0; lv < LV_COUNT; lv++)
-        for (int f = 0; f < FAM_COUNT; f++) {
+    bool low = false, unmeasured = false;
+    for (size_t k = 0; k < CORE_COUNTOF(k_gpu_picks); k++)
+        for (int sh = 0; sh < 2; sh++) {
+            const gpu_pick *pk = &k_gpu_picks[k];
+            const char *lname = k_level_name[pk->level], *fname = k_family_name[pk->family],
+                       *shading = sh ? "lit" : "unlit";
             double v[GPU_MAX];
-            uint32_t n = 0, poses = 0;
+            uint32_t n = 0, frames = 0, worst = UINT32_MAX;
             for (uint32_t i = 0; i < g_gpu.n; i++) {
-                const pose *p = &g_poses[g_gpu.rec[i].pose];
-                if (p->level != lv || p->family != f) continue;
-                poses++;
-                if (g_gpu.rec[i].psnr >= 0) v[n++] = g_gpu.rec[i].psnr;
+                const gpu_rec *r = &g_gpu.rec[i];
+                const pose *p = &g_poses[r->pose];
+                if (p->level != pk->level || p->family != pk->family || r->psnr[sh] == -2) continue;
+                // The eye exactly on a portal: the reference's samples meet the
+                // sheet through the eye or pass it at random (its window is
+                // noise), so those frames are held to the outside test alone.
+                if (on_surface(r)) continue;
+                frames++;
+                if (r->psnr[sh] < 0) continue;
+                v[n++] = r->psnr[sh];
+                if (worst == UINT32_MAX || r->psnr[sh] < g_gpu.rec[worst].psnr[sh]) worst = i;
             }
-            if (!poses) continue;
-            if (!n) {
-                printf("# psnr %s %s: %u poses, none with enough window pixels\n", k_level_name[lv],
-                       k_family_name[f], poses);
+            // A family whose frames see too few window pixels measures
+            // nothing: that fails, it does not pass by default. Half its
+            // frames must count (measured: all of them, but for atrium
+            // contact 4 of 6 unlit and 2 of 3 lit).
+            if (n * 2 < frames || n == 0) {
+                printf("# FAIL psnr %s %s %s: %u of %u frames with enough window pixels\n", lname, fname, shading,
+                       n, frames);
+                unmeasured = true;
                 continue;
             }
             qsort(v, n, sizeof *v, cmp_double);
-            double median = n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-            printf("# psnr %s %s: %u of %u poses, min %.1f dB, median %.1f dB, max %.1f dB\n", k_level_name[lv],
-                   k_family_name[f], n, poses, v[0], median, v[n - 1]);
-            if (median < PSNR_MEDIAN_FLOOR) low = true;
+            // Nearest rank: with 5 to 20 frames a family's 10th percentile is
+            // its lowest or second-lowest frame.
+            double p10 = v[(n * 10 + 99) / 100 - 1], median = n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+            const pose *wp = &g_poses[g_gpu.rec[worst].pose];
+            printf("# psnr %s %s %s: %u of %u frames, min %.1f dB, 10th percentile %.1f dB (floor %.1f), "
+                   "median %.1f dB, max %.1f dB; lowest pose %u (%s): --eye %.5f,%.5f,%.5f --at %.5f,%.5f,%.5f "
+                   "--up %.0f,%.0f,%.0f --fov %.2f\n",
+                   lname, fname, shading, n, frames, v[0], p10, k_psnr_p10_floor[k][sh], median, v[n - 1],
+                   g_gpu.rec[worst].pose, wp->what, (double)wp->v.eye[0], (double)wp->v.eye[1],
+                   (double)wp->v.eye[2], (double)wp->v.at[0], (double)wp->v.at[1], (double)wp->v.at[2],
+                   (double)wp->v.up[0], (double)wp->v.up[1], (double)wp->v.up[2], (double)wp->v.fov_deg);
+            if (p10 < k_psnr_p10_floor[k][sh] || median < PSNR_MEDIAN_FLOOR) {
+                printf("# FAIL psnr %s %s %s: 10th percentile %.1f dB (floor %.1f), median %.1f dB (floor %.1f)\n",
+                       lname, fname, shading, p10, k_psnr_p10_floor[k][sh], median, PSNR_MEDIAN_FLOOR);
+                low = true;
+            }
         }
+    T_ASSERT(!unmeasured);
     T_ASSERT(!low);
     gpu_assert_no_validation_messages();
 }

@@ -71,6 +71,14 @@ test('window', python3, args: [files('test_window.py')], protocol: 'tap', suite:
 # PNG/--stats output, frames, movers, walk without a display.
 test('cli', python3, args: [files('test_cli.py')], protocol: 'tap', suite: 'cli', env: test_env, timeout: 300)
 
+# LeakSanitizer still reports a leak of Mirage's on a path through the
+# validation layer (MIRAGE_TEST_PLANT_LEAK, in sanitizer builds only), and
+# tests/lsan.supp does not hide it. Only an AddressSanitizer build has the test.
+if get_option('b_sanitize').contains('address')
+  test('lsan', python3, args: [files('test_lsan.py')], protocol: 'tap', suite: 'gpu',
+    env: test_env, timeout: 300)
+endif
+
 # meson test --setup sanitize (in a -Db_sanitize=address,undefined build).
 add_test_setup('sanitize',
   env: {

@@ -35,13 +35,43 @@ void gpu__check_fail(const char *file, int line, const char *call, VkResult r)
     core_panic("%s:%d: %s -> %s", file, line, call, gpu_result_name(r));
 }
 
+/* ---- test only: planted leaks ---------------------------------------------------------
+ * MIRAGE_TEST_PLANT_LEAK is for tests/test_lsan.py, never for users, and
+ * exists only in sanitizer builds. It plants a leak of Mirage's own on a
+ * path through the validation layer, to show that LeakSanitizer, with
+ * tests/lsan.supp, reports it:
+ *   callback  the messenger also takes INFO messages, and debug_cb copies
+ *             the first message of the layer's own (its INFO status message
+ *             in vkCreateInstance; the layer is debug_cb's caller) to the
+ *             heap and drops the copy;
+ *   buffer    gpu_device_create makes a VkBuffer that is never destroyed
+ *             (the layer reports it at vkDestroyDevice, too). */
+enum { PLANT_NONE, PLANT_CALLBACK, PLANT_BUFFER };
+
+static int plant_leak(void)
+{
+#if MIRAGE_SANITIZE
+    const char *e = getenv("MIRAGE_TEST_PLANT_LEAK");
+    if (e && !strcmp(e, "callback")) return PLANT_CALLBACK;
+    if (e && !strcmp(e, "buffer")) return PLANT_BUFFER;
+#endif
+    return PLANT_NONE;
+}
+
+static atomic_int g_plant;
+static void *volatile g_planted; // the one pointer to the planted block, cleared at once
+
 static VKAPI_ATTR VkBool32 VKAPI_CALL debug_cb(VkDebugUtilsMessageSeverityFlagBitsEXT sev,
                                                VkDebugUtilsMessageTypeFlagsEXT type,
                                                const VkDebugUtilsMessengerCallbackDataEXT *data,
                                                void *user)
 {
-    (void)type;
     (void)user;
+    if (atomic_load(&g_plant) == PLANT_CALLBACK && (type & VK_DEBUG_UTILS_MESSAGE_TYPE_VALIDATION_BIT_EXT)) {
+        atomic_store(&g_plant, PLANT_NONE);
+        g_planted = core_strdup(data->pMessage ? data->pMessage : "");
+        g_planted = NULL;
+    }
     if (sev & (VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT |
                VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT)) {
         atomic_fetch_add(&g_validation_count, 1);
@@ -121,10 +151,16 @@ int gpu_device_create(const gpu_desc *desc, gpu_device **out)
         exts[ext_count++] = desc->instance_extensions[i];
     if (layer_count) exts[ext_count++] = VK_EXT_DEBUG_UTILS_EXTENSION_NAME;
 
+    int plant = plant_leak();
+    if (plant != PLANT_NONE)
+        core_log(CORE_LOG_WARN, "gpu", "MIRAGE_TEST_PLANT_LEAK=%s: a leak is planted on purpose",
+                 plant == PLANT_CALLBACK ? "callback" : "buffer");
+    atomic_store(&g_plant, plant);
     VkDebugUtilsMessengerCreateInfoEXT dbg = {
         .sType = VK_STRUCTURE_TYPE_DEBUG_UTILS_MESSENGER_CREATE_INFO_EXT,
         .messageSeverity = VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT |
-                           VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT,
+                           VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT |
+                           (plant == PLANT_CALLBACK ? VK_DEBUG_UTILS_MESSAGE_SEVERITY_INFO_BIT_EXT : 0),
         .messageType = VK_DEBUG_UTILS_MESSAGE_TYPE_GENERAL_BIT_EXT |
                        VK_DEBUG_UTILS_MESSAGE_TYPE_VALIDATION_BIT_EXT |
                        VK_DEBUG_UTILS_MESSAGE_TYPE_PERFORMANCE_BIT_EXT,
@@ -270,6 +306,14 @@ int gpu_device_create(const gpu_desc *desc, gpu_device **out)
                                       .queueFamilyIndex = dev->queue_family,
                                   },
                                   NULL, &dev->oneshot_pool));
+    if (plant == PLANT_BUFFER) {
+        VkBuffer lost;
+        GPU_CHECK(vkCreateBuffer(dev->device,
+                                 &(VkBufferCreateInfo){ .sType = VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO,
+                                                        .size = 256,
+                                                        .usage = VK_BUFFER_USAGE_TRANSFER_DST_BIT },
+                                 NULL, &lost));
+    }
     core_log(CORE_LOG_DEBUG, "gpu", "device %s%s", dev->name,
              dev->validation ? ", validation on" : "");
     *out = dev;

@@ -659,22 +659,31 @@ static void walk_overlay(const walk *w, char lines[OVERLAY_LINES][160], rdr_over
     for (int i = 0; i < OVERLAY_LINES; i++) ov->lines[i] = lines[i];
 }
 
-/* Draws and presents one frame and keeps its counts. Returns false on failure. */
+/* Draws and presents one frame and keeps its counts; a window with no area
+ * (or an out-of-date swapchain) draws nothing this frame. Returns false on
+ * failure. */
 static bool walk_frame(walk *w)
 {
     char lines[OVERLAY_LINES][160];
     rdr_overlay ov = { .count = 0 };
-    if (w->overlay_on) walk_overlay(w, lines, &ov);
+    int err = rdr_window_prepare(w->rw); // a pending resize first: the screenshot takes its size
+    if (!err && w->overlay_on) walk_overlay(w, lines, &ov);
     uint32_t ww, wh;
     rdr_window_size(w->rw, &ww, &wh);
-    if (w->want_shot) w->shot = core_realloc(w->shot, (size_t)ww * wh * 4);
+    if (w->want_shot && !err) w->shot = core_realloc(w->shot, (size_t)ww * wh * 4);
     rdr_stats *st = &w->st;
     if (w->blocker) {
         core_lock(&w->blocker->mtx);
         mtx_unlock(&w->blocker->mtx);
     }
-    if (rdr_window_frame(w->rw, w->world, &w->view, &w->pose, &w->o.set, &ov, w->want_shot ? w->shot : NULL, st))
-        return false;
+    if (!err) err = rdr_window_frame(w->rw, w->world, &w->view, &w->pose, &w->o.set, &ov,
+                                     w->want_shot ? w->shot : NULL, st);
+    if (err == CORE_EAGAIN) { // nothing drawn: the screenshot waits for a frame that is
+        w->frame++;
+        if (w->o.frames && w->frame >= w->o.frames) w->running = false;
+        return true;
+    }
+    if (err) return false;
     w->hidden_skips += st->vobj_hidden;
     w->lost += st->lost;
     w->upload_max = CORE_MAX(w->upload_max, st->upload_bytes);

@@ -179,11 +179,20 @@ typedef struct gpu_swapchain {
     bool vsync;
 } gpu_swapchain;
 
-/* Takes ownership of surface. Prefers B8G8R8A8_SRGB/R8G8B8A8_SRGB, FIFO when vsync. */
+/* Takes ownership of surface. Prefers B8G8R8A8_SRGB/R8G8B8A8_SRGB, FIFO when vsync.
+ * A window with no area makes no swapchain: asked for 0 in either dimension,
+ * or given a 0 extent by the surface (a minimised window), create and resize
+ * return CORE_OK with sc->swapchain null and sc->extent 0 x 0, and callers
+ * skip their frames until a resize finds an extent. */
 int gpu_swapchain_create(gpu_device *dev, VkSurfaceKHR surface, uint32_t width, uint32_t height,
                          bool vsync, gpu_swapchain *out);
-/* Rebuilds for a new size (after waiting for the device: resize only). */
+/* Rebuilds for a new size (after waiting for the device when it had a
+ * swapchain: resize only). */
 int gpu_swapchain_resize(gpu_device *dev, gpu_swapchain *sc, uint32_t width, uint32_t height);
+/* The extent a swapchain for a window of width x height takes: the surface's
+ * current extent, or the size asked for clamped to the surface's limits where
+ * the surface leaves it to the swapchain. False (and 0 x 0) when either is 0. */
+bool gpu_swapchain_extent(const VkSurfaceCapabilitiesKHR *caps, uint32_t width, uint32_t height, VkExtent2D *out);
 void gpu_swapchain_destroy(gpu_device *dev, gpu_swapchain *sc);
 
 #endif

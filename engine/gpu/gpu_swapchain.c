@@ -15,16 +15,38 @@ static void destroy_views(gpu_device *dev, gpu_swapchain *sc)
     }
 }
 
+bool gpu_swapchain_extent(const VkSurfaceCapabilitiesKHR *caps, uint32_t width, uint32_t height, VkExtent2D *out)
+{
+    VkExtent2D ext = caps->currentExtent;
+    if (ext.width == UINT32_MAX) { // the surface takes the swapchain's size
+        ext.width = CORE_CLAMP(width, caps->minImageExtent.width, caps->maxImageExtent.width);
+        ext.height = CORE_CLAMP(height, caps->minImageExtent.height, caps->maxImageExtent.height);
+    }
+    if (!width || !height || !ext.width || !ext.height) ext = (VkExtent2D){ 0, 0 };
+    *out = ext;
+    return ext.width != 0;
+}
+
+/* No swapchain: the window has no area. sc->swapchain stays null until a
+ * build with an extent. */
+static void drop(gpu_device *dev, gpu_swapchain *sc)
+{
+    destroy_views(dev, sc);
+    if (sc->swapchain) vkDestroySwapchainKHR(dev->device, sc->swapchain, NULL);
+    sc->swapchain = VK_NULL_HANDLE;
+    sc->image_count = 0;
+    sc->extent = (VkExtent2D){ 0, 0 };
+}
+
 static int build(gpu_device *dev, gpu_swapchain *sc, uint32_t width, uint32_t height)
 {
     VkSurfaceCapabilitiesKHR caps;
     GPU_CHECK(vkGetPhysicalDeviceSurfaceCapabilitiesKHR(dev->physical, sc->surface, &caps));
-    VkExtent2D ext = caps.currentExtent;
-    if (ext.width == UINT32_MAX) {
-        ext.width = CORE_CLAMP(width, caps.minImageExtent.width, caps.maxImageExtent.width);
-        ext.height = CORE_CLAMP(height, caps.minImageExtent.height, caps.maxImageExtent.height);
+    VkExtent2D ext;
+    if (!gpu_swapchain_extent(&caps, width, height, &ext)) { // minimised, or asked for 0 x 0
+        drop(dev, sc);
+        return CORE_OK;
     }
-    if (ext.width == 0 || ext.height == 0) return CORE_EAGAIN; // minimised
     uint32_t nfmt = 0;
     vkGetPhysicalDeviceSurfaceFormatsKHR(dev->physical, sc->surface, &nfmt, NULL);
     VkSurfaceFormatKHR fmts[64];
@@ -112,7 +134,9 @@ int gpu_swapchain_create(gpu_device *dev, VkSurfaceKHR surface, uint32_t width, 
 
 int gpu_swapchain_resize(gpu_device *dev, gpu_swapchain *sc, uint32_t width, uint32_t height)
 {
-    gpu_device_wait_idle(dev); // resize only, never in the steady loop (and counted)
+    // Resize only, never in the steady loop (and counted). Without a
+    // swapchain there is nothing in flight to wait for.
+    if (sc->swapchain) gpu_device_wait_idle(dev);
     destroy_views(dev, sc);
     return build(dev, sc, width, height);
 }

@@ -166,8 +166,17 @@ typedef bool (*rdr_surface_fn)(void *instance, void *user, uint64_t *surface);
 int rdr_window_create(rdr_system *sys, rdr_surface_fn make_surface, void *user, uint32_t width,
                       uint32_t height, bool vsync, rdr_window **out);
 void rdr_window_destroy(rdr_window *win);
+/* Asks for a new size, applied by the next rdr_window_prepare. 0 in either
+ * dimension is a window with no area (minimised): frames are skipped. */
 void rdr_window_resize(rdr_window *win, uint32_t width, uint32_t height);
+/* The swapchain's size: what the next frame draws at once prepared
+ * (0 x 0 while the window has no area). */
 void rdr_window_size(const rdr_window *win, uint32_t *width, uint32_t *height);
+/* Applies a pending resize (draining the device when there was a swapchain:
+ * a counted wait). Returns CORE_OK when a frame can be drawn at
+ * rdr_window_size, CORE_EAGAIN when the window has no area (a minimised
+ * window, or one asked for 0 x 0: no swapchain exists until it has one). */
+int rdr_window_prepare(rdr_window *win);
 
 typedef struct rdr_overlay {
     const char *lines[16];
@@ -176,11 +185,13 @@ typedef struct rdr_overlay {
 
 /* Renders and presents one frame. Waits only on the fence of the frame
  * GPU_FRAMES back, and on acquire and present. When screenshot is non-NULL
- * (width*height*4, see rdr_window_size), the presented image is also read
- * back into it (that one frame waits for its own fence); a resize drains
- * the device. Those two waits, and any other, count on the calling thread
- * (core_waits). stats receives the counts of this frame (portal_pixels: of
- * the frame GPU_FRAMES back). */
+ * (width*height*4 of rdr_window_size after rdr_window_prepare), the
+ * presented image is also read back into it (that one frame waits for its
+ * own fence); a resize drains the device. Those two waits, and any other,
+ * count on the calling thread (core_waits). stats receives the counts of this
+ * frame (portal_pixels: of the frame GPU_FRAMES back). Returns CORE_EAGAIN
+ * when nothing was drawn: the window has no area, or its swapchain was out of
+ * date (rebuilt by the next frame); the screenshot was not taken then. */
 int rdr_window_frame(rdr_window *win, rdr_world *w, const scn_view *view, const scn_pose *pose,
                      const rdr_settings *settings, const rdr_overlay *overlay,
                      uint8_t *screenshot, rdr_stats *stats);

@@ -249,6 +249,7 @@ struct rdr_window {
 static int window_depth(rdr_window *win)
 {
     gpu_image_destroy(win->sys->dev, &win->depth);
+    if (!win->sc.swapchain) return CORE_OK; // no area: nothing to draw into
     return depth_image(win->sys->dev, win->sc.extent.width, win->sc.extent.height, &win->depth);
 }
 
@@ -273,6 +274,7 @@ int rdr_window_create(rdr_system *sys, rdr_surface_fn make_surface, void *user, 
     }
     win->want_w = width;
     win->want_h = height;
+    win->need_resize = !win->sc.swapchain; // no area yet: look again each frame
     *out = win;
     return CORE_OK;
 }
@@ -304,12 +306,17 @@ void rdr_window_size(const rdr_window *win, uint32_t *width, uint32_t *height)
     *height = win->sc.extent.height;
 }
 
-static int window_rebuild(rdr_window *win)
+int rdr_window_prepare(rdr_window *win)
 {
-    int err = gpu_swapchain_resize(win->sys->dev, &win->sc, win->want_w, win->want_h);
-    if (!err) err = window_depth(win);
-    win->need_resize = false;
-    return err;
+    if (win->need_resize) {
+        int err = gpu_swapchain_resize(win->sys->dev, &win->sc, win->want_w, win->want_h);
+        if (!err) err = window_depth(win);
+        if (err) return err;
+        // Without a swapchain (no area) the next frame looks again: that
+        // costs a query of the surface and no wait.
+        win->need_resize = !win->sc.swapchain;
+    }
+    return win->sc.swapchain ? CORE_OK : CORE_EAGAIN;
 }
 
 int rdr_window_frame(rdr_window *win, rdr_world *w, const scn_view *view, const scn_pose *pose,
@@ -317,11 +324,11 @@ int rdr_window_frame(rdr_window *win, rdr_world *w, const scn_view *view, const 
                      uint8_t *screenshot, rdr_stats *stats)
 {
     gpu_device *dev = win->sys->dev;
-    if (win->need_resize) {
-        int err = window_rebuild(win);
-        if (err == CORE_EAGAIN) return CORE_OK; // minimised: nothing to draw
-        if (err) return err;
-    }
+    // The screenshot's buffer was sized for the swapchain as it is: a caller
+    // that takes one has prepared the window first.
+    CORE_ASSERT(!screenshot || !win->need_resize);
+    int perr = rdr_window_prepare(win);
+    if (perr) return perr; // CORE_EAGAIN: no area, nothing drawn
     gpu_frame *fr = gpu_frames_begin(dev, &win->frames);
     rdr_slot *slot = &win->slots[win->frames.index];
     rdr_stats prev = { 0 };
@@ -336,7 +343,7 @@ int rdr_window_frame(rdr_window *win, rdr_world *w, const scn_view *view, const 
         // Nothing was recorded that uses the image: end the empty buffer and retry next frame.
         GPU_CHECK(vkEndCommandBuffer(fr->cmd));
         win->need_resize = true;
-        return CORE_OK;
+        return CORE_EAGAIN;
     }
     if (r != VK_SUCCESS && r != VK_SUBOPTIMAL_KHR) gpu__check_fail(__FILE__, __LINE__, "vkAcquireNextImageKHR", r);
 

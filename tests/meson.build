@@ -63,6 +63,21 @@ foreach name, src : gpu_tests
   test(name, exe, protocol: 'tap', suite: 'gpu', env: test_env, timeout: 600)
 endforeach
 
+# The swapchain asked for a window with no area: the gpu module's own test,
+# on a real X window (lavapipe has no VK_EXT_headless_surface), under Xvfb.
+xcb_dep = dependency('xcb', required: false)
+xvfb_run = find_program('xvfb-run', required: false)
+if xcb_dep.found()
+  test_gpu_swapchain = executable('test_gpu_swapchain', 'test_gpu_swapchain.c',
+    dependencies: [gpu_dep, render_dep, level_dep, xcb_dep])
+  if xvfb_run.found()
+    test('gpu_swapchain', xvfb_run, args: ['-a', test_gpu_swapchain], protocol: 'tap', suite: 'gpu',
+      env: test_env, timeout: 120)
+  else
+    test('gpu_swapchain', test_gpu_swapchain, protocol: 'tap', suite: 'gpu', env: test_env, timeout: 120)
+  endif
+endif
+
 python3 = find_program('python3')
 test('window', python3, args: [files('test_window.py')], protocol: 'tap', suite: 'window',
   env: test_env, timeout: 900, is_parallel: false)

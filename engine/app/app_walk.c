@@ -4,13 +4,19 @@
  * the frame's time -> rdr_window_frame (which waits only on the fence of the
  * frame GPU_FRAMES back). A scripted mode (--frames N, --script FILE) feeds
  * the same event path with SDL events from a file and a fixed 1/60 s step,
- * so tests walk the real window under Xvfb.
+ * so tests walk the real window under Xvfb. Each pass of the loop is a step;
+ * it draws a frame unless the window is minimised (the walk pauses: nothing
+ * moves, nothing is drawn, until it is restored) or has no area (no
+ * swapchain: rdr_window_prepare says CORE_EAGAIN). --stats counts the steps,
+ * the frames drawn and the steps skipped either way.
  *
  * Frames that wait: every place where the render thread could block in a
  * frame, other than its frame slot's fence, acquire and present, counts the
  * wait on the thread (core_waits: core_lock, gpu_fence_wait,
- * gpu_device_wait_idle). A frame whose count grew from its events to its
- * present is one of `frames_waited` (--stats, F1). MIRAGE_TEST_BLOCK_RENDER=1
+ * gpu_device_wait_idle). A step whose count grew from its events to its
+ * present is one of `frames_waited` (--stats, F1): a rebuild of the
+ * swapchain drains the device, so each step that resized counts once, even
+ * one whose resize left no area to draw in. MIRAGE_TEST_BLOCK_RENDER=1
  * (tests only) makes frames wait on purpose, to show that they are counted.
  */
 #include <errno.h>
@@ -59,15 +65,18 @@ static const char k_walk_help[] =
     "                       1 is cheaper on a CPU rasteriser such as lavapipe)\n"
     "  --fov DEG            vertical field of view (default 70)\n"
     "  --camera NAME        start at a level camera instead of the spawn\n"
-    "  --frames N           scripted run: N frames at a fixed 1/60 s step, then exit\n"
+    "  --frames N           scripted run: N steps of 1/60 s (a frame each unless the window\n"
+    "                       is minimised or has no area), then exit\n"
     "  --script FILE        input for the scripted run (default: a short built-in walk)\n"
     "  --screenshot-dir DIR where F12 writes PNGs (default: the current directory)\n"
     "  --stats FILE.json    frame-time statistics at exit\n"
     "  --validation         enable the Vulkan validation layer (also MIRAGE_VALIDATION=1)\n"
     "  -h, --help           this text\n"
     "\n"
-    "Script lines: FRAME key NAME down|up, FRAME tap NAME, FRAME mouse DX DY, FRAME quit\n"
-    "(NAME as SDL names keys: W, Left Shift, F1, F12, Escape).\n";
+    "Script lines: FRAME key NAME down|up, FRAME tap NAME, FRAME mouse DX DY, FRAME quit,\n"
+    "FRAME resize W H (the window's size), FRAME minimize, FRAME restore (the window events\n"
+    "a minimise and a restore send; frames pause in between). NAME as SDL names keys:\n"
+    "W, Left Shift, F1, F12, Escape. FRAME counts steps from 0.\n";
 
 /* The built-in walk: forward, a look around, the overlay, a screenshot. */
 static const char k_default_script[] =
@@ -96,9 +105,9 @@ typedef struct walk_opts {
 
 typedef struct script_event {
     long frame;
-    enum { EV_KEY_DOWN, EV_KEY_UP, EV_TAP, EV_MOUSE, EV_QUIT } kind;
+    enum { EV_KEY_DOWN, EV_KEY_UP, EV_TAP, EV_MOUSE, EV_QUIT, EV_RESIZE, EV_MINIMIZE, EV_RESTORE } kind;
     SDL_Scancode key;
-    int dx, dy;
+    int dx, dy; /* mouse motion; EV_RESIZE: the size */
 } script_event;
 
 typedef struct script {
@@ -237,10 +246,22 @@ static bool script_parse(script *sc, const char *text, const char *name)
                 fprintf(stderr, "%s:%d: mouse DX DY\n", name, line);
                 return false;
             }
+        } else if (!strcmp(verb, "resize")) {
+            ev.kind = EV_RESIZE;
+            if (sscanf(rest, "%d %d", &ev.dx, &ev.dy) != 2 || ev.dx < 1 || ev.dy < 1 || ev.dx > 16384 ||
+                ev.dy > 16384) {
+                fprintf(stderr, "%s:%d: resize W H (1..16384)\n", name, line);
+                return false;
+            }
+        } else if (!strcmp(verb, "minimize")) {
+            ev.kind = EV_MINIMIZE;
+        } else if (!strcmp(verb, "restore")) {
+            ev.kind = EV_RESTORE;
         } else if (!strcmp(verb, "quit")) {
             ev.kind = EV_QUIT;
         } else {
-            fprintf(stderr, "%s:%d: unknown verb \"%s\" (key, tap, mouse, quit)\n", name, line, verb);
+            fprintf(stderr, "%s:%d: unknown verb \"%s\" (key, tap, mouse, resize, minimize, restore, quit)\n",
+                    name, line, verb);
             return false;
         }
         sc->ev = core_grow(sc->ev, sizeof *sc->ev, sc->count + 1, &sc->cap);
@@ -259,8 +280,22 @@ static void push_key(SDL_Scancode sc, bool down)
     SDL_PushEvent(&e);
 }
 
-/* Feeds this frame's scripted input through SDL's own queue. */
-static void script_feed(script *sc, long frame, SDL_Scancode *tap_release)
+/* A window event as SDL sends it to the window's owner. */
+static void push_window_event(SDL_Window *win, SDL_WindowEventID id)
+{
+    SDL_Event e = { 0 };
+    e.type = SDL_WINDOWEVENT;
+    e.window.event = (Uint8)id;
+    e.window.windowID = SDL_GetWindowID(win);
+    SDL_PushEvent(&e);
+}
+
+/* Feeds this step's scripted input through SDL's own queue. A resize asks
+ * the window system for the size (its SIZE_CHANGED event comes back through
+ * the queue); a minimise and a restore are the events SDL would send, pushed
+ * as they are, since a display without a window manager (Xvfb) minimises
+ * nothing. */
+static void script_feed(script *sc, long frame, SDL_Scancode *tap_release, SDL_Window *win)
 {
     if (*tap_release != SDL_SCANCODE_UNKNOWN) {
         push_key(*tap_release, false);
@@ -286,6 +321,9 @@ static void script_feed(script *sc, long frame, SDL_Scancode *tap_release)
             e.type = SDL_QUIT;
             SDL_PushEvent(&e);
             break;
+        case EV_RESIZE: SDL_SetWindowSize(win, ev->dx, ev->dy); break;
+        case EV_MINIMIZE: push_window_event(win, SDL_WINDOWEVENT_MINIMIZED); break;
+        case EV_RESTORE: push_window_event(win, SDL_WINDOWEVENT_RESTORED); break;
         }
     }
 }
@@ -425,10 +463,15 @@ typedef struct walk {
     app_player player;
     /* input */
     bool captured, overlay_on, running, want_shot;
+    bool minimized;           /* paused: no step, no frame, until restored */
     bool held[SDL_NUM_SCANCODES];
     SDL_Scancode tap_release;
-    /* time */
-    long frame;
+    /* time: each pass of the loop is a step (the script's clock, --frames);
+     * a step draws a frame unless the window is minimised or has no area */
+    long step, frame;
+    long frames_minimized, frames_no_area, last_frame_step;
+    bool timed;               /* the last step drew: the next one records its frame time */
+    long frame_ms_count;
     double t_game, dt, fps_smooth;
     uint64_t t_prev, t_begin;
     /* what the frames did */
@@ -561,13 +604,16 @@ static void walk_key(walk *w, SDL_Scancode key)
 static void walk_events(walk *w)
 {
     const float mouse_deg = 0.15f;
-    if (w->o.frames) script_feed(&w->sc, w->frame, &w->tap_release);
+    if (w->o.frames) script_feed(&w->sc, w->step, &w->tap_release, w->win);
     SDL_Event e;
     while (SDL_PollEvent(&e)) {
         switch (e.type) {
         case SDL_QUIT: w->running = false; break;
         case SDL_WINDOWEVENT:
             if (e.window.event == SDL_WINDOWEVENT_FOCUS_LOST) memset(w->held, 0, sizeof w->held);
+            if (e.window.event == SDL_WINDOWEVENT_MINIMIZED) w->minimized = true;
+            if (e.window.event == SDL_WINDOWEVENT_RESTORED || e.window.event == SDL_WINDOWEVENT_MAXIMIZED)
+                w->minimized = false;
             if (e.window.event == SDL_WINDOWEVENT_SIZE_CHANGED) {
                 int dw, dh;
                 SDL_Vulkan_GetDrawableSize(w->win, &dw, &dh);
@@ -598,9 +644,9 @@ static bool walk_step(walk *w)
     double real_ms = (double)(now - w->t_prev) * 1e-6;
     w->dt = w->o.frames ? 1.0 / 60.0 : real_ms * 1e-3;
     w->t_prev = now;
-    if (w->frame > 0) {
-        w->frame_ms = core_grow(w->frame_ms, sizeof *w->frame_ms, (size_t)w->frame, &w->frame_cap);
-        w->frame_ms[w->frame - 1] = real_ms;
+    if (w->timed) {
+        w->frame_ms = core_grow(w->frame_ms, sizeof *w->frame_ms, (size_t)w->frame_ms_count + 1, &w->frame_cap);
+        w->frame_ms[w->frame_ms_count++] = real_ms;
         double fps = 1000.0 / fmax(real_ms, 1e-3);
         w->fps_smooth = w->fps_smooth ? w->fps_smooth * 0.9 + 0.1 * fps : fps;
     }
@@ -660,27 +706,31 @@ static void walk_overlay(const walk *w, char lines[OVERLAY_LINES][160], rdr_over
 }
 
 /* Draws and presents one frame and keeps its counts; a window with no area
- * (or an out-of-date swapchain) draws nothing this frame. Returns false on
+ * (or an out-of-date swapchain) draws nothing this step. Returns false on
  * failure. */
 static bool walk_frame(walk *w)
 {
     char lines[OVERLAY_LINES][160];
     rdr_overlay ov = { .count = 0 };
+    w->timed = false;
     int err = rdr_window_prepare(w->rw); // a pending resize first: the screenshot takes its size
-    if (!err && w->overlay_on) walk_overlay(w, lines, &ov);
+    if (err == CORE_EAGAIN) {
+        w->frames_no_area++;
+        return true;
+    }
+    if (err) return false;
+    if (w->overlay_on) walk_overlay(w, lines, &ov);
     uint32_t ww, wh;
     rdr_window_size(w->rw, &ww, &wh);
-    if (w->want_shot && !err) w->shot = core_realloc(w->shot, (size_t)ww * wh * 4);
+    if (w->want_shot) w->shot = core_realloc(w->shot, (size_t)ww * wh * 4);
     rdr_stats *st = &w->st;
     if (w->blocker) {
         core_lock(&w->blocker->mtx);
         mtx_unlock(&w->blocker->mtx);
     }
-    if (!err) err = rdr_window_frame(w->rw, w->world, &w->view, &w->pose, &w->o.set, &ov,
-                                     w->want_shot ? w->shot : NULL, st);
-    if (err == CORE_EAGAIN) { // nothing drawn: the screenshot waits for a frame that is
-        w->frame++;
-        if (w->o.frames && w->frame >= w->o.frames) w->running = false;
+    err = rdr_window_frame(w->rw, w->world, &w->view, &w->pose, &w->o.set, &ov, w->want_shot ? w->shot : NULL, st);
+    if (err == CORE_EAGAIN) { // out of date: rebuilt next step, the screenshot with it
+        w->frames_no_area++;
         return true;
     }
     if (err) return false;
@@ -704,14 +754,25 @@ static bool walk_frame(walk *w)
         w->want_shot = false;
     }
     w->frame++;
-    if (w->o.frames && w->frame >= w->o.frames) w->running = false;
+    w->last_frame_step = w->step;
+    w->timed = true;
     return true;
+}
+
+/* A step while minimised: nothing moves and nothing is drawn. A real
+ * session sleeps until an event comes; a scripted one goes on at once. */
+static void walk_pause(walk *w)
+{
+    w->frames_minimized++;
+    w->timed = false;
+    if (!w->o.frames) SDL_WaitEventTimeout(NULL, 100);
+    w->t_prev = core_time_ns();
 }
 
 /* --stats: frame times and what regeneration did over the run. */
 static bool walk_write_stats(walk *w)
 {
-    long n = w->frame > 1 ? w->frame - 1 : 0;
+    long n = w->frame_ms_count;
     double med = 0, p99 = 0, total_s = (double)(core_time_ns() - w->t_begin) * 1e-9;
     if (n > 0) {
         qsort(w->frame_ms, (size_t)n, sizeof *w->frame_ms, cmp_double);
@@ -725,6 +786,11 @@ static bool walk_write_stats(walk *w)
     rdr_window_size(w->rw, &fw, &fh);
     cJSON *j = cJSON_CreateObject();
     core_json_count(j, "frames", (uint64_t)w->frame);
+    core_json_count(j, "steps", (uint64_t)w->step);
+    core_json_count(j, "frames_minimized", (uint64_t)w->frames_minimized);
+    core_json_count(j, "frames_no_area", (uint64_t)w->frames_no_area);
+    if (w->frame) core_json_count(j, "last_frame_step", (uint64_t)w->last_frame_step);
+    else cJSON_AddNullToObject(j, "last_frame_step");
     core_json_real(j, "seconds", total_s, 3);
     core_json_real(j, "fps", med > 0 ? 1000.0 / med : 0.0, 2);
     core_json_real(j, "median_ms", med, 3);
@@ -804,12 +870,15 @@ int app_walk_main(int argc, char **argv)
             core_waits before = core_waits_get();
             walk_events(w);
             if (!w->running) break;
-            ok = walk_step(w) && walk_frame(w);
+            if (w->minimized) walk_pause(w);
+            else ok = walk_step(w) && walk_frame(w);
             core_waits after = core_waits_get();
             if (after.count > before.count) {
                 w->frames_waited++;
                 w->wait_ms += (double)(after.ns - before.ns) * 1e-6;
             }
+            w->step++;
+            if (w->o.frames && w->step >= w->o.frames) w->running = false;
         }
         if (ok) rc = APP_EXIT_OK;
         if (ok && w->o.stats && !walk_write_stats(w)) rc = APP_EXIT_FAIL;

@@ -3,7 +3,10 @@
 walks that move the player, stop at walls, take screenshots and quit on Esc,
 and a funhouse walk with live regeneration in which no frame waits
 (frames_waited, counted by the render thread itself; MIRAGE_TEST_BLOCK_RENDER=1
-makes frames wait on purpose to show that they are counted).
+makes frames wait on purpose to show that they are counted), and the window
+under abuse: resized to 1 x 1, 4000 x 50, 50 x 3000, through 50 sizes one step
+apart and 50 within one step, and minimised and restored, with frames drawn
+again after each.
 Prints TAP. Without xvfb-run the test skips locally and fails in CI."""
 import json
 import os
@@ -28,11 +31,11 @@ def png_size_and_colours(path):
     return w, h, len(colours)
 
 
-def walk(tmp, script, frames, size="480x270", level="gallery", args=(), env_add=None):
+def walk(tmp, script, frames, size="480x270", level="gallery", args=(), env_add=None, screen="1024x768"):
     env = dict(os.environ)
     env.pop("MIRAGE_TEST_BLOCK_RENDER", None)
     env.update(env_add or {})
-    cmd = ["xvfb-run", "-a", "-s", "-screen 0 1024x768x24", BIN, "walk", level, "--frames", str(frames),
+    cmd = ["xvfb-run", "-a", "-s", "-screen 0 %sx24" % screen, BIN, "walk", level, "--frames", str(frames),
            "--script", os.path.join(SCRIPTS, script), "--size", size, "--stats", os.path.join(tmp, "stats.json"),
            "--screenshot-dir", tmp] + list(args)
     p = subprocess.run(cmd, cwd=tmp, env=env, capture_output=True, text=True, timeout=600)
@@ -126,6 +129,60 @@ def t_blocked_frames_are_counted():
               % (st["frames_waited"], st["wait_ms"]))
 
 
+def t_resize_abuse():
+    with tempfile.TemporaryDirectory() as tmp:
+        # A screen of 4096 x 4096, so that 4000 x 50 and 50 x 3000 fit on it.
+        p, st, shots = walk(tmp, "resize.script", 120, screen="4096x4096")
+        common(p, st)
+        # No size has no area: every step drew its frame, the last one too.
+        assert st["steps"] == 120 and st["frames"] == 120, st
+        assert st["frames_no_area"] == 0 and st["frames_minimized"] == 0, st
+        assert st["last_frame_step"] == 119, st
+        assert (st["width"], st["height"]) == (400, 240), st
+        # Each screenshot is the swapchain's size at its step: 1 x 1, the two
+        # extremes, the burst's last size, the last of the 50 in one step, the end.
+        sizes = [png_size_and_colours(os.path.join(tmp, f)) for f in shots]
+        assert [(w, h) for w, h, _ in sizes] == [(1, 1), (4000, 50), (50, 3000), (913, 579), (219, 539), (400, 240)], sizes
+        for w, h, colours in sizes[1:]:
+            assert colours > 20, "a %d x %d screenshot looks blank (%d colours)" % (w, h, colours)
+        # Steps with a resize: 5 single ones, the 50 of the burst, the step of 50
+        # sizes (one rebuild) and the last. Each rebuild drains the device, a
+        # counted wait; the screenshots' frames may wait for their pixels.
+        rebuilds = 5 + 50 + 1 + 1
+        assert rebuilds <= st["frames_waited"] <= rebuilds + st["screenshots"], st
+        # W was held throughout: the walk went on walking.
+        dx, dz = st["feet"][0] + 1.0, st["feet"][2] - 6.0
+        assert (dx * dx + dz * dz) ** 0.5 > 1.0, "player did not move: %s" % st["feet"]
+        print("# resized 106 times (1 x 1, 4000 x 50, 50 x 3000, 50 one step apart, 50 in one step): "
+              "%d of %d steps drawn, "
+              "frames_waited %d (%.1f ms), median %.1f ms" % (st["frames"], st["steps"], st["frames_waited"],
+                                                             st["wait_ms"], st["median_ms"]))
+
+
+def t_minimize_pauses_and_restore_resumes():
+    with tempfile.TemporaryDirectory() as tmp:
+        p, st, shots = walk(tmp, "minimize.script", 80)
+        common(p, st)
+        # Minimised over steps 10-39, 50-54 and 58-59: those draw nothing.
+        assert st["steps"] == 80 and st["frames_minimized"] == 30 + 5 + 2, st
+        assert st["frames"] == 80 - st["frames_minimized"] and st["frames_no_area"] == 0, st
+        assert st["last_frame_step"] == 79, st
+        # W was held and released while minimised: paused, the player stayed.
+        assert st["feet"] == [-1.0, 0.0, 6.0], "the player moved while minimised: %s" % st["feet"]
+        # F12 tapped while minimised is taken by the first frame after the
+        # restore, at the size then; the second after the resize made while minimised.
+        assert len(shots) == 2, shots
+        sizes = [png_size_and_colours(os.path.join(tmp, f)) for f in shots]
+        assert [(w, h) for w, h, _ in sizes] == [(480, 270), (360, 200)], sizes
+        for w, h, colours in sizes:
+            assert colours > 50, "a %d x %d screenshot looks blank (%d colours)" % (w, h, colours)
+        assert (st["width"], st["height"]) == (360, 200), st
+        # Two rebuilds (a resize, and the one made while minimised, at the restore).
+        assert 2 <= st["frames_waited"] <= 2 + st["screenshots"], st
+        print("# minimised 3 times: %d steps skipped, %d drawn, frames_waited %d"
+              % (st["frames_minimized"], st["frames"], st["frames_waited"]))
+
+
 def main():
     if not shutil.which("xvfb-run"):
         if os.environ.get("CI", "") not in ("", "0"):
@@ -138,6 +195,8 @@ def main():
     check("escape_twice_quits", t_escape)
     check("funhouse_walk_with_live_regeneration_never_waits", t_no_frame_waits)
     check("frames_that_block_on_a_lock_are_counted", t_blocked_frames_are_counted)
+    check("resizes_to_1x1_very_wide_very_tall_and_in_bursts_keep_drawing", t_resize_abuse)
+    check("minimised_the_walk_pauses_and_restored_it_resumes", t_minimize_pauses_and_restore_resumes)
     print("1..%d" % len(results))
     failed = 0
     for i, (name, err) in enumerate(results, 1):

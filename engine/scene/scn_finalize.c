@@ -199,8 +199,13 @@ static void build_texarray(scn_scene *s)
         if (t->width == size && t->height == size) {
             memcpy(dst, t->rgba, layer_bytes);
         } else {
-            stbir_resize_uint8_srgb(t->rgba, (int)t->width, (int)t->height, 0, dst, (int)size,
-                                    (int)size, 0, 4, 3, 0);
+            // A texture smaller than the array is scaled up by the triangle filter
+            // (bilinear at the new texel centres), wrapping at its edges as it repeats,
+            // on its values as stored: what unlit shading shows. Mitsuba's truth
+            // measured the default (sharpening, edge-clamped, in linear light) as the
+            // largest difference in the funhouse's mirrors.
+            stbir_resize_uint8_generic(t->rgba, (int)t->width, (int)t->height, 0, dst, (int)size, (int)size, 0, 4, 3, 0,
+                                       STBIR_EDGE_WRAP, STBIR_FILTER_TRIANGLE, STBIR_COLORSPACE_LINEAR, NULL);
         }
     }
     uint32_t levels = 1;

@@ -24,7 +24,11 @@
 #include "ray.h"
 #include "scn.h"
 
-#define TRC_EPS 1e-4f        /* metres: secondary rays start this far off a surface */
+/* metres: secondary rays start this far off a surface. 0.1 mm shifted a path
+ * through the atrium's glass sphere by a texel on the wall behind it (Mitsuba's
+ * truth, tools/mitsuba_truth.py, found it); 10 um is still well above float
+ * rounding at a level's scale. */
+#define TRC_EPS 1e-5f
 #define TRC_FAR 1e5f         /* metres: rays end here */
 
 struct trc_surface;

@@ -8,6 +8,8 @@
 #                                     "N passed, N failed, N skipped"; with CI=true a skip fails
 #   ./dev.sh bench                    build, run the benchmarks, write bench/*.json (and charts)
 #   ./dev.sh charts                   bench/*.json (accuracy.json too) -> bench/*.png
+#   ./dev.sh truth [LEVEL,...]        Mitsuba 3's unlit references of the levels' cameras
+#                                     -> tests/data/mitsuba (after a level changes; commit them)
 #   ./dev.sh build                    install and build only
 #
 # Packages come from Debian 12 with apt-get (through sudo when not root).
@@ -212,11 +214,17 @@ bench)
     tools/bench_regen.sh bench/regen.json
     charts
     ;;
+truth)
+    make_venv
+    .venv/bin/python3 -c "import mitsuba" 2>/dev/null ||
+        .venv/bin/pip install -q --disable-pip-version-check mitsuba==3.9.1
+    .venv/bin/python3 tools/mitsuba_truth.py ${1:+--levels "$1"}
+    ;;
 charts)
     charts
     ;;
 *)
-    echo "usage: ./dev.sh walk [LEVEL] | test [MESON TEST ARGS] | bench | charts | build" >&2
+    echo "usage: ./dev.sh walk [LEVEL] | test [MESON TEST ARGS] | bench | charts | truth [LEVEL,...] | build" >&2
     exit 2
     ;;
 esac

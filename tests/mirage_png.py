@@ -1,5 +1,5 @@
-"""Reading what Mirage writes, with the standard library alone: 8-bit PNGs
-(grey, RGB, RGBA; every filter type) and PFM float images. Shared by the
+"""Reading what Mirage writes, with the standard library alone: 8- and 16-bit
+PNGs (grey, RGB, RGBA; every filter type) and PFM float images. Shared by the
 Python tests."""
 import struct
 import zlib
@@ -46,21 +46,10 @@ def header(path):
                 filter=filt, interlace=interlace, chunks=ch)
 
 
-def decode(path):
-    """An 8-bit grey, RGB or RGBA non-interlaced PNG as (w, h, channels, bytes)."""
-    hd = header(path)
-    w, h = hd["width"], hd["height"]
-    if hd["depth"] != 8:
-        raise PngError("%s: bit depth %d, expected 8" % (path, hd["depth"]))
-    bpp = {0: 1, 2: 3, 6: 4}.get(hd["color_type"])
-    if bpp is None:
-        raise PngError("%s: colour type %d, expected grey, RGB or RGBA" % (path, hd["color_type"]))
-    if hd["compression"] or hd["filter"] or hd["interlace"]:
-        raise PngError("%s: unexpected compression/filter/interlace" % path)
-    raw = zlib.decompress(b"".join(body for t, body in hd["chunks"] if t == b"IDAT"))
-    stride = w * bpp
+def unfilter(raw, h, stride, bpp):
+    """Undo PNG's per-row filters: raw rows (a filter byte, then stride bytes) -> bytes."""
     if len(raw) != h * (stride + 1):
-        raise PngError("%s: %d bytes of image data, expected %d" % (path, len(raw), h * (stride + 1)))
+        raise PngError("%d bytes of image data, expected %d" % (len(raw), h * (stride + 1)))
     out = bytearray(h * stride)
     prev = bytearray(stride)
     for y in range(h):
@@ -70,8 +59,7 @@ def decode(path):
             for i in range(bpp, stride):
                 line[i] = (line[i] + line[i - bpp]) & 0xFF
         elif ftype == 2:  # Up
-            for i in range(stride):
-                line[i] = (line[i] + prev[i]) & 0xFF
+            line = bytearray((a + b) & 0xFF for a, b in zip(line, prev))
         elif ftype == 3:  # Average
             for i in range(stride):
                 left = line[i - bpp] if i >= bpp else 0
@@ -85,10 +73,35 @@ def decode(path):
                 pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
                 line[i] = (line[i] + (a if (pa <= pb and pa <= pc) else (b if pb <= pc else c))) & 0xFF
         elif ftype != 0:
-            raise PngError("%s: row %d has unknown filter type %d" % (path, y, ftype))
+            raise PngError("row %d has unknown filter type %d" % (y, ftype))
         out[y * stride:(y + 1) * stride] = line
         prev = line
-    return w, h, bpp, bytes(out)
+    return bytes(out)
+
+
+def decode_depth(path, depth):
+    """A grey, RGB or RGBA non-interlaced PNG of the given bit depth (8 or 16) as
+    (w, h, channels, bytes); 16-bit samples stay big-endian, as PNG stores them."""
+    hd = header(path)
+    w, h = hd["width"], hd["height"]
+    if hd["depth"] != depth:
+        raise PngError("%s: bit depth %d, expected %d" % (path, hd["depth"], depth))
+    channels = {0: 1, 2: 3, 6: 4}.get(hd["color_type"])
+    if channels is None:
+        raise PngError("%s: colour type %d, expected grey, RGB or RGBA" % (path, hd["color_type"]))
+    if hd["compression"] or hd["filter"] or hd["interlace"]:
+        raise PngError("%s: unexpected compression/filter/interlace" % path)
+    raw = zlib.decompress(b"".join(body for t, body in hd["chunks"] if t == b"IDAT"))
+    bpp = channels * depth // 8
+    try:
+        return w, h, channels, unfilter(raw, h, w * bpp, bpp)
+    except PngError as e:
+        raise PngError("%s: %s" % (path, e)) from None
+
+
+def decode(path):
+    """An 8-bit grey, RGB or RGBA non-interlaced PNG as (w, h, channels, bytes)."""
+    return decode_depth(path, 8)
 
 
 def read_pfm(path):

@@ -27,6 +27,25 @@ that the figures measure the methods and not two roundings. A kind of window
 is judged on a camera where it covers at least 400 pixels. Results go to
 accuracy.json (the chart tool reads it).
 
+The paper's placement (--vobj paper) is asserted too, so that an ignored
+option cannot pass for it: in every judged curved and glass window its mean
+FLIP at --aa 4 lies in PAPER_BAND (measured 0.41 to 0.92 on this build's
+cameras) and is at least PAPER_RATIO (5) times Mirage's (measured 13.7x at
+the least): the shipped levels' receivers are coarse (walls and floors of a
+few large triangles), which its nearest-vertex snapping cannot follow.
+
+3. An independent truth for the optics: Mitsuba 3's unlit frames of every
+   camera (tests/data/mitsuba, rendered by tools/mitsuba_truth.py with an
+   integrator that shares no code with trc), against which the tracer's
+   --aa 4 truth and the raster at --aa 4 are measured on unlit cases. The
+   floor of that comparison is its mean FLIP on the pixels whose centre ray
+   sees a diffuse surface directly (mask 0: texture filtering, the engine's
+   resizing of textures to one array size, float rounding). Thresholds:
+     tracer, each kind of window   <= that camera's floor + 0.005
+     raster, each measure          <= the table 1 threshold + that floor
+   A level whose files no longer hash to what the references were rendered
+   from fails with the command that renders them again.
+
 Needs numpy and flip-evaluator: from a virtualenv at MIRAGE_SOURCE/.venv
 (./dev.sh test makes it) when the running Python lacks them. Without them the
 test skips locally and fails in CI.
@@ -51,6 +70,11 @@ MIN_PIXELS = 400
 KINDS = [(85, "planar"), (170, "curved"), (255, "glass")]
 MEASURES = ["frame"] + [k for _, k in KINDS]
 METHODS = ("mirage", "paper")
+PAPER_BAND = (0.30, 0.98)
+PAPER_RATIO = 5.0
+MITSUBA_DIR = os.path.join(SRC, "tests", "data", "mitsuba")
+MITSUBA_MARGIN = 0.005
+DIRECT = 0  # the mask value of pixels whose centre ray sees a diffuse surface (or the background) directly
 
 
 class Frames:
@@ -76,11 +100,13 @@ class Frames:
         w, h, c, data = mirage_png.decode(mask_png)
         self.mask = self.np.frombuffer(data, self.np.uint8).reshape(h, w, c)[..., 0]
 
-    def measure(self, img):
-        """Mean FLIP of img against the truth: the frame and each kind of window present."""
-        err, mean, _ = self.flip.evaluate(self.ref, img, "LDR", applyMagma=False)
+    def measure(self, img, ref=None):
+        """Mean FLIP of img against the truth (or ref): the frame and each kind of window present."""
+        err, mean, _ = self.flip.evaluate(self.ref if ref is None else ref, img, "LDR", applyMagma=False)
         err = err[..., 0]
         m = {"frame": float(mean)}
+        if ref is not None:
+            m["direct"] = float(err[self.mask == DIRECT].mean())
         for value, kind in KINDS:
             sel = self.mask == value
             if sel.sum() > 0:
@@ -90,6 +116,8 @@ class Frames:
 
     def raster(self, method, aa):
         img, st = self.render("%s_aa%s" % (method, aa), ["--vobj", method, "--aa", aa])
+        if method == "mirage" and aa == TRUTH_AA:
+            self.mirage_aa4 = img
         m = self.measure(img)
         for k in ("rays", "virtual_vertices", "regen_ms", "portal_pixels"):
             m[k] = st[k]
@@ -97,6 +125,62 @@ class Frames:
             if k in st:
                 m[k] = st[k]
         return m
+
+
+def read_png16(np, path):
+    w, h, c, data = mirage_png.decode_depth(path, 16)
+    return np.frombuffer(data, ">u2").reshape(h, w, c)[..., :3].astype(np.float32) / 65535.0
+
+
+def mitsuba_reference(np, lvl, cam):
+    """The committed Mitsuba frame of a camera, or a failure that says how to render it again."""
+    sys.path.insert(0, os.path.join(SRC, "tools"))
+    import mitsuba_truth  # standard library only until its main() runs
+    man_path = os.path.join(MITSUBA_DIR, "manifest.json")
+    if not os.path.exists(man_path):
+        raise RuntimeError("%s is missing: run ./dev.sh truth" % man_path)
+    with open(man_path) as f:
+        man = json.load(f)
+    entry = man.get("levels", {}).get(lvl)
+    again = "./dev.sh truth %s" % lvl
+    if man.get("size") != SIZE:
+        raise RuntimeError("Mitsuba references are %s, the test renders %s: run %s" % (man.get("size"), SIZE, again))
+    have = mitsuba_truth.level_hash(os.path.join(SRC, "levels", lvl))
+    if not entry or entry.get("hash") != have:
+        raise RuntimeError("levels/%s changed since its Mitsuba references were rendered (hash %s, references %s): "
+                           "run %s and commit tests/data/mitsuba" %
+                           (lvl, have[:12], (entry or {}).get("hash", "none")[:12], again))
+    if cam not in entry.get("cameras", {}):
+        raise RuntimeError("no Mitsuba reference for %s %s: run %s" % (lvl, cam, again))
+    return read_png16(np, os.path.join(MITSUBA_DIR, entry["cameras"][cam]))
+
+
+def check_paper(row):
+    """The paper's placement in its band and PAPER_RATIO times Mirage's error, in each judged curved/glass window."""
+    mi, pa = row["methods"]["mirage"], row["methods"]["paper"]
+    bad = []
+    for k in ("curved", "glass"):
+        if not judged(mi, k):
+            continue
+        if not PAPER_BAND[0] <= pa[k] <= PAPER_BAND[1]:
+            bad.append("paper: %s %.4f outside [%.2f, %.2f]" % (k, pa[k], PAPER_BAND[0], PAPER_BAND[1]))
+        if pa[k] < PAPER_RATIO * mi[k]:
+            bad.append("paper: %s %.4f < %.0f x Mirage's %.4f" % (k, pa[k], PAPER_RATIO, mi[k]))
+    return bad
+
+
+def check_mitsuba(row):
+    """Table 3: the tracer within the comparison's floor + MITSUBA_MARGIN in every window; the raster
+    within table 1's thresholds + that floor."""
+    if "mitsuba" not in row:
+        return []
+    tr, ra = row["mitsuba"]["reference"], row["mitsuba"]["mirage"]
+    floor = tr["direct"]
+    bad = ["Mitsuba: tracer %s %.4f > floor %.4f + %.3f" % (k, tr[k], floor, MITSUBA_MARGIN)
+           for _, k in KINDS if judged(tr, k) and tr[k] > floor + MITSUBA_MARGIN]
+    bad += ["Mitsuba: raster %s %.4f > %.2f + floor %.4f" % (k, ra[k], THRESHOLDS[k], floor)
+            for k in MEASURES if judged(ra, k) and ra[k] > THRESHOLDS[k] + floor]
+    return bad
 
 
 def judged(m, kind):
@@ -127,13 +211,18 @@ def describe(row):
         px = "" if k == "frame" else ", %d px" % mi[k + "_pixels"]
         lines.append("%-6s aa 4: %.4f (paper %.4f)   aa 1: %.4f (paper %.4f, floor %.4f)%s" %
                      (k, mi[k], pa.get(k, float("nan")), a1[k], p1.get(k, float("nan")), fl.get(k, float("nan")), px))
+    if "mitsuba" in row:
+        tr, ra = row["mitsuba"]["reference"], row["mitsuba"]["mirage"]
+        lines.append("Mitsuba: floor (direct pixels) %.4f; tracer %s; raster %s" % (
+            tr["direct"], " ".join("%s %.4f" % (k, tr[k]) for k in MEASURES if k in tr),
+            " ".join("%s %.4f" % (k, ra[k]) for k in MEASURES if k in ra)))
     return lines
 
 
 def summary(results):
-    """The two tables over every case: worst (mean) per measure."""
-    def stat(get):
-        vals = [v for v in (get(r) for r in results) if v is not None]
+    """The three tables over every case: worst (mean) per measure."""
+    def stat(get, rows=results):
+        vals = [v for v in (get(r) for r in rows) if v is not None]
         return "%.4f (%.4f)" % (max(vals), sum(vals) / len(vals)) if vals else "-"
 
     def val(r, table, method, k):
@@ -155,6 +244,21 @@ def summary(results):
         out.append("%-8s %-18s %-18s %-18s %-18s" % (k, stat(lambda r: val(r, "aa1", "reference", k)),
                                                    stat(lambda r: val(r, "aa1", "mirage", k)), stat(over),
                                                    stat(lambda r: val(r, "aa1", "paper", k))))
+    mits = [r for r in results if "mitsuba" in r]
+
+    def mval(r, who, k):
+        m = r["mitsuba"][who]
+        return m[k] if k in m and (k in ("frame", "direct") or judged(r["methods"]["mirage"], k)) else None
+
+    def mover(r, who, k):
+        v = mval(r, who, k)
+        return None if v is None else v - r["mitsuba"]["reference"]["direct"]
+    out += ["", "table 3: unlit, against Mitsuba 3 (tests/data/mitsuba), worst (mean); floor = direct pixels",
+            "%-8s %-18s %-18s %-18s %-18s" % ("measure", "tracer", "tracer - floor", "raster", "raster - floor")]
+    for k in ["direct"] + MEASURES:
+        out.append("%-8s %-18s %-18s %-18s %-18s" % (
+            k, stat(lambda r: mval(r, "reference", k), mits), stat(lambda r: mover(r, "reference", k), mits),
+            stat(lambda r: mval(r, "mirage", k), mits), stat(lambda r: mover(r, "mirage", k), mits)))
     return out
 
 
@@ -193,9 +297,12 @@ def main():
                        "aa1": {m: fr.raster(m, "1") for m in METHODS}}
                 ref1, _ = fr.render("reference_aa1", ["--method", "raytrace"])
                 row["aa1"]["reference"] = fr.measure(ref1)
+                if shading == "unlit":
+                    mits = mitsuba_reference(np, lvl, cam)
+                    row["mitsuba"] = {"reference": fr.measure(fr.ref, mits), "mirage": fr.measure(fr.mirage_aa4, mits)}
                 results.append(row)
                 diag = describe(row)
-                bad = check_aa4(row) + check_aa1(row)
+                bad = check_aa4(row) + check_aa1(row) + check_paper(row) + check_mitsuba(row)
                 if fr.errors:
                     bad.append("error lines on stderr: %s" % fr.errors[:3])
                 diag.extend(bad)

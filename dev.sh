@@ -101,6 +101,31 @@ build() { # dir -Dname=value...
         meson setup "$dir" "$@" >/dev/null
     fi
     ninja -C "$dir" >/dev/null
+    [ "$dir" != build ] || link_programs "$dir"
+}
+
+# bin/ (gitignored): a symlink to each program the plain tree builds, every
+# executable meson defines outside tests/ (bin/mirage -> ../build/engine/app/mirage,
+# bin/mirage-bench-* -> ../build/tools/), so that the README's commands run as
+# written from the repository root. Links to programs no longer built go.
+link_programs() { # dir
+    targets=$(meson introspect --targets "$1")
+    links=$(printf '%s' "$targets" | python3 -c '
+import json, os, sys
+root = os.path.realpath(".")
+for t in json.load(sys.stdin):
+    where = os.path.relpath(os.path.realpath(t["defined_in"]), root)
+    if t["type"] == "executable" and not where.startswith("tests" + os.sep):
+        for f in t["filename"]:
+            print(os.path.relpath(os.path.realpath(f), os.path.join(root, "bin")))
+')
+    mkdir -p bin
+    for f in bin/*; do
+        [ ! -L "$f" ] || rm -f "$f"
+    done
+    for rel in $links; do
+        ln -s "$rel" "bin/${rel##*/}"
+    done
 }
 
 # Totals of one `meson test` run, from its machine-readable log: "PASSED FAILED

@@ -86,6 +86,12 @@ test('window', python3, args: [files('test_window.py')], protocol: 'tap', suite:
 # PNG/--stats output, frames, movers, walk without a display.
 test('cli', python3, args: [files('test_cli.py')], protocol: 'tap', suite: 'cli', env: test_env, timeout: 300)
 
+# The README's commands as written: its bin/mirage render, check and walk examples run
+# (outputs into a temporary directory, at 64x36), its synopses' and benchmarks' options
+# are in their --help, its ./dev.sh verbs are dev.sh's.
+test('readme', python3, args: [files('test_readme.py'), meson.project_build_root()], protocol: 'tap',
+  suite: 'cli', env: test_env, timeout: 300)
+
 # LeakSanitizer still reports a leak of Mirage's on a path through the
 # validation layer (MIRAGE_TEST_PLANT_LEAK, in sanitizer builds only), and
 # tests/lsan.supp does not hide it. Only an AddressSanitizer build has the test.

@@ -223,6 +223,9 @@ bench)
     export VK_ICD_FILENAMES=${VK_ICD_FILENAMES:-/usr/share/vulkan/icd.d/lvp_icd.x86_64.json}
     build/tools/mirage-bench-frames gallery --json bench/frames.json
     build/tools/mirage-bench-frames gallery --shading unlit --json bench/frames_unlit.json
+    # The same without anisotropic filtering (trilinear alone): what the README's textures paragraph compares.
+    build/tools/mirage-bench-frames gallery --anisotropy 1 --json bench/frames_aniso1.json
+    build/tools/mirage-bench-frames gallery --shading unlit --anisotropy 1 --json bench/frames_unlit_aniso1.json
     for run in "lit --shadows on" "lit --shadows off" "unlit --shadows off"; do
         set -- $run
         name=$1_$3
@@ -236,6 +239,7 @@ bench)
     # Cost against accuracy per camera; MIRAGE_BASELINE=DIR also measures an older build beside it.
     make_venv
     .venv/bin/python3 tools/bench_vobj.py --json bench/vobj.json ${MIRAGE_BASELINE:+--baseline "$MIRAGE_BASELINE"}
+    .venv/bin/python3 tools/bench_textures.py --json bench/textures.json
     tools/bench_regen.sh bench/regen.json
     charts
     ;;

@@ -16,22 +16,15 @@ import re
 import subprocess
 import sys
 import tempfile
-import traceback
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import mirage_png  # noqa: E402
+from mirage_tap import Fail, check, not_ok  # noqa: E402
 
 TIMEOUT_S = 120
 LVP_ICD = "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json"
 
 
-class Fail(Exception):
-    pass
-
-
-def check(cond, msg):
-    if not cond:
-        raise Fail(msg)
 
 
 # ---- running the program ------------------------------------------------------------
@@ -511,11 +504,7 @@ def main():
                 print("ok %d - %s" % (n, name), flush=True)
             except Exception as e:  # a Fail, or a bug in the test itself
                 failed += 1
-                print("not ok %d - %s" % (n, name))
-                text = str(e) if isinstance(e, Fail) else traceback.format_exc()
-                for line in text.splitlines():
-                    print("# " + line)
-                sys.stdout.flush()
+                not_ok(n, name, e)
     return 1 if failed else 0
 
 

@@ -24,7 +24,9 @@ import os
 import subprocess
 import sys
 import tempfile
-import traceback
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from mirage_tap import check, not_ok  # noqa: E402
 
 TIMEOUT_S = 120
 LVP_ICD = "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json"
@@ -33,17 +35,8 @@ REPORT = "ERROR: LeakSanitizer: detected memory leaks"
 LAYER = "libVkLayer_khronos_validation.so"
 
 
-class Fail(Exception):
-    pass
-
-
 class Skip(Exception):
     pass
-
-
-def check(cond, msg):
-    if not cond:
-        raise Fail(msg)
 
 
 class Runner:
@@ -147,11 +140,7 @@ def main():
                 print("ok %d - %s # SKIP %s" % (n, name, e), flush=True)
             except Exception as e:  # a Fail, or a bug in the test itself
                 failed += 1
-                print("not ok %d - %s" % (n, name))
-                text = str(e) if isinstance(e, Fail) else traceback.format_exc()
-                for line in text.splitlines():
-                    print("# " + line)
-                sys.stdout.flush()
+                not_ok(n, name, e)
     return 1 if failed else 0
 
 

@@ -36,10 +36,10 @@ import shlex
 import subprocess
 import sys
 import tempfile
-import traceback
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import mirage_png  # noqa: E402
+from mirage_tap import Fail, check, not_ok  # noqa: E402
 
 SRC = os.environ.get("MIRAGE_SOURCE") or os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 LVP_ICD = "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json"
@@ -50,15 +50,6 @@ OUTPUTS = ("-o", "--stats", "--float", "--mask", "--screenshot-dir")
 # A command: VAR=value words first, maybe; then a program of bin/, dev.sh or a tools/ script.
 COMMAND = re.compile(r"([A-Z_][A-Z0-9_]*=\S*\s+)*"
                      r"(bin/\S|\./dev\.sh\b|(\.venv/bin/python3\s+)?tools/\S+\.(py|sh)\b)")
-
-
-class Fail(Exception):
-    pass
-
-
-def check(cond, msg):
-    if not cond:
-        raise Fail(msg)
 
 
 # ---- the README's commands ------------------------------------------------------------
@@ -310,11 +301,7 @@ def main():
                 print("ok %d - %s (%s)" % (i, name, what), flush=True)
             except Exception as e:  # a Fail, or a bug in the test itself
                 failed += 1
-                print("not ok %d - %s" % (i, name))
-                text = str(e) if isinstance(e, Fail) else traceback.format_exc()
-                for line in text.splitlines():
-                    print("# " + line)
-                sys.stdout.flush()
+                not_ok(i, name, e)
         missing = [s for s in ("render", "check", "walk")
                    if not any(words(c)[1:2] == [s] for c in runnable)]
         if missing:

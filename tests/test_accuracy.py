@@ -50,6 +50,7 @@ Needs numpy and flip-evaluator: from a virtualenv at MIRAGE_SOURCE/.venv
 (./dev.sh test makes it) when the running Python lacks them. Without them the
 test skips locally and fails in CI.
 """
+import functools
 import json
 import os
 import sys
@@ -58,6 +59,8 @@ import tempfile
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import mirage_frametest  # noqa: E402
 import mirage_png  # noqa: E402
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tools"))
+import mitsuba_truth  # noqa: E402  (standard library only until its main() runs)
 
 SRC = os.environ.get("MIRAGE_SOURCE", os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 BIN = os.environ.get("MIRAGE_BIN", os.path.join(SRC, "build", "engine", "app", "mirage"))
@@ -132,10 +135,10 @@ def read_png16(np, path):
     return np.frombuffer(data, ">u2").reshape(h, w, c)[..., :3].astype(np.float32) / 65535.0
 
 
-def mitsuba_reference(np, lvl, cam):
-    """The committed Mitsuba frame of a camera, or a failure that says how to render it again."""
-    sys.path.insert(0, os.path.join(SRC, "tools"))
-    import mitsuba_truth  # standard library only until its main() runs
+@functools.lru_cache(maxsize=None)
+def mitsuba_level(lvl):
+    """A level's entry in the Mitsuba manifest, once its files are known to hash to what it was rendered
+    from; read and hashed once per level, however many cameras it has."""
     man_path = os.path.join(MITSUBA_DIR, "manifest.json")
     if not os.path.exists(man_path):
         raise RuntimeError("%s is missing: run ./dev.sh truth" % man_path)
@@ -150,8 +153,14 @@ def mitsuba_reference(np, lvl, cam):
         raise RuntimeError("levels/%s changed since its Mitsuba references were rendered (hash %s, references %s): "
                            "run %s and commit tests/data/mitsuba" %
                            (lvl, have[:12], (entry or {}).get("hash", "none")[:12], again))
+    return entry
+
+
+def mitsuba_reference(np, lvl, cam):
+    """The committed Mitsuba frame of a camera, or a failure that says how to render it again."""
+    entry = mitsuba_level(lvl)
     if cam not in entry.get("cameras", {}):
-        raise RuntimeError("no Mitsuba reference for %s %s: run %s" % (lvl, cam, again))
+        raise RuntimeError("no Mitsuba reference for %s %s: run ./dev.sh truth %s" % (lvl, cam, lvl))
     return read_png16(np, os.path.join(MITSUBA_DIR, entry["cameras"][cam]))
 
 

@@ -53,7 +53,28 @@ int lvl__line_at(const char *text, size_t off)
     return line;
 }
 
+/* The scene whose files this thread's load is reading (lvl__read_file notes them). */
+static _Thread_local scn_scene *recording;
+
+static void note_file(const char *path)
+{
+    scn_scene *s = recording;
+    for (uint32_t i = 0; i < s->file_count; i++)
+        if (!strcmp(s->files[i], path)) return;
+    s->files = core_realloc(s->files, (s->file_count + 1) * sizeof *s->files);
+    s->files[s->file_count++] = core_strdup(path);
+}
+
+static int read_file(const char *path, char **text, size_t *len, char *reason, size_t reason_size);
+
 int lvl__read_file(const char *path, char **text, size_t *len, char *reason, size_t reason_size)
+{
+    int rc = read_file(path, text, len, reason, reason_size);
+    if (rc == CORE_OK && recording) note_file(path);
+    return rc;
+}
+
+static int read_file(const char *path, char **text, size_t *len, char *reason, size_t reason_size)
 {
     *text = NULL;
     *len = 0;
@@ -204,10 +225,12 @@ static int load(const char *path, scn_scene **out, char *err, size_t err_size)
     char reason[256];
     char *text = NULL;
     size_t len = 0;
-    int rc = lvl__read_file(path, &text, &len, reason, sizeof reason);
+    int rc = read_file(path, &text, &len, reason, sizeof reason);
     if (rc) return lvl__fail(err, err_size, rc, "%s: cannot open level: %s", path, reason);
 
     scn_scene *s = scn_create();
+    recording = s;
+    note_file(path);
     lvl__json_info info = { .mesh_line = 0 };
     snprintf(s->path, sizeof s->path, "%s", path);
     rc = lvl__json_load(path, text, len, s, &info, err, err_size);
@@ -231,10 +254,12 @@ static int load(const char *path, scn_scene **out, char *err, size_t err_size)
     rc = scn_finalize(s, err, err_size);
     if (rc) goto fail;
     lvl__json_info_free(&info);
+    recording = NULL;
     *out = s;
     return CORE_OK;
 
 fail:
+    recording = NULL;
     if (!err[0]) lvl__fail(err, err_size, rc, "%s: %s", path, core_strerror(rc));
     lvl__json_info_free(&info);
     scn_destroy(s);

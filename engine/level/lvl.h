@@ -26,7 +26,8 @@
 #define LVL_MAX_ENTRIES 4096             /* lights, cameras, movers, path points */
 
 /* Loads and finalises the level at `path`. On success returns 0 and *out
- * owns a finalised scene (scn_destroy). On failure returns a negative
+ * owns a finalised scene (scn_destroy), whose `files` name every file read
+ * (the JSON first, then the OBJ, MTL files and textures, as opened). On failure returns a negative
  * CORE_E* code, *out is NULL and err holds one line such as
  * "levels/atrium/atrium.json:42: unknown key \"colour\"". */
 int lvl_load(const char *path, scn_scene **out, char *err, size_t err_size);

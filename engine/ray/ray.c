@@ -78,13 +78,63 @@ static RTCGeometry make_triangles(ray_world *w, int32_t mover, uint32_t **tri_of
     return g;
 }
 
+/* Embree's ISA names, widest first, and whether this CPU runs each. */
+static const char *const isa_names[] = { "avx512", "avx2", "avx", "sse4.2", "sse2" };
+
+bool ray_isa_supported(const char *isa)
+{
+    __builtin_cpu_init();
+    if (!strcmp(isa, "avx512"))
+        return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
+               __builtin_cpu_supports("avx512cd") && __builtin_cpu_supports("avx512bw") &&
+               __builtin_cpu_supports("avx512vl");
+    if (!strcmp(isa, "avx2"))
+        return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") && __builtin_cpu_supports("bmi2");
+    if (!strcmp(isa, "avx")) return __builtin_cpu_supports("avx");
+    if (!strcmp(isa, "sse4.2")) return __builtin_cpu_supports("sse4.2");
+    return !strcmp(isa, "sse2");
+}
+
+/* Whether this Embree was built with AVX-512 (its 16-wide rays are native then). */
+static bool embree_has_avx512(void)
+{
+    static _Atomic int known; // 0 not yet, 1 no, 2 yes
+    if (!known) {
+        RTCDevice d = rtcNewDevice("isa=avx512");
+        bool yes = d && rtcGetDeviceProperty(d, RTC_DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED);
+        if (d) rtcReleaseDevice(d);
+        known = yes ? 2 : 1;
+    }
+    return known == 2;
+}
+
+const char *ray_isa_best(void)
+{
+    for (size_t i = 0; i < CORE_COUNTOF(isa_names); i++)
+        if (ray_isa_supported(isa_names[i]) && (i > 0 || embree_has_avx512())) return isa_names[i];
+    return "sse2";
+}
+
+const char *ray_embree_version(void) { return RTC_VERSION_STRING; }
+
 int ray_world_create(const scn_scene *s, unsigned threads, ray_world **out, char *err, size_t err_size)
 {
+    return ray_world_create_isa(s, threads, ray_isa_best(), out, err, err_size);
+}
+
+int ray_world_create_isa(const scn_scene *s, unsigned threads, const char *isa, ray_world **out, char *err,
+                         size_t err_size)
+{
     *out = NULL;
+    if (!ray_isa_supported(isa)) {
+        snprintf(err, err_size, "this CPU does not run Embree's ISA \"%s\"", isa);
+        return CORE_EEMBREE;
+    }
     ray_world *w = core_calloc(1, sizeof *w);
     w->scene = s;
     char cfg[64];
-    snprintf(cfg, sizeof cfg, threads ? "threads=%u" : "", threads);
+    if (threads) snprintf(cfg, sizeof cfg, "isa=%s,threads=%u", isa, threads);
+    else snprintf(cfg, sizeof cfg, "isa=%s", isa);
     w->device = rtcNewDevice(cfg);
     if (!w->device) {
         snprintf(err, err_size, "cannot create an Embree device (error %d)", (int)rtcGetDeviceError(NULL));

@@ -27,9 +27,25 @@ typedef struct ray_hit {
     float ng[3];        /* unit geometric normal, world space (Embree's winding) */
 } ray_hit;
 
-/* Builds the ray world (threads = Embree worker threads, 0 = its default).
- * Returns 0, or CORE_EEMBREE with one message in err. */
+/* Builds the ray world (threads = Embree worker threads, 0 = its default)
+ * on the ISA ray_isa_best names. Returns 0, or CORE_EEMBREE with one
+ * message in err. */
 int ray_world_create(const scn_scene *s, unsigned threads, ray_world **out, char *err, size_t err_size);
+/* The same on a named ISA (ray_isa_supported), pinned with Embree's
+ * "isa=" setting: Embree's results differ between ISAs, so that every
+ * machine of a cluster traces on the one the engine runs. */
+int ray_world_create_isa(const scn_scene *s, unsigned threads, const char *isa, ray_world **out, char *err,
+                         size_t err_size);
+
+/* ---- the ISA Embree runs ----------------------------------------------------------
+ * Names as Embree's "isa=" takes them: "sse2", "sse4.2", "avx", "avx2",
+ * "avx512". */
+/* The widest this CPU runs (what Embree would choose unpinned). */
+const char *ray_isa_best(void);
+/* Whether this CPU runs isa (a known name). */
+bool ray_isa_supported(const char *isa);
+/* Embree's version, as its headers give it ("3.13.5"). */
+const char *ray_embree_version(void);
 void ray_world_destroy(ray_world *w);
 /* Moves the movers' instances; a no-op when the pose version is unchanged. */
 void ray_world_set_pose(ray_world *w, const scn_pose *pose);

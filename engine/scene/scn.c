@@ -18,6 +18,8 @@ scn_scene *scn_create(void)
 void scn_destroy(scn_scene *s)
 {
     if (!s) return;
+    for (uint32_t i = 0; i < s->file_count; i++) core_free(s->files[i]);
+    core_free(s->files);
     for (uint32_t i = 0; i < s->texture_count; i++) core_free(s->textures[i].rgba);
     for (uint32_t i = 0; i < s->camera_count; i++) core_free(s->cameras[i].path);
     for (uint32_t i = 0; i < s->mover_count; i++) core_free(s->movers[i].path);

@@ -161,6 +161,8 @@ typedef struct scn_spawn {
 typedef struct scn_scene {
     char path[SCN_PATH_MAX];  /* the level file */
     char name[SCN_NAME_MAX];
+    char **files;             /* every file it was loaded from, in the order read (lvl; NULL when built) */
+    uint32_t file_count;
 
     scn_vertex *vertices;
     uint32_t vertex_count;

@@ -343,6 +343,7 @@ typedef struct vob_system_desc {
     uint32_t threads;             /* 0: as many as the machine has, minus one for the render thread */
     uint32_t queue;               /* requests in flight, at most (0: 16) */
     uint32_t results;             /* finished results held for the poller, at most (0: 2 * queue + 2) */
+    bool remote_only;             /* while a worker PC is connected, local threads trace no tile */
 } vob_system_desc;
 
 /* The system owns its own ray world (posed per request) and threads. */
@@ -367,6 +368,42 @@ uint64_t vob_system_lost_total(vob_system *v);
  * for the requests that name its version; the workers take it up between
  * requests. Never waits. Render thread. */
 void vob_system_set_shadow(vob_system *v, vob_shadow *sh);
+/* ---- tiles traced elsewhere (the cluster client, net/) -----------------------------
+ * A client on another thread claims tiles of the request being traced,
+ * has them traced by worker PCs and hands their blobs back; the system's
+ * own threads read them (vob_tile_read: a blob that fails is traced here
+ * instead), mesh and assemble as for their own tiles, so the result is the
+ * same whoever traced what. Requests whose lights come from the shadow
+ * classification are never handed out (the workers do not hold it). These
+ * may block briefly on the system's lock: never the render thread's. */
+typedef struct vob_remote_tile {
+    vob_request req;
+    uint32_t index;
+    double pose_time;
+    uint64_t pose_version;
+    uint32_t mover_count;
+    float *matrices;              /* mover_count * 16, the caller's (vob_system_take_tile fills it) */
+} vob_remote_tile;
+/* Claims the next unclaimed tile of the request being traced into *out
+ * (out->matrices must hold the scene's movers): true, or false when there
+ * is none to hand out. */
+bool vob_system_take_tile(vob_system *v, vob_remote_tile *out);
+/* A claimed tile's blob (copied). A blob for a request no longer traced is
+ * ignored. */
+void vob_system_put_tile(vob_system *v, uint64_t request, uint32_t index, const uint8_t *blob, size_t len);
+/* Gives a claimed tile back untraced: the system's threads trace it. */
+void vob_system_return_tile(vob_system *v, uint64_t request, uint32_t index);
+/* How many worker PCs can take tiles now; with the desc's remote_only,
+ * local threads trace nothing while that is above 0. */
+void vob_system_set_remote(vob_system *v, uint32_t workers);
+/* Calls fn(user) (on any thread, without the lock) whenever tiles become
+ * claimable: the client's wake-up. */
+void vob_system_set_listener(vob_system *v, void (*fn)(void *user), void *user);
+/* Tiles traced by the system's own threads so far; blobs refused (and
+ * traced here instead) so far. Any thread. */
+uint64_t vob_system_local_tiles(vob_system *v);
+uint64_t vob_system_refused_blobs(vob_system *v);
+
 /* Waits until nothing is queued or in flight (mirage render). */
 void vob_system_drain(vob_system *v);
 uint32_t vob_system_threads(const vob_system *v);

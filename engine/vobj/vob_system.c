@@ -6,7 +6,9 @@
  * assembles the mesh and pushes the result. The render thread only copies a
  * request in and pops results out: it never waits on a worker. A result that
  * finds the result queue full is freed and its request reported lost
- * (vob_system_lost), so that whoever asked can ask again. Only
+ * (vob_system_lost), so that whoever asked can ask again. Tiles may also be
+ * claimed by the cluster client (vob_system_take_tile) and come back as
+ * blobs, which these threads read and mesh like their own. Only
  * vob_system_drain (sync mode) and vob_system_lost_total may block the
  * caller, and they count it (core_lock).
  */
@@ -17,6 +19,16 @@
 
 #include "core.h"
 #include "vob.h"
+
+enum { TILE_FREE, TILE_LOCAL, TILE_REMOTE, TILE_BLOB, TILE_DONE };
+
+/* A blob handed back for a tile of the request being traced. */
+typedef struct received {
+    uint32_t index;
+    size_t len;
+    struct received *next;
+    uint8_t bytes[];
+} received;
 
 typedef struct pending {
     vob_request req;
@@ -44,9 +56,19 @@ struct vob_system {
     bool active;
     vob_request cur;
     vob_tile *tiles;
-    uint32_t tile_count, next_tile, tiles_done;
+    uint8_t *state;               /* per tile: TILE_FREE, _LOCAL, _REMOTE, _BLOB, _DONE */
+    uint32_t tile_count, next_tile, tiles_done, free_tiles;
     uint64_t started_ns;
     uint32_t assembling;
+    bool shareable;               /* its tiles may be handed out (vob_system_take_tile) */
+
+    /* tiles traced elsewhere */
+    received *blobs;              /* blobs waiting to be read, oldest first */
+    uint32_t remote_workers;
+    bool remote_only;
+    void (*listener)(void *user);
+    void *listener_user;
+    uint64_t local_tiles, refused_blobs;
 
     core_queue *results;
     uint64_t *lost;               /* requests whose result was dropped, not yet taken */
@@ -75,38 +97,94 @@ static void deliver(vob_system *v, vob_result *res)
     mtx_unlock(&v->mtx);
 }
 
+/* The next free tile from the hint on, or tile_count. */
+static uint32_t next_free(vob_system *v)
+{
+    while (v->next_tile < v->tile_count && v->state[v->next_tile] != TILE_FREE) v->next_tile++;
+    return v->next_tile;
+}
+
+static void notify(vob_system *v)
+{
+    if (v->listener) v->listener(v->listener_user);
+}
+
+/* A tile is done (lock held): the last one assembles the result, the lock
+ * let go meanwhile. */
+static void tile_done(vob_system *v)
+{
+    if (++v->tiles_done < v->tile_count) return;
+    vob_tile *tiles = v->tiles;
+    uint32_t n = v->tile_count;
+    uint64_t started = v->started_ns;
+    vob_request req = v->cur;
+    v->active = false;
+    v->tiles = NULL;
+    core_free(v->state);
+    v->state = NULL;
+    v->assembling++;
+    mtx_unlock(&v->mtx);
+    uint64_t t1 = core_time_ns();
+    vob_result *res = vob_assemble(&v->ctx, &req, tiles, n);
+    res->trace_ms = (double)(t1 - started) * 1e-6;
+    for (uint32_t i = 0; i < n; i++) vob_tile_release(&tiles[i]);
+    core_free(tiles);
+    deliver(v, res);
+    mtx_lock(&v->mtx);
+    v->assembling--;
+    cnd_broadcast(&v->cnd);
+}
+
+/* Reads and meshes a blob (lock not held); one that fails is traced here. */
+static void take_blob(vob_system *v, const vob_request *req, received *b)
+{
+    vob_tile *tile = &v->tiles[b->index];
+    char err[256];
+    bool refused = vob_tile_read(v->scene, req, b->index, b->bytes, b->len, tile, err, sizeof err) != CORE_OK;
+    if (refused) {
+        core_log(CORE_LOG_WARN, "vob", "a worker's tile %u refused (traced here): %s", b->index, err);
+        vob_trace_tile(&v->ctx, req, b->index, tile);
+    }
+    vob_mesh_tile(&v->ctx, req, tile);
+    mtx_lock(&v->mtx);
+    v->refused_blobs += refused;
+    v->local_tiles += refused;
+    mtx_unlock(&v->mtx);
+}
+
 static int worker(void *arg)
 {
     vob_system *v = arg;
     ray_thread_init();
     mtx_lock(&v->mtx);
     while (!v->stop) {
-        if (v->active && v->next_tile < v->tile_count) {
+        if (v->active && v->blobs) {
+            received *b = v->blobs;
+            v->blobs = b->next;
+            uint32_t idx = b->index;
+            vob_request req = v->cur;
+            mtx_unlock(&v->mtx);
+            take_blob(v, &req, b);
+            core_free(b);
+            mtx_lock(&v->mtx);
+            v->state[idx] = TILE_DONE;
+            tile_done(v);
+            continue;
+        }
+        bool may_trace = !(v->remote_only && v->remote_workers > 0 && v->shareable);
+        if (v->active && may_trace && next_free(v) < v->tile_count) {
             uint32_t idx = v->next_tile++;
+            v->state[idx] = TILE_LOCAL;
+            v->free_tiles--;
             vob_request req = v->cur;
             vob_tile *tile = &v->tiles[idx];
             mtx_unlock(&v->mtx);
             vob_trace_tile(&v->ctx, &req, idx, tile);
             vob_mesh_tile(&v->ctx, &req, tile);
             mtx_lock(&v->mtx);
-            if (++v->tiles_done == v->tile_count) {
-                vob_tile *tiles = v->tiles;
-                uint32_t n = v->tile_count;
-                uint64_t started = v->started_ns;
-                v->active = false;
-                v->tiles = NULL;
-                v->assembling++;
-                mtx_unlock(&v->mtx);
-                uint64_t t1 = core_time_ns();
-                vob_result *res = vob_assemble(&v->ctx, &req, tiles, n);
-                res->trace_ms = (double)(t1 - started) * 1e-6;
-                for (uint32_t i = 0; i < n; i++) vob_tile_release(&tiles[i]);
-                core_free(tiles);
-                deliver(v, res);
-                mtx_lock(&v->mtx);
-                v->assembling--;
-                cnd_broadcast(&v->cnd);
-            }
+            v->state[idx] = TILE_DONE;
+            v->local_tiles++;
+            tile_done(v);
             continue;
         }
         if (!v->active && v->queue_count > 0 && v->assembling == 0) {
@@ -130,17 +208,112 @@ static int worker(void *arg)
             v->cur = p->req;
             v->tile_count = vob_tile_count(&v->cur);
             v->tiles = core_malloc((v->tile_count ? v->tile_count : 1) * sizeof *v->tiles);
+            v->state = core_calloc(v->tile_count ? v->tile_count : 1, 1);
             v->next_tile = v->tiles_done = 0;
+            v->free_tiles = v->tile_count;
             v->started_ns = core_time_ns();
             v->active = true;
+            // Lights from the classification are this machine's alone.
+            v->shareable = !(v->cur.lit && v->cur.shadows && v->cur.shadow_version);
             CORE_ASSERT(v->tile_count > 0); // vob_request_check: a window of a pixel at least
             cnd_broadcast(&v->cnd);
+            if (v->shareable && v->remote_workers > 0) {
+                mtx_unlock(&v->mtx);
+                notify(v);
+                mtx_lock(&v->mtx);
+            }
             continue;
         }
         cnd_wait(&v->cnd, &v->mtx);
     }
     mtx_unlock(&v->mtx);
     return 0;
+}
+
+bool vob_system_take_tile(vob_system *v, vob_remote_tile *out)
+{
+    mtx_lock(&v->mtx);
+    bool got = v->active && v->shareable && next_free(v) < v->tile_count;
+    if (got) {
+        uint32_t idx = v->next_tile++;
+        v->state[idx] = TILE_REMOTE;
+        v->free_tiles--;
+        out->req = v->cur;
+        out->index = idx;
+        out->pose_time = v->pose.time;
+        out->pose_version = v->pose.version;
+        out->mover_count = v->pose.mover_count;
+        memcpy(out->matrices, v->pose.matrix, sizeof(float) * 16 * v->pose.mover_count);
+    }
+    mtx_unlock(&v->mtx);
+    return got;
+}
+
+void vob_system_put_tile(vob_system *v, uint64_t request, uint32_t index, const uint8_t *blob, size_t len)
+{
+    received *b = core_malloc(sizeof *b + len);
+    b->index = index;
+    b->len = len;
+    b->next = NULL;
+    memcpy(b->bytes, blob, len);
+    mtx_lock(&v->mtx);
+    if (!v->active || v->cur.id != request || index >= v->tile_count || v->state[index] != TILE_REMOTE) {
+        mtx_unlock(&v->mtx);
+        core_free(b);
+        return;
+    }
+    v->state[index] = TILE_BLOB;
+    received **p = &v->blobs;
+    while (*p) p = &(*p)->next;
+    *p = b;
+    cnd_broadcast(&v->cnd);
+    mtx_unlock(&v->mtx);
+}
+
+void vob_system_return_tile(vob_system *v, uint64_t request, uint32_t index)
+{
+    mtx_lock(&v->mtx);
+    if (v->active && v->cur.id == request && index < v->tile_count && v->state[index] == TILE_REMOTE) {
+        v->state[index] = TILE_FREE;
+        v->free_tiles++;
+        if (index < v->next_tile) v->next_tile = index;
+        cnd_broadcast(&v->cnd);
+    }
+    mtx_unlock(&v->mtx);
+}
+
+void vob_system_set_remote(vob_system *v, uint32_t workers)
+{
+    mtx_lock(&v->mtx);
+    v->remote_workers = workers;
+    cnd_broadcast(&v->cnd);
+    bool wake = workers > 0 && v->active && v->shareable && v->free_tiles > 0;
+    mtx_unlock(&v->mtx);
+    if (wake) notify(v);
+}
+
+void vob_system_set_listener(vob_system *v, void (*fn)(void *user), void *user)
+{
+    mtx_lock(&v->mtx);
+    v->listener = fn;
+    v->listener_user = user;
+    mtx_unlock(&v->mtx);
+}
+
+uint64_t vob_system_local_tiles(vob_system *v)
+{
+    mtx_lock(&v->mtx);
+    uint64_t n = v->local_tiles;
+    mtx_unlock(&v->mtx);
+    return n;
+}
+
+uint64_t vob_system_refused_blobs(vob_system *v)
+{
+    mtx_lock(&v->mtx);
+    uint64_t n = v->refused_blobs;
+    mtx_unlock(&v->mtx);
+    return n;
 }
 
 int vob_system_create(const scn_scene *s, const vob_system_desc *d, vob_system **out, char *err, size_t err_size)
@@ -165,6 +338,7 @@ int vob_system_create(const scn_scene *s, const vob_system_desc *d, vob_system *
     for (uint32_t i = 0; i < v->queue_cap; i++)
         v->queue[i].matrix = core_calloc(s->mover_count ? s->mover_count : 1, sizeof(float) * 16);
     v->results = core_queue_create(d && d->results ? d->results : v->queue_cap * 2 + 2);
+    v->remote_only = d && d->remote_only;
     uint32_t n = d ? d->threads : 0;
     if (!n) n = core_cpu_count() > 1 ? core_cpu_count() - 1 : 1;
     v->thread_count = CORE_MIN(n, 64u);
@@ -190,8 +364,14 @@ void vob_system_destroy(vob_system *v)
     for (uint32_t i = 0; i < v->queue_cap; i++) core_free(v->queue[i].matrix);
     core_free(v->queue);
     if (v->tiles)
-        for (uint32_t i = 0; i < v->tiles_done; i++) vob_tile_release(&v->tiles[i]);
+        for (uint32_t i = 0; i < v->tile_count; i++)
+            if (v->state[i] == TILE_DONE) vob_tile_release(&v->tiles[i]);
     core_free(v->tiles);
+    core_free(v->state);
+    for (received *b = v->blobs, *n; b; b = n) {
+        n = b->next;
+        core_free(b);
+    }
     core_free(v->threads);
     core_free(v->tri_portal);
     vob_shadow_free(v->shadow);

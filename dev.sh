@@ -19,7 +19,7 @@ cd "$(dirname "$0")"
 PACKAGES="gcc g++ pkg-config python3 python3-venv meson ninja-build glslang-tools spirv-tools
 libvulkan-dev mesa-vulkan-drivers vulkan-tools vulkan-validationlayers
 libembree-dev libuv1-dev libcglm-dev libtinyobjloader-dev libsdl2-dev libstb-dev libcjson-dev
-libsodium-dev xvfb xauth"
+libsodium-dev xvfb xauth systemd"
 
 log() { printf '%s\n' "dev.sh: $*" >&2; }
 

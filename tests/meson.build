@@ -1,5 +1,6 @@
 # Mirage's tests. Suites: unit (pure CPU), embree, gpu (lavapipe, validation
-# on), window (Xvfb), cli, accuracy (against the Embree reference); the
+# on), window (Xvfb), cli, net (the worker daemon, the cluster client, the
+# systemd unit), accuracy (against the Embree reference); the
 # README's Tests section names the same ones (the readme-suites test).
 # `meson test --setup sanitize` in an -Db_sanitize=address,undefined build
 # runs them all under ASan/UBSan.
@@ -113,6 +114,15 @@ test('readme-suites', python3, args: [files('check_suites.py'), meson.project_bu
   suite: 'unit', env: test_env)
 test('layers', sh, args: [files('check_layers.sh')], protocol: 'tap', suite: 'unit', env: test_env)
 test('headers', sh, args: [files('headers.sh')], protocol: 'tap', suite: 'unit', env: test_env)
+
+# The worker daemon's systemd unit (tools/mirage-worker.service): systemd-analyze
+# verify and security --offline=yes, ExecStart pointed at the built daemon once
+# net/worker defines mirage_worker_exe (/bin/true in its place until then).
+unit_args = [files('check_unit.sh')]
+if is_variable('mirage_worker_exe')
+  unit_args += mirage_worker_exe
+endif
+test('systemd-unit', sh, args: unit_args, protocol: 'tap', suite: 'net', env: test_env)
 
 # Accuracy against the Embree reference (mean FLIP; flip-evaluator in .venv).
 test('accuracy', python3, args: [files('test_accuracy.py')], protocol: 'tap', suite: 'accuracy',

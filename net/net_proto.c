@@ -430,6 +430,7 @@ void net_tile_result_write(net_writer *w, const net_tile_result *m)
 {
     net_put(w, m->attempt, 4);
     net_put(w, m->tile, 4);
+    net_put(w, m->rays, 8);
     net_put(w, m->len, 4);
     net_put_bytes(w, m->blob, m->len);
 }
@@ -439,6 +440,7 @@ int net_tile_result_read(const uint8_t *p, size_t n, net_tile_result *m, char *e
     net_reader r = READER(p, n);
     m->attempt = (uint32_t)net_get(&r, 4);
     m->tile = (uint32_t)net_get(&r, 4);
+    m->rays = net_get(&r, 8);
     m->len = (uint32_t)net_get(&r, 4);
     m->blob = net_get_span(&r, m->len);
     return finish(&r, "tile-result", err, err_size);

@@ -178,6 +178,7 @@ typedef struct net_tile_request {
 
 typedef struct net_tile_result {
     uint32_t attempt, tile;
+    uint64_t rays;            /* casts it took (the worker's count, for stats) */
     const uint8_t *blob;      /* vob_tile_write's bytes, into the payload */
     uint32_t len;
 } net_tile_result;

@@ -209,13 +209,15 @@ static void trace_job(wrk *w, job *j, level_world *lw)
     if (n + 64 > NET_MAX_FRAME) {
         snprintf(j->error, sizeof j->error, "tile %u: its result (%zu bytes) is larger than a frame", j->tile, n);
     } else {
-        j->payload = core_malloc(12 + n);
-        net_writer wr = { j->payload, j->payload + 12 + n, false };
-        net_put(&wr, j->attempt, 4);
-        net_put(&wr, j->tile, 4);
-        net_put(&wr, n, 4);
-        vob_tile_write(&t, wr.p);
-        j->payload_len = 12 + n;
+        uint8_t *blob = core_malloc(n);
+        vob_tile_write(&t, blob);
+        net_tile_result m = { .attempt = j->attempt, .tile = j->tile, .rays = t.rays, .blob = blob, .len = (uint32_t)n };
+        j->payload = core_malloc(20 + n);
+        net_writer wr = { j->payload, j->payload + 20 + n, false };
+        net_tile_result_write(&wr, &m);
+        CORE_ASSERT(!wr.failed);
+        j->payload_len = (size_t)(wr.p - j->payload);
+        core_free(blob);
     }
     j->rays = t.rays;
     vob_tile_release(&t);

@@ -9,4 +9,4 @@ subdir('shadow')
 subdir('vobj')
 subdir('gpu')
 subdir('render')
-subdir('app')
+# app comes after net/ (the top-level meson.build): it links the cluster client.

@@ -4,7 +4,7 @@
 net_proto_lib = static_library('mirage_net_proto', 'net_proto.c', dependencies: [vobj_dep, core_dep])
 net_proto_dep = declare_dependency(link_with: net_proto_lib,
   include_directories: include_directories('.'), dependencies: [vobj_dep])
-net_lib = static_library('mirage_net', 'net_auth.c', 'net_conn.c', 'net_kernel.c', 'net_pack.c',
+net_lib = static_library('mirage_net', 'net_auth.c', 'net_client.c', 'net_conn.c', 'net_kernel.c', 'net_pack.c',
   dependencies: [net_proto_dep, level_dep, sodium_dep, uv_dep, core_dep])
 net_dep = declare_dependency(link_with: net_lib,
   include_directories: include_directories('.'), dependencies: [net_proto_dep, level_dep, sodium_dep, uv_dep])

@@ -67,10 +67,10 @@ int net_hs_verify(net_handshake *hs, net_stream *st, const net_auth_msg *m);
 /* Wipes the handshake's secrets. */
 void net_hs_wipe(net_handshake *hs);
 
-/* Encrypts n bytes into out (n + NET_STREAM_ABYTES). */
+/* Encrypts n bytes into out (n + NET_STREAM_ABYTES; not over in). */
 void net_stream_seal(net_stream *st, const uint8_t *in, size_t n, uint8_t *out);
-/* Decrypts n bytes (at least NET_STREAM_ABYTES) into out (n - ABYTES), in
- * place allowed. CORE_EINVAL for a forged, reordered or damaged message. */
+/* Decrypts n bytes (at least NET_STREAM_ABYTES) into out (n - ABYTES; not
+ * over in). CORE_EINVAL for a forged, reordered or damaged message. */
 int net_stream_open(net_stream *st, const uint8_t *in, size_t n, uint8_t *out);
 
 /* ---- keys -------------------------------------------------------------------------- */

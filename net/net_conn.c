@@ -49,8 +49,17 @@ static void on_closed(uv_handle_t *h)
     net_conn *c = h->data;
     core_free(c->rbuf);
     c->rbuf = NULL;
+    core_free(c->plain);
+    c->plain = NULL;
     sodium_memzero(&c->stream, sizeof c->stream);
     if (c->on_close) c->on_close(c);
+}
+
+static void on_shut(uv_shutdown_t *req, int status)
+{
+    (void)status;
+    net_conn *c = req->data;
+    uv_close((uv_handle_t *)&c->tcp, on_closed);
 }
 
 void net_conn_close(net_conn *c, const char *fmt, ...)
@@ -62,7 +71,9 @@ void net_conn_close(net_conn *c, const char *fmt, ...)
     vsnprintf(c->why, sizeof c->why, fmt, ap);
     va_end(ap);
     uv_read_stop((uv_stream_t *)&c->tcp);
-    uv_close((uv_handle_t *)&c->tcp, on_closed);
+    c->shutdown.data = c;
+    if (c->queued == 0 || uv_shutdown(&c->shutdown, (uv_stream_t *)&c->tcp, on_shut))
+        uv_close((uv_handle_t *)&c->tcp, on_closed);
 }
 
 static void on_written(uv_write_t *req, int status)
@@ -98,8 +109,12 @@ int net_conn_finish(net_conn *c, uint8_t *frame, const net_writer *w, uint16_t t
     size_t n = (size_t)(w->p - body);  // header and payload
     net_header_write(body, type, id);
     if (c->secure) {
-        // Sealed in place: libsodium allows the output over the input.
-        net_stream_seal(&c->stream, body, n, body);
+        // Sealed into a frame of its own (secretstream's output may not lie over its input).
+        write_req *sealed = core_malloc(sizeof *sealed + NET_LENGTH_BYTES + n + NET_STREAM_ABYTES);
+        sealed->conn = c;
+        net_stream_seal(&c->stream, body, n, sealed->data + NET_LENGTH_BYTES);
+        core_free(r);
+        r = sealed;
         n += NET_STREAM_ABYTES;
     }
     CORE_ASSERT(n <= NET_MAX_FRAME);
@@ -174,10 +189,19 @@ static void drain(net_conn *c)
         off += NET_LENGTH_BYTES + (size_t)len;
         size_t n = len;
         if (c->secure) {
-            if (net_stream_open(&c->stream, body, n, body)) {
+            if (n < NET_STREAM_ABYTES + NET_HEADER_BYTES) {
+                net_conn_close(c, "a sealed frame of %zu bytes: shorter than its header", n);
+                return;
+            }
+            if (c->plain_cap < n) {
+                c->plain = core_realloc(c->plain, n);
+                c->plain_cap = n;
+            }
+            if (net_stream_open(&c->stream, body, n, c->plain)) {
                 net_conn_close(c, "a frame that does not authenticate (forged, damaged or out of order)");
                 return;
             }
+            body = c->plain;
             n -= NET_STREAM_ABYTES;
         }
         net_header h;
@@ -201,6 +225,11 @@ static void drain(net_conn *c)
         core_free(c->rbuf);
         c->rbuf = NULL;
         c->rcap = 0;
+    }
+    if (c->plain_cap > (1u << 20)) {
+        core_free(c->plain);
+        c->plain = NULL;
+        c->plain_cap = 0;
     }
 }
 

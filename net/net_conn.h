@@ -27,12 +27,15 @@ typedef void (*net_close_fn)(net_conn *c);
 
 struct net_conn {
     uv_tcp_t tcp;                  /* tcp.data is the connection */
+    uv_shutdown_t shutdown;        /* closing: what was sent goes out first */
     char peer[64];                 /* "address:port", for every log line */
     net_frame_fn on_frame;
     net_close_fn on_close;
     void *user;
     uint8_t *rbuf;
     size_t rlen, rcap;
+    uint8_t *plain;                /* a sealed frame opened */
+    size_t plain_cap;
     bool secure;                   /* frames are sealed from now on */
     net_stream stream;
     bool closing;
@@ -55,7 +58,8 @@ int net_conn_finish(net_conn *c, uint8_t *frame, const net_writer *w, uint16_t t
 /* A plain ERROR or BYE frame (text), sealed when secure. */
 void net_conn_send_text(net_conn *c, uint16_t type, uint32_t code, const char *fmt, ...)
     __attribute__((format(printf, 4, 5)));
-/* Closes (once): why is kept for on_close. */
+/* Closes (once): reading stops, what was sent is flushed first (a refusal's
+ * ERROR reaches the peer), then the handle closes; why is kept for on_close. */
 void net_conn_close(net_conn *c, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
 /* The peer's address of a connected handle ("10.0.0.2:51234"). */
 void net_peer_name(const uv_tcp_t *t, char *out, size_t n);

@@ -63,10 +63,22 @@ typedef struct app_vobj_desc {
     float tolerance;         /* tau, pixels of screen error a cell may show (0: the fixed lattice) */
     bool sync;               /* every frame waits for current objects (mirage render) */
     bool frozen;             /* each window's object is made once and kept (benchmarks) */
+    bool remote_only;        /* local threads trace nothing while a worker PC is connected (--threads 0) */
 } app_vobj_desc;
 /* Starts the local virtual-object workers for a world and connects them.
  * Returns NULL with one line on stderr on failure. */
 vob_system *app_vobj_start(rdr_world *w, const scn_scene *s, const app_vobj_desc *d);
+
+/* ---- worker PCs (app_cluster.c) -------------------------------------------------
+ * --workers HOST:PORT,... and --key-file FILE: starts the cluster client
+ * feeding v (*out stays NULL without --workers). Returns an APP_EXIT_*
+ * status, with one line on stderr when it is not 0. Stop the client
+ * (net_client_stop) before the system. */
+typedef struct net_client net_client;
+typedef struct cJSON cJSON;
+int app_cluster_start(vob_system *v, const scn_scene *s, const char *workers, const char *key_file, net_client **out);
+/* "local_tiles" and (with a client) "workers" into a --stats document. */
+void app_cluster_json(cJSON *j, net_client *c, vob_system *v);
 
 /* ---- shadows (app_shadow.c) ------------------------------------------------------
  * Keeps a world's lit and shadow polygons current as movers move. sync: each

@@ -9,6 +9,7 @@
 #include "core.h"
 #include "core_json.h"
 #include "core_math.h"
+#include "net.h"
 #include "trc.h"
 
 static const char k_render_help[] =
@@ -47,7 +48,11 @@ static const char k_render_help[] =
     "                          (85 planar mirror, 170 curved mirror, 255 glass)\n"
     "  --float FILE.pfm        the frame before its rounding to 8 bits (PFM, for comparisons)\n"
     "  --threads N             tracing threads (raytrace: default all cores; virtual objects:\n"
-    "                          default all but one)\n"
+    "                          default all but one; with --workers, 0 = local threads only\n"
+    "                          while no worker is connected)\n"
+    "  --workers HOST:PORT,... also trace virtual-object tiles on these mirage-worker daemons\n"
+    "                          (render waits up to 5 s for them to be ready)\n"
+    "  --key-file FILE         the workers' pre-shared key (64 hex digits, mode 0600)\n"
     "  --anisotropy N          anisotropic texture filtering, 1..16 (default: the device's most;\n"
     "                          1 is cheaper on a CPU rasteriser such as lavapipe)\n"
     "  --validation            enable the Vulkan validation layer (also MIRAGE_VALIDATION=1)\n"
@@ -55,6 +60,7 @@ static const char k_render_help[] =
 
 typedef struct render_opts {
     const char *level, *out, *camera, *stats;
+    const char *workers, *key_file;
     float eye[3], at[3], up[3];
     bool has_eye, has_at, has_up;
     double fov;
@@ -63,6 +69,7 @@ typedef struct render_opts {
     bool depth_given, raytrace, shadows;
     const char *mask, *pfm;
     long aa, frames, threads, spacing, anisotropy;
+    bool threads_given;
     double tolerance;
     double fps, time;
     bool validation;
@@ -123,7 +130,8 @@ static int parse(int argc, char **argv, render_opts *o)
         } else if (!strcmp(a, "--float")) {
             NEXT(); o->pfm = v;
         } else if (!strcmp(a, "--threads")) {
-            NEXT(); if (!app_parse_int(a, v, 1, 64, &o->threads)) return APP_EXIT_USAGE;
+            NEXT(); if (!app_parse_int(a, v, 0, 64, &o->threads)) return APP_EXIT_USAGE;
+            o->threads_given = true;
         } else if (!strcmp(a, "--anisotropy")) {
             NEXT(); if (!app_parse_int(a, v, 1, 16, &o->anisotropy)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--depth")) {
@@ -141,9 +149,10 @@ static int parse(int argc, char **argv, render_opts *o)
             NEXT(); o->stats = v;
         } else if (!strcmp(a, "--validation")) {
             o->validation = true;
-        } else if (!strcmp(a, "--workers") || !strcmp(a, "--key-file")) {
-            fprintf(stderr, "mirage %s: worker daemons are not in this build yet\n", a);
-            return APP_EXIT_USAGE;
+        } else if (!strcmp(a, "--workers")) {
+            NEXT(); o->workers = v;
+        } else if (!strcmp(a, "--key-file")) {
+            NEXT(); o->key_file = v;
         } else if (a[0] == '-' && a[1] != '\0') {
             fprintf(stderr, "mirage render: unknown option %s (see mirage render --help)\n", a);
             return APP_EXIT_USAGE;
@@ -161,6 +170,14 @@ static int parse(int argc, char **argv, render_opts *o)
     }
     if (!o->out) {
         fprintf(stderr, "mirage render: no -o OUT.png given\n");
+        return APP_EXIT_USAGE;
+    }
+    if (o->threads_given && o->threads == 0 && !o->workers) {
+        fprintf(stderr, "mirage --threads: 0 only with --workers (local threads while no worker is connected)\n");
+        return APP_EXIT_USAGE;
+    }
+    if (o->workers && (o->raytrace || o->set.method != RDR_METHOD_VOBJ)) {
+        fprintf(stderr, "mirage --workers: only with --method vobj (workers trace virtual objects)\n");
         return APP_EXIT_USAGE;
     }
     if (o->has_eye != o->has_at) {
@@ -209,6 +226,7 @@ static int parse(int argc, char **argv, render_opts *o)
 
 /* The --stats document of the (last) frame: what it drew and did. */
 static bool write_stats(const char *path, const render_opts *o, const rdr_stats *st, const app_shadows *shadows,
+                        net_client *cluster, vob_system *vsys,
                         const trc_image_stats *ts, double total_ms, bool validation, uint32_t vmsgs,
                         const char *device)
 {
@@ -269,6 +287,7 @@ static bool write_stats(const char *path, const render_opts *o, const rdr_stats 
         core_json_count(j, "refined_cells", st->refined_cells);
         core_json_count(j, "coarsened_cells", st->coarsened_cells);
     }
+    if (vobj) app_cluster_json(j, cluster, vsys);
     if (!o->raytrace) {
         core_json_real(j, "anisotropy", st->anisotropy, 0);
         core_json_real(j, "regen_ms", st->regen_ms, 3);
@@ -318,6 +337,7 @@ int app_render_main(int argc, char **argv)
     rdr_offscreen *off = NULL;
     ray_world *rays = NULL;
     vob_system *vsys = NULL;
+    net_client *cluster = NULL;
     app_shadows *shadows = NULL;
     uint8_t *rgba = NULL, *mask = NULL;
     float *frgb = NULL;
@@ -343,8 +363,16 @@ int app_render_main(int argc, char **argv)
                               &(app_vobj_desc){ .threads = (uint32_t)o.threads,
                                                 .spacing = (uint32_t)(o.spacing * o.aa),
                                                 .tolerance = (float)(o.tolerance * o.aa),
-                                                .sync = true });
+                                                .sync = true, .remote_only = o.threads_given && o.threads == 0 });
         if (!vsys) goto done;
+        int crc = app_cluster_start(vsys, s, o.workers, o.key_file, &cluster);
+        if (crc) {
+            rc = crc;
+            goto done;
+        }
+        // Before the first frame: the workers' handshakes and the level's
+        // transfer (the frames themselves never wait on the network).
+        if (cluster) net_client_wait(cluster, 5000);
         if (o.set.shadows) {
             shadows = app_shadows_start(world, s, (uint32_t)(o.threads > 0 ? o.threads : core_cpu_count()), false);
             if (!shadows) goto done;
@@ -410,7 +438,7 @@ int app_render_main(int argc, char **argv)
     if (!ok) goto done;
     uint32_t vmsgs = 0;
     bool vlayer = sys && rdr_system_validation(sys, &vmsgs);
-    if (o.stats && !write_stats(o.stats, &o, &st, shadows, &ts, (double)(core_time_ns() - t_start) * 1e-6, vlayer,
+    if (o.stats && !write_stats(o.stats, &o, &st, shadows, cluster, vsys, &ts, (double)(core_time_ns() - t_start) * 1e-6, vlayer,
                                 vmsgs, sys ? rdr_system_device_name(sys) : "Embree (CPU)"))
         goto done;
     rc = APP_EXIT_OK;
@@ -421,6 +449,7 @@ done:
     ray_world_destroy(rays);
     rdr_offscreen_destroy(off);
     rdr_world_destroy(world);
+    net_client_stop(cluster);
     vob_system_destroy(vsys);
     app_shadows_stop(shadows);
     if (!app_validation_clean(sys)) rc = APP_EXIT_FAIL;

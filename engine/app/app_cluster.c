@@ -1,0 +1,48 @@
+/* app_cluster: --workers and --key-file on mirage render and walk. */
+#include <stdio.h>
+
+#include "app.h"
+#include "core.h"
+#include "core_json.h"
+#include "net.h"
+
+int app_cluster_start(vob_system *v, const scn_scene *s, const char *workers, const char *key_file, net_client **out)
+{
+    *out = NULL;
+    if (!workers) {
+        if (key_file) {
+            fprintf(stderr, "mirage --key-file: only with --workers\n");
+            return APP_EXIT_USAGE;
+        }
+        return APP_EXIT_OK;
+    }
+    char err[512];
+    int rc = net_client_start(&(net_client_desc){ .workers = workers, .key_file = key_file, .scene = s, .system = v },
+                              out, err, sizeof err);
+    if (rc) {
+        fprintf(stderr, rc == CORE_EUSAGE ? "mirage %s\n" : "%s\n", err);
+        return rc == CORE_EUSAGE ? APP_EXIT_USAGE : APP_EXIT_FAIL;
+    }
+    return APP_EXIT_OK;
+}
+
+void app_cluster_json(cJSON *j, net_client *c, vob_system *v)
+{
+    if (v) core_json_count(j, "local_tiles", vob_system_local_tiles(v));
+    if (!c) return;
+    net_worker_stats st[64];
+    uint32_t n = CORE_MIN(net_client_stats(c, st, 64), 64u);
+    cJSON *arr = cJSON_AddArrayToObject(j, "workers");
+    for (uint32_t i = 0; i < n; i++) {
+        cJSON *o = cJSON_CreateObject();
+        cJSON_AddStringToObject(o, "address", st[i].address);
+        cJSON_AddStringToObject(o, "state", st[i].state);
+        core_json_count(o, "tiles", st[i].tiles);
+        core_json_count(o, "rays", st[i].rays);
+        core_json_count(o, "bytes_in", st[i].bytes_in);
+        core_json_count(o, "bytes_out", st[i].bytes_out);
+        core_json_count(o, "reissued", st[i].reissued);
+        core_json_real(o, "perf_index", st[i].perf_index, 1);
+        cJSON_AddItemToArray(arr, o);
+    }
+}

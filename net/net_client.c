@@ -1,0 +1,609 @@
+/* net_client: the engine's side of the cluster (see net.h). */
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <threads.h>
+
+#include <uv.h>
+
+#include "core.h"
+#include "net.h"
+#include "net_auth.h"
+#include "net_conn.h"
+#include "net_kernel.h"
+#include "net_pack.h"
+#include "ray.h"
+
+#define RETRY_MS 1000
+#define MAX_WORKERS 64
+#define WINDOW_PER_THREAD 2        /* tiles in flight per worker thread */
+#define SEND_AHEAD (1u << 20)      /* level bytes queued on a socket, at most */
+
+typedef enum wstate { W_IDLE, W_RESOLVING, W_CONNECTING, W_HELLO, W_AUTH, W_LEVEL, W_READY, W_RETRY, W_GIVEN_UP } wstate;
+static const char *const state_names[] = { "idle", "connecting", "connecting", "handshake", "handshake",
+                                           "level", "ready", "retrying", "refused" };
+
+typedef struct inflight {
+    uint64_t request;
+    uint32_t tile, attempt;
+} inflight;
+
+typedef struct worker {
+    struct net_client *client;
+    char address[64], host[64], port[8];
+    wstate state;
+    bool conn_live;                /* net is initialised and not yet closed */
+    net_conn net;
+    uv_connect_t connect;
+    uv_getaddrinfo_t resolve;
+    uv_timer_t retry;
+    net_handshake hs;
+    uint32_t threads;
+    uint64_t sent;                 /* level bytes sent */
+    bool sending;
+    inflight *flight;
+    uint32_t flight_count, window;
+    uint64_t tiles, rays, reissued, bytes_in, bytes_out;
+    double ready_since, ready_time;
+    bool logged_retry;
+} worker;
+
+struct net_client {
+    net_client_desc d;
+    uv_loop_t loop;
+    uv_async_t wake, stop;
+    uv_timer_t ping;
+    uv_check_t pump;
+    thrd_t thread;
+    uint8_t key[NET_KEY_BYTES];
+    net_kernel kernel;
+    net_pack pack;
+    worker *workers;
+    uint32_t worker_count;
+    float *matrices;
+    uint64_t attempt;
+    bool stopping;
+    mtx_t mtx;                     /* the stats copy and ready counts, for other threads */
+    cnd_t cnd;
+    net_worker_stats *stats;
+    uint32_t settled;              /* workers ready or given up */
+    uint32_t ready;
+};
+
+static void say(worker *w, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+static void say(worker *w, const char *fmt, ...)
+{
+    char line[400];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(line, sizeof line, fmt, ap);
+    va_end(ap);
+    fprintf(stderr, "mirage: worker %s: %s\n", w->address, line);
+}
+
+/* Copies what other threads may read (lock taken; never the render thread's wait). */
+static void publish(net_client *c)
+{
+    uint32_t ready = 0, settled = 0;
+    mtx_lock(&c->mtx);
+    for (uint32_t i = 0; i < c->worker_count; i++) {
+        worker *w = &c->workers[i];
+        net_worker_stats *s = &c->stats[i];
+        snprintf(s->address, sizeof s->address, "%s", w->address);
+        snprintf(s->state, sizeof s->state, "%s", state_names[w->state]);
+        s->tiles = w->tiles;
+        s->rays = w->rays;
+        s->bytes_in = w->bytes_in + (w->conn_live ? w->net.bytes_in : 0);
+        s->bytes_out = w->bytes_out + (w->conn_live ? w->net.bytes_out : 0);
+        s->reissued = w->reissued;
+        double t = w->ready_time + (w->state == W_READY ? core_time_s() - w->ready_since : 0);
+        s->perf_index = t > 0 ? (double)w->rays / t : 0;
+        ready += w->state == W_READY;
+        settled += w->state == W_READY || w->state == W_GIVEN_UP;
+    }
+    c->ready = ready;
+    c->settled = settled;
+    cnd_broadcast(&c->cnd);
+    mtx_unlock(&c->mtx);
+    vob_system_set_remote(c->d.system, ready);
+}
+
+static void start_connect(worker *w);
+
+static void on_retry(uv_timer_t *t)
+{
+    worker *w = t->data;
+    if (!w->client->stopping) start_connect(w);
+}
+
+/* Every tile in flight at w goes back to the system. */
+static void give_back(worker *w)
+{
+    for (uint32_t i = 0; i < w->flight_count; i++) {
+        vob_system_return_tile(w->client->d.system, w->flight[i].request, w->flight[i].tile);
+        w->reissued++;
+    }
+    w->flight_count = 0;
+}
+
+static void on_conn_closed(net_conn *nc)
+{
+    worker *w = nc->user;
+    net_client *c = w->client;
+    w->conn_live = false;
+    w->bytes_in += nc->bytes_in;
+    w->bytes_out += nc->bytes_out;
+    if (w->state == W_READY) {
+        w->ready_time += core_time_s() - w->ready_since;
+        say(w, "disconnected: %s", nc->why);
+    }
+    give_back(w);
+    net_hs_wipe(&w->hs);
+    if (w->state != W_GIVEN_UP && !c->stopping) {
+        w->state = W_RETRY;
+        uv_timer_start(&w->retry, on_retry, RETRY_MS, 0);
+    }
+    publish(c);
+}
+
+static void give_up(worker *w, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+static void give_up(worker *w, const char *fmt, ...)
+{
+    char why[300];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(why, sizeof why, fmt, ap);
+    va_end(ap);
+    say(w, "refused: %s", why);
+    w->state = W_GIVEN_UP;
+    if (w->conn_live) net_conn_close(&w->net, "%s", why);
+    publish(w->client);
+}
+
+static void send_level_chunks(worker *w)
+{
+    net_client *c = w->client;
+    while (w->sending && w->sent < c->pack.size && w->net.queued < SEND_AHEAD && !w->net.closing) {
+        uint32_t n = (uint32_t)CORE_MIN((uint64_t)NET_CHUNK_BYTES, c->pack.size - w->sent);
+        net_scene_chunk m = { .offset = w->sent, .data = c->pack.bytes + w->sent, .len = n };
+        memcpy(m.hash, c->pack.hash, NET_HASH_BYTES);
+        net_writer wr;
+        uint8_t *f = net_conn_begin(&w->net, 48 + n, &wr);
+        net_scene_chunk_write(&wr, &m);
+        net_conn_finish(&w->net, f, &wr, NET_SCENE_CHUNK, 0);
+        w->sent += n;
+    }
+    if (w->sent >= c->pack.size) w->sending = false;
+}
+
+static void feed(worker *w)
+{
+    net_client *c = w->client;
+    if (w->state != W_READY || w->net.closing) return;
+    vob_remote_tile t = { .matrices = c->matrices };
+    while (w->flight_count < w->window && vob_system_take_tile(c->d.system, &t)) {
+        net_tile_request m = { .attempt = (uint32_t)++c->attempt, .epoch = t.req.id, .tile = t.index,
+                               .deadline_ms = 1000, .req = t.req, .pose_time = t.pose_time,
+                               .pose_version = t.pose_version, .mover_count = t.mover_count };
+        memcpy(m.scene, c->pack.hash, NET_HASH_BYTES);
+        net_writer wr;
+        uint8_t *f = net_conn_begin(&w->net, 512 + 64 * (size_t)t.mover_count, &wr);
+        net_tile_request_write(&wr, &m, c->matrices);
+        if (net_conn_finish(&w->net, f, &wr, NET_TILE_REQUEST, t.req.id)) {
+            vob_system_return_tile(c->d.system, t.req.id, t.index);
+            return;
+        }
+        w->flight[w->flight_count++] = (inflight){ t.req.id, t.index, m.attempt };
+    }
+}
+
+static void on_result(worker *w, uint64_t id, const uint8_t *p, size_t n)
+{
+    net_tile_result m;
+    char err[256];
+    if (net_tile_result_read(p, n, &m, err, sizeof err)) {
+        net_conn_close(&w->net, "%s", err);
+        return;
+    }
+    for (uint32_t i = 0; i < w->flight_count; i++) {
+        inflight *f = &w->flight[i];
+        if (f->request != id || f->tile != m.tile || f->attempt != m.attempt) continue;
+        vob_system_put_tile(w->client->d.system, id, m.tile, m.blob, m.len);
+        w->tiles++;
+        w->rays += m.rays;
+        *f = w->flight[--w->flight_count];
+        feed(w);
+        return;
+    }
+    // Not asked for (or asked again elsewhere meanwhile): dropped.
+}
+
+static void on_error_frame(worker *w, uint64_t id, const uint8_t *p, size_t n)
+{
+    net_text_msg m;
+    char err[256];
+    if (net_text_read(p, n, &m, err, sizeof err)) {
+        net_conn_close(&w->net, "%s", err);
+        return;
+    }
+    if (m.code == NET_ERR_TILE) {
+        unsigned tile;
+        if (sscanf(m.text, "tile %u:", &tile) == 1)
+            for (uint32_t i = 0; i < w->flight_count; i++)
+                if (w->flight[i].request == id && w->flight[i].tile == tile) {
+                    vob_system_return_tile(w->client->d.system, id, tile);
+                    w->reissued++;
+                    w->flight[i] = w->flight[--w->flight_count];
+                    say(w, "%s (traced here instead)", m.text);
+                    break;
+                }
+        feed(w);
+        return;
+    }
+    give_up(w, "%s", m.text);
+}
+
+static void on_hello(worker *w, const uint8_t *p, size_t n, const uint8_t *body, size_t len)
+{
+    net_client *c = w->client;
+    net_hello m;
+    char err[256];
+    if (net_hello_read(p, n, &m, err, sizeof err)) return give_up(w, "%s", err);
+    if (m.role != NET_ROLE_WORKER) return give_up(w, "the peer is not a worker");
+    if (net_kernel_compare(&c->kernel, &m.kernel, err, sizeof err)) return give_up(w, "kernels differ: %s", err);
+    w->threads = CORE_CLAMP(m.threads, 1u, 256u);
+    net_hs_absorb(&w->hs, body, len);
+    if (net_hs_derive(&w->hs, m.pk)) return give_up(w, "an ephemeral key crypto_kx refuses");
+    w->state = W_AUTH;
+}
+
+static void on_auth(worker *w, const uint8_t *p, size_t n)
+{
+    net_client *c = w->client;
+    net_auth_msg m;
+    char err[256];
+    if (net_auth_read(p, n, &m, err, sizeof err)) return give_up(w, "%s", err);
+    // Our proof goes even when theirs fails, so that the worker sees the
+    // wrong key for itself and says so.
+    net_auth_msg mine;
+    net_hs_proof(&w->hs, &w->net.stream, &mine);
+    uint8_t buf[64];
+    net_writer wr = { buf, buf + sizeof buf, false };
+    net_auth_write(&wr, &mine);
+    net_conn_send(&w->net, NET_AUTH, 0, buf, (size_t)(wr.p - buf));
+    if (net_hs_verify(&w->hs, &w->net.stream, &m))
+        return give_up(w, "wrong key (the worker's proof of the key fails; is --key-file the worker's key?)");
+    w->net.secure = true;
+    net_hs_wipe(&w->hs);
+    // The level: held there, or sent.
+    net_scene_have h = { .bytes = c->pack.size, .content_hash = c->d.scene->content_hash };
+    memcpy(h.hash, c->pack.hash, NET_HASH_BYTES);
+    uint8_t hb[64];
+    net_writer hw = { hb, hb + sizeof hb, false };
+    net_scene_have_write(&hw, &h);
+    net_conn_send(&w->net, NET_SCENE_HAVE, 0, hb, (size_t)(hw.p - hb));
+    w->state = W_LEVEL;
+    publish(c);
+}
+
+static void on_frame(net_conn *nc, const net_header *h, const uint8_t *p, size_t n, const uint8_t *body, size_t len)
+{
+    worker *w = nc->user;
+    if (h->type == NET_ERROR) return on_error_frame(w, h->id, p, n);
+    switch (w->state) {
+    case W_HELLO:
+        if (h->type != NET_HELLO) return give_up(w, "a %s frame instead of the hello", net_type_name(h->type));
+        return on_hello(w, p, n, body, len);
+    case W_AUTH:
+        if (h->type != NET_AUTH) return give_up(w, "a %s frame instead of the proof", net_type_name(h->type));
+        return on_auth(w, p, n);
+    default: break;
+    }
+    switch (h->type) {
+    case NET_SCENE_NEED:
+        if (w->state != W_LEVEL) break;
+        w->sending = true;
+        w->sent = 0;
+        send_level_chunks(w);
+        return;
+    case NET_SCENE_READY:
+        if (w->state != W_LEVEL) break;
+        w->state = W_READY;
+        w->ready_since = core_time_s();
+        w->window = WINDOW_PER_THREAD * w->threads;
+        w->flight = core_realloc(w->flight, w->window * sizeof *w->flight);
+        say(w, "ready (%u threads)", w->threads);
+        publish(w->client);
+        feed(w);
+        return;
+    case NET_TILE_RESULT:
+        if (w->state != W_READY) break;
+        return on_result(w, h->id, p, n);
+    case NET_PONG: return;
+    case NET_BYE: {
+        net_text_msg m;
+        char err[200];
+        if (net_text_read(p, n, &m, err, sizeof err)) snprintf(m.text, sizeof m.text, "?");
+        net_conn_close(&w->net, "bye (%s)", m.text);
+        return;
+    }
+    default: break;
+    }
+    net_conn_close(&w->net, "an unexpected %s frame", net_type_name(h->type));
+}
+
+static void on_connected(uv_connect_t *req, int status)
+{
+    worker *w = req->data;
+    net_client *c = w->client;
+    if (status) {
+        if (!w->logged_retry) say(w, "cannot connect: %s (trying again every second)", uv_strerror(status));
+        w->logged_retry = true;
+        net_conn_close(&w->net, "%s", uv_strerror(status));
+        return;
+    }
+    w->logged_retry = false;
+    net_conn_start(&w->net);
+    snprintf(w->net.peer, sizeof w->net.peer, "%s", w->address);
+    net_hs_init(&w->hs, NET_ROLE_ENGINE, c->key);
+    net_hello m = { .role = NET_ROLE_ENGINE, .kernel = c->kernel };
+    memcpy(m.pk, w->hs.pk, 32);
+    memcpy(m.nonce, w->hs.nonce, 32);
+    snprintf(m.name, sizeof m.name, "mirage %s", MIRAGE_VERSION);
+    uint8_t buf[NET_HEADER_BYTES + 512];
+    net_writer wr = { buf + NET_HEADER_BYTES, buf + sizeof buf, false };
+    net_hello_write(&wr, &m);
+    net_header_write(buf, NET_HELLO, 0);
+    size_t len = (size_t)(wr.p - buf);
+    net_hs_absorb(&w->hs, buf, len);
+    net_conn_send(&w->net, NET_HELLO, 0, buf + NET_HEADER_BYTES, len - NET_HEADER_BYTES);
+    w->state = W_HELLO;
+    publish(c);
+}
+
+static void on_resolved(uv_getaddrinfo_t *req, int status, struct addrinfo *res)
+{
+    worker *w = req->data;
+    net_client *c = w->client;
+    if (c->stopping) {
+        uv_freeaddrinfo(res);
+        return;
+    }
+    if (status || !res) {
+        if (!w->logged_retry) say(w, "cannot resolve %s: %s (trying again every second)", w->host, uv_strerror(status));
+        w->logged_retry = true;
+        uv_freeaddrinfo(res);
+        w->state = W_RETRY;
+        uv_timer_start(&w->retry, on_retry, RETRY_MS, 0);
+        return;
+    }
+    net_conn_init(&w->net, &c->loop, on_frame, on_conn_closed, w);
+    w->conn_live = true;
+    w->state = W_CONNECTING;
+    w->connect.data = w;
+    int rc = uv_tcp_connect(&w->connect, &w->net.tcp, res->ai_addr, on_connected);
+    uv_freeaddrinfo(res);
+    if (rc) net_conn_close(&w->net, "%s", uv_strerror(rc));
+}
+
+static void start_connect(worker *w)
+{
+    net_client *c = w->client;
+    struct addrinfo hints = { .ai_family = AF_UNSPEC, .ai_socktype = SOCK_STREAM };
+    w->state = W_RESOLVING;
+    w->resolve.data = w;
+    if (uv_getaddrinfo(&c->loop, &w->resolve, on_resolved, w->host, w->port, &hints)) {
+        w->state = W_RETRY;
+        uv_timer_start(&w->retry, on_retry, RETRY_MS, 0);
+    }
+}
+
+static void on_wake(uv_async_t *a)
+{
+    net_client *c = a->data;
+    for (uint32_t i = 0; i < c->worker_count; i++) feed(&c->workers[i]);
+}
+
+static void on_pump(uv_check_t *h)
+{
+    net_client *c = h->data;
+    for (uint32_t i = 0; i < c->worker_count; i++)
+        if (c->workers[i].sending && c->workers[i].conn_live) send_level_chunks(&c->workers[i]);
+}
+
+static void on_ping(uv_timer_t *t)
+{
+    net_client *c = t->data;
+    for (uint32_t i = 0; i < c->worker_count; i++) {
+        worker *w = &c->workers[i];
+        if (w->state == W_READY && w->flight_count == 0 && !w->net.closing) net_conn_send(&w->net, NET_PING, 0, NULL, 0);
+    }
+    publish(c);
+}
+
+static void on_closed_handle(uv_handle_t *h) { (void)h; }
+
+static void on_stop(uv_async_t *a)
+{
+    net_client *c = a->data;
+    c->stopping = true;
+    for (uint32_t i = 0; i < c->worker_count; i++) {
+        worker *w = &c->workers[i];
+        if (w->conn_live) {
+            if (w->state == W_READY || w->state == W_LEVEL) net_conn_send_text(&w->net, NET_BYE, 0, "the engine is stopping");
+            net_conn_close(&w->net, "the engine is stopping");
+        }
+        uv_close((uv_handle_t *)&w->retry, on_closed_handle);
+    }
+    uv_close((uv_handle_t *)&c->wake, on_closed_handle);
+    uv_close((uv_handle_t *)&c->stop, on_closed_handle);
+    uv_close((uv_handle_t *)&c->ping, on_closed_handle);
+    uv_close((uv_handle_t *)&c->pump, on_closed_handle);
+}
+
+static void wake_client(void *user) { uv_async_send(&((net_client *)user)->wake); }
+
+static int loop_thread(void *arg)
+{
+    net_client *c = arg;
+    uv_run(&c->loop, UV_RUN_DEFAULT);
+    return 0;
+}
+
+/* "HOST:PORT" into w (an IPv6 host in brackets). */
+static bool parse_address(const char *s, size_t n, worker *w)
+{
+    if (n == 0 || n >= sizeof w->address) return false;
+    memcpy(w->address, s, n);
+    w->address[n] = 0;
+    char *colon = strrchr(w->address, ':');
+    if (!colon || colon == w->address) return false;
+    size_t hn = (size_t)(colon - w->address);
+    const char *h = w->address;
+    if (h[0] == '[') {
+        if (hn < 3 || h[hn - 1] != ']') return false;
+        h++;
+        hn -= 2;
+    }
+    if (hn >= sizeof w->host) return false;
+    memcpy(w->host, h, hn);
+    w->host[hn] = 0;
+    char *end;
+    long port = strtol(colon + 1, &end, 10);
+    if (*end || end == colon + 1 || port < 1 || port > 65535) return false;
+    snprintf(w->port, sizeof w->port, "%ld", port);
+    return true;
+}
+
+int net_client_start(const net_client_desc *d, net_client **out, char *err, size_t err_size)
+{
+    *out = NULL;
+    if (net_crypto_init()) {
+        snprintf(err, err_size, "--workers: libsodium cannot start");
+        return CORE_EINVAL;
+    }
+    net_client *c = core_calloc(1, sizeof *c);
+    int rc = CORE_EINVAL;
+    c->d = *d;
+    if (!c->d.ping_ms) c->d.ping_ms = 250;
+    c->workers = core_calloc(MAX_WORKERS, sizeof *c->workers);
+    for (const char *p = d->workers; *p;) {
+        const char *e = strchr(p, ',');
+        size_t n = e ? (size_t)(e - p) : strlen(p);
+        if (c->worker_count == MAX_WORKERS) {
+            snprintf(err, err_size, "--workers: more than %d workers", MAX_WORKERS);
+            rc = CORE_EUSAGE;
+            goto fail;
+        }
+        if (!parse_address(p, n, &c->workers[c->worker_count])) {
+            snprintf(err, err_size, "--workers: \"%.*s\" is not HOST:PORT", (int)CORE_MIN(n, 80u), p);
+            rc = CORE_EUSAGE;
+            goto fail;
+        }
+        c->worker_count++;
+        p += n + (e != NULL);
+    }
+    if (!c->worker_count) {
+        snprintf(err, err_size, "--workers: no worker given");
+        rc = CORE_EUSAGE;
+        goto fail;
+    }
+    if (!d->key_file) {
+        snprintf(err, err_size, "--workers: --key-file FILE is required (the workers' pre-shared key)");
+        rc = CORE_EUSAGE;
+        goto fail;
+    }
+    if ((rc = net_key_read(d->key_file, c->key, err, err_size))) goto fail;
+    if ((rc = net_kernel_local(ray_isa_best(), &c->kernel, err, err_size))) goto fail;
+    if ((rc = net_pack_level(d->scene, &c->pack, err, err_size))) goto fail;
+    c->matrices = core_calloc(d->scene->mover_count ? d->scene->mover_count : 1, sizeof(float) * 16);
+    c->stats = core_calloc(c->worker_count, sizeof *c->stats);
+    mtx_init(&c->mtx, mtx_plain);
+    cnd_init(&c->cnd);
+    uv_loop_init(&c->loop);
+    uv_async_init(&c->loop, &c->wake, on_wake);
+    c->wake.data = c;
+    uv_async_init(&c->loop, &c->stop, on_stop);
+    c->stop.data = c;
+    uv_timer_init(&c->loop, &c->ping);
+    c->ping.data = c;
+    uv_timer_start(&c->ping, on_ping, c->d.ping_ms, c->d.ping_ms);
+    uv_check_init(&c->loop, &c->pump);
+    c->pump.data = c;
+    uv_check_start(&c->pump, on_pump);
+    for (uint32_t i = 0; i < c->worker_count; i++) {
+        worker *w = &c->workers[i];
+        w->client = c;
+        uv_timer_init(&c->loop, &w->retry);
+        w->retry.data = w;
+        start_connect(w);
+    }
+    publish(c);
+    vob_system_set_listener(d->system, wake_client, c);
+    if (thrd_create(&c->thread, loop_thread, c) != thrd_success) core_panic("cannot start the network thread");
+    *out = c;
+    return CORE_OK;
+
+fail:
+    sodium_memzero(c->key, sizeof c->key);
+    core_free(c->pack.bytes);
+    core_free(c->workers);
+    core_free(c);
+    return rc;
+}
+
+uint32_t net_client_wait(net_client *c, unsigned timeout_ms)
+{
+    uint64_t end = core_time_ns() + (uint64_t)timeout_ms * 1000000;
+    mtx_lock(&c->mtx);
+    while (c->settled < c->worker_count) {
+        uint64_t now = core_time_ns();
+        if (now >= end) break;
+        struct timespec ts;
+        timespec_get(&ts, TIME_UTC);
+        uint64_t left = end - now;
+        ts.tv_sec += (time_t)(left / 1000000000);
+        ts.tv_nsec += (long)(left % 1000000000);
+        if (ts.tv_nsec >= 1000000000) {
+            ts.tv_sec++;
+            ts.tv_nsec -= 1000000000;
+        }
+        cnd_timedwait(&c->cnd, &c->mtx, &ts);
+    }
+    uint32_t n = c->ready;
+    mtx_unlock(&c->mtx);
+    return n;
+}
+
+uint32_t net_client_stats(net_client *c, net_worker_stats *out, uint32_t max)
+{
+    mtx_lock(&c->mtx);
+    memcpy(out, c->stats, CORE_MIN(max, c->worker_count) * sizeof *out);
+    uint32_t n = c->worker_count;
+    mtx_unlock(&c->mtx);
+    return n;
+}
+
+void net_client_stop(net_client *c)
+{
+    if (!c) return;
+    vob_system_set_listener(c->d.system, NULL, NULL);
+    uv_async_send(&c->stop);
+    thrd_join(c->thread, NULL);
+    uv_run(&c->loop, UV_RUN_DEFAULT); // anything closing still
+    uv_loop_close(&c->loop);
+    vob_system_set_remote(c->d.system, 0);
+    for (uint32_t i = 0; i < c->worker_count; i++) {
+        give_back(&c->workers[i]);
+        core_free(c->workers[i].flight);
+    }
+    mtx_destroy(&c->mtx);
+    cnd_destroy(&c->cnd);
+    sodium_memzero(c->key, sizeof c->key);
+    core_free(c->pack.bytes);
+    core_free(c->matrices);
+    core_free(c->stats);
+    core_free(c->workers);
+    core_free(c);
+}

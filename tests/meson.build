@@ -9,6 +9,7 @@ test_env = environment({
   'MIRAGE_VALIDATION': '1',
   'VK_ICD_FILENAMES': lvp_icd,
   'MIRAGE_BIN': mirage_exe.full_path(),
+  'MIRAGE_WORKER_BIN': mirage_worker_exe.full_path(),
   'MIRAGE_SOURCE': meson.project_source_root(),
 })
 
@@ -122,6 +123,14 @@ unit_args = [files('check_unit.sh')]
 if is_variable('mirage_worker_exe')
   unit_args += mirage_worker_exe
 endif
+# The cluster on loopback: 1, 2 and 4 workers against local rendering (the
+# full camera matrix here, one camera per case under the sanitizers).
+net_env = test_env
+if get_option('b_sanitize') != 'none'
+  net_env.set('MIRAGE_NET_QUICK', '1')
+endif
+test('net', python3, args: [files('test_net.py')], protocol: 'tap', suite: 'net', env: net_env, timeout: 600,
+  depends: [mirage_worker_exe, mirage_exe])
 test('systemd-unit', sh, args: unit_args, protocol: 'tap', suite: 'net', env: test_env)
 
 # Accuracy against the Embree reference (mean FLIP; flip-evaluator in .venv).

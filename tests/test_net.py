@@ -1,0 +1,162 @@
+#!/usr/bin/env python3
+"""The cluster on the healthy path (DESIGN.md section 5), over loopback.
+
+Starts 1, 2 and 4 mirage-worker daemons, each in an empty directory of its
+own (so each is sent the level), renders every shipped curved camera with
+`mirage render --workers ... --threads 0` (local threads only while no
+worker is connected) and with a local thread beside the workers, and checks
+that the PNGs are byte-identical to local rendering and that --stats shows
+every worker did tiles. Unlit, and lit with --shadows off: lit frames with
+shadows take their lights from the shadow classification, which stays on
+the engine's machine (its tiles are traced locally).
+
+In a sanitizer build (MIRAGE_NET_QUICK=1) one camera per case.
+
+Environment (tests/meson.build): MIRAGE_BIN, MIRAGE_WORKER_BIN, MIRAGE_SOURCE.
+"""
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from mirage_tap import Fail, check, not_ok  # noqa: E402
+
+TIMEOUT_S = 300
+CAMERAS = [("funhouse", c) for c in ("convex", "concave", "focus", "wavy", "grazing", "entrance")] + \
+          [("atrium", c) for c in ("glass_wall", "glass_grazing", "sphere", "water", "water_grazing", "mirror_glass")] + \
+          [("cornell-sphere", "front")]
+SIZE = "320x180"
+
+
+def env():
+    e = dict(os.environ)
+    e.setdefault("VK_ICD_FILENAMES", "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json")
+    return e
+
+
+class Worker:
+    """A mirage-worker on 127.0.0.1, port 0, in an empty directory of its own."""
+
+    def __init__(self, root, key, n):
+        self.dir = os.path.join(root, "worker%d" % n)
+        os.mkdir(self.dir)
+        self.log = os.path.join(self.dir, "log")
+        ready = os.path.join(self.dir, "port")
+        with open(self.log, "w") as log:
+            self.proc = subprocess.Popen([os.environ["MIRAGE_WORKER_BIN"], "--listen", "127.0.0.1:0", "--key-file", key,
+                                          "--threads", "1", "--ready-file", ready],
+                                         cwd=self.dir, stderr=log, env=env())
+        for _ in range(200):
+            if os.path.exists(ready) and open(ready).read().strip():
+                self.port = int(open(ready).read())
+                return
+            if self.proc.poll() is not None:
+                raise Fail("mirage-worker exited %s at start: %s" % (self.proc.returncode, open(self.log).read()))
+            time.sleep(0.05)
+        raise Fail("mirage-worker did not start listening in 10 s")
+
+    def address(self):
+        return "127.0.0.1:%d" % self.port
+
+    def stop(self):
+        """SIGTERM: bye to every engine, exit 0."""
+        self.proc.send_signal(signal.SIGTERM)
+        try:
+            rc = self.proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            raise Fail("mirage-worker did not exit within 20 s of SIGTERM")
+        return rc
+
+
+def render(tmp, level, camera, shading, out, extra):
+    args = [os.environ["MIRAGE_BIN"], "render", level, "--camera", camera, "--size", SIZE, "--shading", shading,
+            "-o", out, "--stats", out + ".json"]
+    if shading == "lit":
+        args += ["--shadows", "off"]
+    p = subprocess.run(args + extra, cwd=tmp, env=env(), capture_output=True, text=True, timeout=TIMEOUT_S)
+    if p.returncode != 0:
+        raise Fail("%s -> exit %d: %s" % (" ".join(args + extra), p.returncode, p.stderr.strip()))
+    with open(out + ".json") as f:
+        return json.load(f)
+
+
+def main():
+    quick = os.environ.get("MIRAGE_NET_QUICK") == "1"
+    cameras = CAMERAS[1:2] if quick else CAMERAS
+    shadings = ["unlit"] if quick else ["unlit", "lit"]
+    counts = [1, 4] if quick else [1, 2, 4]
+    tmp = tempfile.mkdtemp(prefix="mirage-net-")
+    key = os.path.join(tmp, "key")
+    subprocess.run([os.environ["MIRAGE_WORKER_BIN"], "--new-key", key], check=True, capture_output=True)
+    cases = [(n, threads) for n in counts for threads in ("0", "1")]
+    print("1..%d" % (len(cases) + 1))
+    local = {}
+    for level, cam in cameras:
+        for sh in shadings:
+            out = os.path.join(tmp, "local-%s-%s-%s.png" % (level, cam, sh))
+            render(tmp, level, cam, sh, out, ["--threads", "1"])
+            local[(level, cam, sh)] = open(out, "rb").read()
+    number = 0
+    for n, threads in cases:
+        number += 1
+        name = "%d worker%s, --threads %s: every curved camera byte-identical to local rendering, every worker did tiles" % (
+            n, "s" if n > 1 else "", threads)
+        workers = []
+        try:
+            workers = [Worker(tmp, key, 100 * number + i) for i in range(n)]
+            addrs = ",".join(w.address() for w in workers)
+            tiles = {w.address(): 0 for w in workers}
+            local_tiles = 0
+            for level, cam, sh in local:
+                out = os.path.join(tmp, "net%d-%s-%s-%s.png" % (number, level, cam, sh))
+                st = render(tmp, level, cam, sh, out, ["--workers", addrs, "--key-file", key, "--threads", threads])
+                check(open(out, "rb").read() == local[(level, cam, sh)],
+                      "%s %s %s: the PNG differs from local rendering" % (level, cam, sh))
+                check(len(st.get("workers", [])) == n, "%s: --stats lists %s workers" % (cam, len(st.get("workers", []))))
+                for ws in st["workers"]:
+                    tiles[ws["address"]] += ws["tiles"]
+                    check(ws["tiles"] == 0 or (ws["rays"] > 0 and ws["bytes_in"] > 0 and ws["bytes_out"] > 0),
+                          "%s: worker %s did tiles without rays or bytes: %r" % (cam, ws["address"], ws))
+                local_tiles += st["local_tiles"]
+            for a, t in tiles.items():
+                check(t > 0, "worker %s did no tile (tiles: %r)" % (a, tiles))
+            if threads == "0":
+                check(local_tiles == 0, "--threads 0 with workers connected traced %d tiles locally" % local_tiles)
+            for w in workers:
+                rc = w.stop()
+                check(rc == 0, "mirage-worker exited %d on SIGTERM" % rc)
+                log = open(w.log).read()
+                check("bye to" in log and "authenticated" in log and "received" in log,
+                      "worker log lacks authenticated / received / bye lines:\n" + log)
+            workers = []
+            print("ok %d - %s  # tiles %s, local %d" % (number, name, sorted(tiles.values()), local_tiles))
+        except Fail as e:
+            not_ok(number, name, str(e))
+        finally:
+            for w in workers:
+                if w.proc.poll() is None:
+                    w.proc.kill()
+    number += 1
+    name = "a worker that is not running: the frame is rendered locally, identical, one line naming it"
+    try:
+        level, cam, sh = next(iter(local))
+        out = os.path.join(tmp, "absent.png")
+        args = [os.environ["MIRAGE_BIN"], "render", level, "--camera", cam, "--size", SIZE, "--shading", sh, "-o", out,
+                "--workers", "127.0.0.1:9", "--key-file", key, "--threads", "1"]
+        p = subprocess.run(args, cwd=tmp, env=env(), capture_output=True, text=True, timeout=TIMEOUT_S)
+        check(p.returncode == 0, "exit %d: %s" % (p.returncode, p.stderr))
+        check(open(out, "rb").read() == local[(level, cam, sh)], "the PNG differs from local rendering")
+        lines = [l for l in p.stderr.splitlines() if "127.0.0.1:9" in l]
+        check(len(lines) == 1 and "cannot connect" in lines[0], "stderr: %r" % p.stderr)
+        print("ok %d - %s" % (number, name))
+    except Fail as e:
+        not_ok(number, name, str(e))
+
+
+if __name__ == "__main__":
+    main()

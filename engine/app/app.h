@@ -76,6 +76,8 @@ vob_system *app_vobj_start(rdr_world *w, const scn_scene *s, const app_vobj_desc
  * (net_client_stop) before the system. */
 typedef struct net_client net_client;
 typedef struct cJSON cJSON;
+/* The options' combinations (a usage error said in one line: false). */
+bool app_cluster_check(const char *workers, const char *key_file, bool threads_zero);
 int app_cluster_start(vob_system *v, const scn_scene *s, const char *workers, const char *key_file, net_client **out);
 /* "local_tiles" and (with a client) "workers" into a --stats document. */
 void app_cluster_json(cJSON *j, net_client *c, vob_system *v);

@@ -6,16 +6,27 @@
 #include "core_json.h"
 #include "net.h"
 
+bool app_cluster_check(const char *workers, const char *key_file, bool threads_zero)
+{
+    if (workers && !key_file) {
+        fprintf(stderr, "mirage --workers: --key-file FILE is required (the workers' pre-shared key)\n");
+        return false;
+    }
+    if (key_file && !workers) {
+        fprintf(stderr, "mirage --key-file: only with --workers\n");
+        return false;
+    }
+    if (threads_zero && !workers) {
+        fprintf(stderr, "mirage --threads: 0 only with --workers (local threads while no worker is connected)\n");
+        return false;
+    }
+    return true;
+}
+
 int app_cluster_start(vob_system *v, const scn_scene *s, const char *workers, const char *key_file, net_client **out)
 {
     *out = NULL;
-    if (!workers) {
-        if (key_file) {
-            fprintf(stderr, "mirage --key-file: only with --workers\n");
-            return APP_EXIT_USAGE;
-        }
-        return APP_EXIT_OK;
-    }
+    if (!workers) return APP_EXIT_OK;
     char err[512];
     int rc = net_client_start(&(net_client_desc){ .workers = workers, .key_file = key_file, .scene = s, .system = v },
                               out, err, sizeof err);

@@ -172,10 +172,7 @@ static int parse(int argc, char **argv, render_opts *o)
         fprintf(stderr, "mirage render: no -o OUT.png given\n");
         return APP_EXIT_USAGE;
     }
-    if (o->threads_given && o->threads == 0 && !o->workers) {
-        fprintf(stderr, "mirage --threads: 0 only with --workers (local threads while no worker is connected)\n");
-        return APP_EXIT_USAGE;
-    }
+    if (!app_cluster_check(o->workers, o->key_file, o->threads_given && o->threads == 0)) return APP_EXIT_USAGE;
     if (o->workers && (o->raytrace || o->set.method != RDR_METHOD_VOBJ)) {
         fprintf(stderr, "mirage --workers: only with --method vobj (workers trace virtual objects)\n");
         return APP_EXIT_USAGE;

@@ -35,6 +35,7 @@
 #include "app_move.h"
 #include "core.h"
 #include "core_json.h"
+#include "net.h"
 #include "ray.h"
 
 static const char k_walk_help[] =
@@ -58,7 +59,10 @@ static const char k_walk_help[] =
     "  --shadows on|off     lit shadows (default on): lit and shadow polygons, classified\n"
     "                       again on a thread of their own whenever a mover moves\n"
     "  --vobj mirage|paper  placement for curved portals and glass (default mirage)\n"
-    "  --threads N          virtual-object worker threads (default: all cores but one)\n"
+    "  --threads N          virtual-object worker threads (default: all cores but one; with\n"
+    "                       --workers, 0 = local threads only while no worker is connected)\n"
+    "  --workers HOST:PORT,...  also trace virtual-object tiles on these mirage-worker daemons\n"
+    "  --key-file FILE      the workers' pre-shared key (64 hex digits, mode 0600)\n"
     "  --tolerance PX       screen error a virtual object's cell may show (default 0:\n"
     "                       the fixed lattice)\n"
     "  --anisotropy N       anisotropic texture filtering, 1..16 (default: the device's most;\n"
@@ -98,6 +102,8 @@ typedef struct walk_opts {
     uint32_t width, height;
     bool fullscreen, vsync, validation, depth_given, shadows, freeze_vobj;
     long frames, threads, anisotropy;
+    bool threads_given;
+    const char *workers, *key_file;
     double tolerance;
     double fov;
     rdr_settings set;
@@ -155,7 +161,12 @@ static int parse(int argc, char **argv, walk_opts *o)
                 return APP_EXIT_USAGE;
             }
         } else if (!strcmp(a, "--threads")) {
-            NEXT(); if (!app_parse_int(a, v, 1, 64, &o->threads)) return APP_EXIT_USAGE;
+            NEXT(); if (!app_parse_int(a, v, 0, 64, &o->threads)) return APP_EXIT_USAGE;
+            o->threads_given = true;
+        } else if (!strcmp(a, "--workers")) {
+            NEXT(); o->workers = v;
+        } else if (!strcmp(a, "--key-file")) {
+            NEXT(); o->key_file = v;
         } else if (!strcmp(a, "--anisotropy")) {
             NEXT(); if (!app_parse_int(a, v, 1, 16, &o->anisotropy)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--tolerance")) {
@@ -189,6 +200,7 @@ static int parse(int argc, char **argv, walk_opts *o)
         fprintf(stderr, "mirage --script: needs --frames N\n");
         return APP_EXIT_USAGE;
     }
+    if (!app_cluster_check(o->workers, o->key_file, o->threads_given && o->threads == 0)) return APP_EXIT_USAGE;
     return -1;
 }
 
@@ -459,6 +471,8 @@ typedef struct walk {
     rdr_window *rw;
     ray_world *rays;          /* the player's collisions */
     vob_system *vsys;
+    net_client *cluster;          /* --workers */
+    int exit_status;              /* walk_open's, when not APP_EXIT_FAIL */
     app_shadows *shadows;
     app_player player;
     /* input */
@@ -556,8 +570,12 @@ static bool walk_open(walk *w)
     if (!(w->vsys = app_vobj_start(w->world, w->s,
                                    &(app_vobj_desc){ .threads = (uint32_t)w->o.threads,
                                                      .tolerance = (float)w->o.tolerance,
-                                                     .frozen = w->o.freeze_vobj })))
+                                                     .frozen = w->o.freeze_vobj,
+                                                     .remote_only = w->o.threads_given && w->o.threads == 0 })))
         return false;
+    // The workers connect in the background: frames go on with local
+    // threads (or none, with --threads 0) until they are ready.
+    if ((w->exit_status = app_cluster_start(w->vsys, w->s, w->o.workers, w->o.key_file, &w->cluster))) return false;
     int dw, dh;
     SDL_Vulkan_GetDrawableSize(w->win, &dw, &dh);
     if (rdr_window_create(w->sys, make_surface, w->win, (uint32_t)dw, (uint32_t)dh, w->o.vsync, &w->rw)) return false;
@@ -803,6 +821,7 @@ static bool walk_write_stats(walk *w)
     core_json_count(j, "screenshots", (uint64_t)w->shots);
     core_json_count(j, "portals_visible", w->st.portals_visible);
     core_json_count(j, "regen_threads", vob_system_threads(w->vsys));
+    app_cluster_json(j, w->cluster, w->vsys);
     core_json_count(j, "regen_results", (uint64_t)w->landed);
     core_json_real(j, "regen_latency_ms", w->landed ? w->latency_sum_ms / (double)w->landed : 0.0, 3);
     core_json_real(j, "regen_latency_max_ms", w->latency_max_ms, 3);
@@ -842,6 +861,7 @@ static void walk_close(walk *w)
     app_shadows_stop(w->shadows);
     rdr_window_destroy(w->rw);
     rdr_world_destroy(w->world);
+    net_client_stop(w->cluster);
     vob_system_destroy(w->vsys);
 }
 
@@ -882,6 +902,8 @@ int app_walk_main(int argc, char **argv)
         }
         if (ok) rc = APP_EXIT_OK;
         if (ok && w->o.stats && !walk_write_stats(w)) rc = APP_EXIT_FAIL;
+    } else if (w->exit_status) {
+        rc = w->exit_status;
     }
     walk_close(w);
     if (!app_validation_clean(w->sys)) rc = APP_EXIT_FAIL;

@@ -44,6 +44,10 @@ typedef struct net_worker_stats {
     char state[24];               /* connecting, handshake, level, ready, retrying, refused */
     uint64_t tiles, rays, bytes_in, bytes_out, reissued;
     double perf_index;            /* rays per second it traced while ready */
+    double handshake_ms;          /* connected -> authenticated, the last time */
+    double level_ms;              /* authenticated -> ready (the level sent or found held), the last time */
+    uint64_t level_bytes;         /* level bytes sent to it, in all */
+    uint64_t setup_bytes;         /* bytes both ways before it was ready (handshakes, levels), in all */
 } net_worker_stats;
 /* Up to max workers' stats into out; returns how many workers there are. Any thread. */
 uint32_t net_client_stats(net_client *c, net_worker_stats *out, uint32_t max);

@@ -45,7 +45,10 @@ typedef struct worker {
     inflight *flight;
     uint32_t flight_count, window;
     uint64_t tiles, rays, reissued, bytes_in, bytes_out;
+    uint64_t epoch;                /* the newest view epoch (request id) sent */
     double ready_since, ready_time;
+    double connected_at, authenticated_at, handshake_ms, level_ms;
+    uint64_t level_bytes, setup_bytes;
     bool logged_retry;
 } worker;
 
@@ -99,6 +102,10 @@ static void publish(net_client *c)
         s->reissued = w->reissued;
         double t = w->ready_time + (w->state == W_READY ? core_time_s() - w->ready_since : 0);
         s->perf_index = t > 0 ? (double)w->rays / t : 0;
+        s->handshake_ms = w->handshake_ms;
+        s->level_ms = w->level_ms;
+        s->level_bytes = w->level_bytes;
+        s->setup_bytes = w->setup_bytes;
         ready += w->state == W_READY;
         settled += w->state == W_READY || w->state == W_GIVEN_UP;
     }
@@ -173,6 +180,7 @@ static void send_level_chunks(worker *w)
         net_scene_chunk_write(&wr, &m);
         net_conn_finish(&w->net, f, &wr, NET_SCENE_CHUNK, 0);
         w->sent += n;
+        w->level_bytes += n;
     }
     if (w->sent >= c->pack.size) w->sending = false;
 }
@@ -183,6 +191,16 @@ static void feed(worker *w)
     if (w->state != W_READY || w->net.closing) return;
     vob_remote_tile t = { .matrices = c->matrices };
     while (w->flight_count < w->window && vob_system_take_tile(c->d.system, &t)) {
+        if (t.req.id > w->epoch) {
+            // A newer view: whatever of older ones still waits there goes.
+            if (w->epoch) {
+                uint8_t cb[8];
+                net_writer cw = { cb, cb + sizeof cb, false };
+                net_cancel_write(&cw, &(net_cancel){ .epoch = t.req.id });
+                net_conn_send(&w->net, NET_CANCEL, 0, cb, sizeof cb);
+            }
+            w->epoch = t.req.id;
+        }
         net_tile_request m = { .attempt = (uint32_t)++c->attempt, .epoch = t.req.id, .tile = t.index,
                                .deadline_ms = 1000, .req = t.req, .pose_time = t.pose_time,
                                .pose_version = t.pose_version, .mover_count = t.mover_count };
@@ -276,6 +294,8 @@ static void on_auth(worker *w, const uint8_t *p, size_t n)
         return give_up(w, "wrong key (the worker's proof of the key fails; is --key-file the worker's key?)");
     w->net.secure = true;
     net_hs_wipe(&w->hs);
+    w->authenticated_at = core_time_s();
+    w->handshake_ms = (w->authenticated_at - w->connected_at) * 1e3;
     // The level: held there, or sent.
     net_scene_have h = { .bytes = c->pack.size, .content_hash = c->d.scene->content_hash };
     memcpy(h.hash, c->pack.hash, NET_HASH_BYTES);
@@ -311,6 +331,8 @@ static void on_frame(net_conn *nc, const net_header *h, const uint8_t *p, size_t
         if (w->state != W_LEVEL) break;
         w->state = W_READY;
         w->ready_since = core_time_s();
+        w->level_ms = (w->ready_since - w->authenticated_at) * 1e3;
+        w->setup_bytes += w->net.bytes_in + w->net.bytes_out;
         w->window = WINDOW_PER_THREAD * w->threads;
         w->flight = core_realloc(w->flight, w->window * sizeof *w->flight);
         say(w, "ready (%u threads)", w->threads);
@@ -344,6 +366,7 @@ static void on_connected(uv_connect_t *req, int status)
         return;
     }
     w->logged_retry = false;
+    w->connected_at = core_time_s();
     net_conn_start(&w->net);
     snprintf(w->net.peer, sizeof w->net.peer, "%s", w->address);
     net_hs_init(&w->hs, NET_ROLE_ENGINE, c->key);

@@ -54,6 +54,10 @@ void app_cluster_json(cJSON *j, net_client *c, vob_system *v)
         core_json_count(o, "bytes_out", st[i].bytes_out);
         core_json_count(o, "reissued", st[i].reissued);
         core_json_real(o, "perf_index", st[i].perf_index, 1);
+        core_json_real(o, "handshake_ms", st[i].handshake_ms, 3);
+        core_json_real(o, "level_ms", st[i].level_ms, 3);
+        core_json_count(o, "level_bytes", st[i].level_bytes);
+        core_json_count(o, "setup_bytes", st[i].setup_bytes);
         cJSON_AddItemToArray(arr, o);
     }
 }

@@ -786,9 +786,14 @@ static void on_tile_request(conn *c, uint64_t id, const uint8_t *p, size_t n)
     j->lv = lv;
     j->isa = c->isa;
     j->pose_time = m.pose_time;
-    j->pose_version = m.pose_version ? m.pose_version : 1;
     j->matrices = core_malloc(sizeof(float) * 16 * (m.mover_count ? m.mover_count : 1));
     net_tile_request_matrices(&m, j->matrices);
+    // Engines number their poses each on their own: a world's pose is told
+    // apart by its matrices (their bytes' hash), never 0 (a world not yet posed).
+    uint8_t h[8];
+    crypto_generichash(h, sizeof h, m.matrices, (size_t)m.mover_count * 64, NULL, 0);
+    for (int i = 0; i < 8; i++) j->pose_version |= (uint64_t)h[i] << (8 * i);
+    j->pose_version |= 1;
     lv->refs++;
     lv->used = ++w->use_clock;
     c->queued++;

@@ -237,7 +237,13 @@ static void on_read(uv_stream_t *s, ssize_t nread, const uv_buf_t *buf)
 {
     net_conn *c = s->data;
     if (nread < 0) {
-        net_conn_close(c, nread == UV_EOF ? "closed by the peer" : "%s", uv_strerror((int)nread));
+        if (nread != UV_EOF) net_conn_close(c, "%s", uv_strerror((int)nread));
+        else if (c->rlen >= NET_LENGTH_BYTES)
+            net_conn_close(c, "closed by the peer %zu bytes into a frame of %u", c->rlen - NET_LENGTH_BYTES,
+                           (uint32_t)c->rbuf[0] | (uint32_t)c->rbuf[1] << 8 | (uint32_t)c->rbuf[2] << 16 |
+                               (uint32_t)c->rbuf[3] << 24);
+        else if (c->rlen) net_conn_close(c, "closed by the peer within a frame's length");
+        else net_conn_close(c, "closed by the peer");
         return;
     }
     c->rlen += (size_t)nread;

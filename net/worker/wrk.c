@@ -82,6 +82,7 @@ typedef struct conn {
     net_handshake hs;
     uv_timer_t timer;             /* the handshake's deadline */
     bool timer_closed, net_closed;
+    bool refused;                 /* refuse() logged why it closes */
     char name[64];                /* the engine's program, from its hello */
     int isa;
     /* a level being received */
@@ -514,7 +515,16 @@ static void on_net_closed(net_conn *nc)
 {
     conn *c = nc->user;
     wrk *w = c->w;
-    if (c->state == CONN_READY) say("%s disconnected: %s", c->net.peer, c->net.why);
+    // One line per connection: refused ones were logged by refuse; those
+    // net_conn closed before the handshake ended (a frame too long, another
+    // major, bytes that are no frame, a peer gone) are logged here.
+    if (c->state == CONN_READY && c->incoming) {
+        char tag[13];
+        net_hash_short(c->in_hash, tag);
+        say("%s disconnected: %s (level %s dropped: %.2f of %.2f MB received)", c->net.peer, c->net.why, tag,
+            (double)c->in_got / 1e6, (double)c->in_bytes / 1e6);
+    } else if (c->state == CONN_READY) say("%s disconnected: %s", c->net.peer, c->net.why);
+    else if (!c->refused) say("%s closed during the handshake: %s", c->net.peer, c->net.why);
     for (conn **p = &w->conns; *p; p = &(*p)->next)
         if (*p == c) {
             *p = c->next;
@@ -554,6 +564,7 @@ static void refuse(conn *c, uint32_t code, const char *fmt, ...)
     vsnprintf(why, sizeof why, fmt, ap);
     va_end(ap);
     say("%s refused: %s", c->net.peer, why);
+    c->refused = true;
     if (code) net_conn_send_text(&c->net, NET_ERROR, code, "%s", why);
     net_conn_close(&c->net, "%s", why);
 }

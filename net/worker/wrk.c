@@ -515,16 +515,19 @@ static void on_net_closed(net_conn *nc)
 {
     conn *c = nc->user;
     wrk *w = c->w;
-    // One line per connection: refused ones were logged by refuse; those
-    // net_conn closed before the handshake ended (a frame too long, another
-    // major, bytes that are no frame, a peer gone) are logged here.
-    if (c->state == CONN_READY && c->incoming) {
+    // One line per connection's end: refused ones were logged by refuse
+    // (before or after the handshake); those net_conn closed before the
+    // handshake ended (a frame too long, another major, bytes that are no
+    // frame, a peer gone) and authenticated ones are logged here.
+    if (c->refused) {
+        // refuse() said why.
+    } else if (c->state == CONN_READY && c->incoming) {
         char tag[13];
         net_hash_short(c->in_hash, tag);
         say("%s disconnected: %s (level %s dropped: %.2f of %.2f MB received)", c->net.peer, c->net.why, tag,
             (double)c->in_got / 1e6, (double)c->in_bytes / 1e6);
     } else if (c->state == CONN_READY) say("%s disconnected: %s", c->net.peer, c->net.why);
-    else if (!c->refused) say("%s closed during the handshake: %s", c->net.peer, c->net.why);
+    else say("%s closed during the handshake: %s", c->net.peer, c->net.why);
     for (conn **p = &w->conns; *p; p = &(*p)->next)
         if (*p == c) {
             *p = c->next;

@@ -1098,7 +1098,7 @@ int wrk_run(const wrk_desc *d)
     uv_tcp_init(&w->loop, &w->server);
     w->server.data = w;
     int rc = uv_tcp_bind(&w->server, (struct sockaddr *)&addr, 0);
-    if (!rc) rc = uv_listen((uv_stream_t *)&w->server, 128, on_connection);
+    if (!rc) rc = uv_listen((uv_stream_t *)&w->server, WRK_BACKLOG, on_connection);
     if (rc) {
         fprintf(stderr, "mirage-worker --listen %s: %s\n", d->listen, uv_strerror(rc));
         uv_close((uv_handle_t *)&w->server, NULL);

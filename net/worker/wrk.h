@@ -17,6 +17,7 @@
 #define WRK_MAX_QUEUED 256        /* tiles waiting per connection, at most */
 #define WRK_DEFAULT_CONNS 32
 #define WRK_HANDSHAKE_MS 2000     /* a peer that has not authenticated by then is closed */
+#define WRK_BACKLOG 1024          /* connections the kernel holds until they are accepted (and refused past max_conns) */
 #define WRK_SUMMARY_MS 10000      /* the periodic summary line */
 
 typedef struct wrk_desc {

@@ -694,7 +694,14 @@ static void on_scene_have(conn *c, const uint8_t *p, size_t n)
     net_hash_short(m.hash, tag);
     core_free(c->incoming);
     c->incoming = NULL;
-    if (m.bytes == 0 || m.bytes > cache_bytes(w) || m.bytes > NET_PACK_MAX_BYTES) {
+    if (m.bytes == 0 || m.bytes > NET_PACK_MAX_BYTES) {
+        say("%s: level %s (%llu bytes) refused: %s", c->net.peer, tag, (unsigned long long)m.bytes,
+            m.bytes ? "larger than a level may be" : "an empty pack");
+        net_conn_send_text(&c->net, NET_ERROR, NET_ERR_SCENE, "level %s: %s (%llu bytes)", tag,
+                           m.bytes ? "larger than a level pack may be" : "an empty pack", (unsigned long long)m.bytes);
+        return;
+    }
+    if (m.bytes > cache_bytes(w)) {
         say("%s: level %s (%.1f MB) refused: larger than the cache (%u MB)", c->net.peer, tag, (double)m.bytes / 1e6,
             w->d->cache_mb);
         net_conn_send_text(&c->net, NET_ERROR, NET_ERR_SCENE, "level %s (%.1f MB) is larger than the worker's cache (%u MB)",

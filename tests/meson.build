@@ -133,6 +133,17 @@ test('net', python3, args: [files('test_net.py')], protocol: 'tap', suite: 'net'
   depends: [mirage_worker_exe, mirage_exe])
 test('systemd-unit', sh, args: unit_args, protocol: 'tap', suite: 'net', env: test_env)
 
+# The worker daemon against hostile peers (a wrong key, another version,
+# truncated, oversized and random frames, a silent peer, a connect storm, a
+# replayed handshake, a reflected proof, forged and malformed frames, an
+# engine gone mid-level, a level larger than the cache), each followed by a
+# healthy engine served in full.
+net_worker_env = test_env
+net_worker_env.set('MIRAGE_WORKER_BIN', mirage_worker_exe.full_path())
+test_net_worker = executable('test_net_worker', 'test_net_worker.c', dependencies: [net_dep, level_dep])
+test('net_worker', test_net_worker, protocol: 'tap', suite: 'net', env: net_worker_env,
+  depends: mirage_worker_exe, timeout: 120)
+
 # Accuracy against the Embree reference (mean FLIP; flip-evaluator in .venv).
 test('accuracy', python3, args: [files('test_accuracy.py')], protocol: 'tap', suite: 'accuracy',
   env: test_env, timeout: 1800, is_parallel: false)

@@ -85,10 +85,9 @@ static void say(worker *w, const char *fmt, ...)
     fprintf(stderr, "mirage: worker %s: %s\n", w->address, line);
 }
 
-/* Copies what other threads may read (lock taken; never the render thread's wait). */
-static void publish(net_client *c)
+/* Copies what other threads may read (net_client_stats, net_client_wait). */
+static void publish_stats(net_client *c, uint32_t ready, uint32_t settled)
 {
-    uint32_t ready = 0, settled = 0;
     mtx_lock(&c->mtx);
     for (uint32_t i = 0; i < c->worker_count; i++) {
         worker *w = &c->workers[i];
@@ -106,14 +105,25 @@ static void publish(net_client *c)
         s->level_ms = w->level_ms;
         s->level_bytes = w->level_bytes;
         s->setup_bytes = w->setup_bytes;
-        ready += w->state == W_READY;
-        settled += w->state == W_READY || w->state == W_GIVEN_UP;
     }
     c->ready = ready;
     c->settled = settled;
     cnd_broadcast(&c->cnd);
     mtx_unlock(&c->mtx);
+}
+
+/* After a worker's state changed: the system hears how many workers are
+ * ready before anyone waiting for them does, so that a frame that starts
+ * then already shares its tiles. */
+static void publish(net_client *c)
+{
+    uint32_t ready = 0, settled = 0;
+    for (uint32_t i = 0; i < c->worker_count; i++) {
+        ready += c->workers[i].state == W_READY;
+        settled += c->workers[i].state == W_READY || c->workers[i].state == W_GIVEN_UP;
+    }
     vob_system_set_remote(c->d.system, ready);
+    publish_stats(c, ready, settled);
 }
 
 static void start_connect(worker *w);
@@ -227,9 +237,13 @@ static void on_result(worker *w, uint64_t id, const uint8_t *p, size_t n)
     for (uint32_t i = 0; i < w->flight_count; i++) {
         inflight *f = &w->flight[i];
         if (f->request != id || f->tile != m.tile || f->attempt != m.attempt) continue;
-        vob_system_put_tile(w->client->d.system, id, m.tile, m.blob, m.len);
+        // Counted and published before the system has it: a frame that
+        // ends with this tile reads stats that hold it.
         w->tiles++;
         w->rays += m.rays;
+        net_client *c = w->client;
+        publish_stats(c, c->ready, c->settled);
+        vob_system_put_tile(c->d.system, id, m.tile, m.blob, m.len);
         *f = w->flight[--w->flight_count];
         feed(w);
         return;

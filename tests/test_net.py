@@ -41,14 +41,14 @@ def env():
 class Worker:
     """A mirage-worker on 127.0.0.1, port 0, in an empty directory of its own."""
 
-    def __init__(self, root, key, n):
+    def __init__(self, root, key, n, extra=()):
         self.dir = os.path.join(root, "worker%d" % n)
         os.mkdir(self.dir)
         self.log = os.path.join(self.dir, "log")
         ready = os.path.join(self.dir, "port")
         with open(self.log, "w") as log:
             self.proc = subprocess.Popen([os.environ["MIRAGE_WORKER_BIN"], "--listen", "127.0.0.1:0", "--key-file", key,
-                                          "--threads", "1", "--ready-file", ready],
+                                          "--threads", "1", "--ready-file", ready] + list(extra),
                                          cwd=self.dir, stderr=log, env=env())
         for _ in range(200):
             if os.path.exists(ready) and open(ready).read().strip():
@@ -94,7 +94,7 @@ def main():
     key = os.path.join(tmp, "key")
     subprocess.run([os.environ["MIRAGE_WORKER_BIN"], "--new-key", key], check=True, capture_output=True)
     cases = [(n, threads) for n in counts for threads in ("0", "1")]
-    print("1..%d" % (len(cases) + 1))
+    print("1..%d" % (len(cases) + 4))
     local = {}
     for level, cam in cameras:
         for sh in shadings:
@@ -141,6 +141,8 @@ def main():
             for w in workers:
                 if w.proc.poll() is None:
                     w.proc.kill()
+    number = engines_at_once(tmp, key, local, number)
+    number = cache(tmp, key, number)
     number += 1
     name = "a worker that is not running: the frame is rendered locally, identical, one line naming it"
     try:
@@ -156,6 +158,92 @@ def main():
         print("ok %d - %s" % (number, name))
     except Fail as e:
         not_ok(number, name, str(e))
+
+
+def engines_at_once(tmp, key, local, number):
+    """Two engines on one worker at once: both served, both frames identical to local ones."""
+    number += 1
+    name = "two engines at once on one worker: both served, both frames identical to local rendering"
+    w = None
+    try:
+        w = Worker(tmp, key, 900)
+        jobs = []
+        for i, (level, cam, sh) in enumerate((list(local) * 2)[:2]):
+            out = os.path.join(tmp, "pair%d.png" % i)
+            args = [os.environ["MIRAGE_BIN"], "render", level, "--camera", cam, "--size", SIZE, "--shading", sh,
+                    "-o", out, "--stats", out + ".json", "--workers", w.address(), "--key-file", key, "--threads", "0"]
+            if sh == "lit":
+                args += ["--shadows", "off"]
+            jobs.append((subprocess.Popen(args, cwd=tmp, env=env(), stderr=subprocess.PIPE, text=True), out,
+                         local[(level, cam, sh)]))
+        for p, out, want in jobs:
+            _, err = p.communicate(timeout=TIMEOUT_S)
+            check(p.returncode == 0, "exit %d: %s" % (p.returncode, err))
+            check(open(out, "rb").read() == want, "%s differs from local rendering" % out)
+            st = json.load(open(out + ".json"))
+            check(st["workers"][0]["tiles"] > 0 and st["local_tiles"] == 0, "stats: %r" % st["workers"])
+        check(w.stop() == 0, "the worker did not exit 0 on SIGTERM")
+        log = open(w.log).read()
+        check(log.count("authenticated") == 2, "the worker's log:\n" + log)
+        w = None
+        print("ok %d - %s" % (number, name))
+    except Fail as e:
+        not_ok(number, name, str(e))
+    finally:
+        if w and w.proc.poll() is None:
+            w.proc.kill()
+    return number
+
+
+def cache(tmp, key, number):
+    """--cache-dir keeps a level across runs; --cache-mb drops the least recently used."""
+    cdir = os.path.join(tmp, "cache")
+
+    def frame(w, level, cam):
+        out = os.path.join(tmp, "cache-%s.png" % level)
+        return render(tmp, level, cam, "unlit", out, ["--workers", w.address(), "--key-file", key, "--threads", "0"])
+
+    number += 1
+    name = "--cache-dir: a level sent once is loaded from the cache by the next run of the worker"
+    w = None
+    try:
+        w = Worker(tmp, key, 901, ["--cache-dir", cdir])
+        st = frame(w, "cornell-sphere", "front")
+        check(st["workers"][0]["level_bytes"] > 0, "the first run was not sent the level: %r" % st["workers"])
+        check(w.stop() == 0, "the worker did not exit 0 on SIGTERM")
+        w = Worker(tmp, key, 902, ["--cache-dir", cdir])
+        st = frame(w, "cornell-sphere", "front")
+        check(st["workers"][0]["level_bytes"] == 0 and st["workers"][0]["tiles"] > 0,
+              "the second run was sent the level again: %r" % st["workers"])
+        check(w.stop() == 0, "the worker did not exit 0 on SIGTERM")
+        log = open(w.log).read()
+        check("received" not in log and "loaded" in log, "the second worker's log:\n" + log)
+        w = None
+        print("ok %d - %s" % (number, name))
+    except Fail as e:
+        not_ok(number, name, str(e))
+    finally:
+        if w and w.proc.poll() is None:
+            w.proc.kill()
+    number += 1
+    name = "--cache-mb 3: a second level of 1.8 MB drops the first, which is sent again when asked for"
+    w = None
+    try:
+        w = Worker(tmp, key, 903, ["--cache-mb", "3"])
+        for level, cam in (("funhouse", "concave"), ("atrium", "sphere"), ("funhouse", "concave")):
+            st = frame(w, level, cam)
+            check(st["workers"][0]["level_bytes"] > 0, "%s was not sent: %r" % (level, st["workers"]))
+        check(w.stop() == 0, "the worker did not exit 0 on SIGTERM")
+        log = open(w.log).read()
+        check(log.count("dropped from the cache") >= 2 and log.count("received") == 3, "the worker's log:\n" + log)
+        w = None
+        print("ok %d - %s" % (number, name))
+    except Fail as e:
+        not_ok(number, name, str(e))
+    finally:
+        if w and w.proc.poll() is None:
+            w.proc.kill()
+    return number
 
 
 if __name__ == "__main__":

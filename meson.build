@@ -18,6 +18,18 @@ add_project_arguments(cxx.get_supported_arguments('-Wno-unused-parameter'), lang
 if get_option('b_sanitize') != 'none'
   add_project_arguments('-DMIRAGE_SANITIZE=1', language: ['c', 'cpp'])
 endif
+# The libFuzzer tree (meson_options.txt): coverage instrumentation for every
+# library, so that the fuzzer sees the paths it takes in them; tests/fuzz adds
+# libFuzzer itself (-fsanitize=fuzzer) to its targets.
+if get_option('fuzz')
+  if cc.get_id() != 'clang' or cxx.get_id() != 'clang'
+    error('-Dfuzz=true needs clang: configure with CC=clang CXX=clang++')
+  endif
+  if not get_option('b_sanitize').contains('address')
+    error('-Dfuzz=true needs -Db_sanitize=address,undefined -Db_lundef=false')
+  endif
+  add_project_arguments('-fsanitize=fuzzer-no-link', language: ['c', 'cpp'])
+endif
 
 # ---- dependencies (all Debian 12 packages) -------------------------------------
 m_dep = cc.find_library('m')

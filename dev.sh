@@ -4,7 +4,8 @@
 #   ./dev.sh walk [LEVEL] [options]   install what is missing, build, walk LEVEL
 #                                     (no display: the spawn view goes to mirage-spawn.png)
 #   ./dev.sh test [ARGS]              install, build (plain and ASan/UBSan), run every test
-#                                     in both builds (ARGS go to both `meson test` runs), print
+#                                     in both builds (ARGS go to both `meson test` runs), then
+#                                     the fuzz step (build-fuzz/, tests/fuzz/README.md), print
 #                                     "N passed, N failed, N skipped"; with CI=true a skip fails
 #   ./dev.sh bench                    build, run the benchmarks, write bench/*.json (and charts)
 #   ./dev.sh charts                   bench/*.json (accuracy.json too) -> bench/*.png
@@ -19,7 +20,10 @@ cd "$(dirname "$0")"
 PACKAGES="gcc g++ pkg-config python3 python3-venv meson ninja-build glslang-tools spirv-tools
 libvulkan-dev mesa-vulkan-drivers vulkan-tools vulkan-validationlayers
 libembree-dev libuv1-dev libcglm-dev libtinyobjloader-dev libsdl2-dev libstb-dev libcjson-dev
-libsodium-dev xvfb xauth systemd"
+libsodium-dev xvfb xauth systemd
+clang libclang-rt-14-dev"
+# (libclang-rt-14-dev holds libFuzzer, which clang only recommends: named here,
+# since packages go in with --no-install-recommends.)
 
 log() { printf '%s\n' "dev.sh: $*" >&2; }
 
@@ -56,6 +60,8 @@ make_venv() {
 # configured otherwise (a build-asan/ without sanitizers) is told apart.
 PLAIN_OPTS="-Dbuildtype=debugoptimized -Db_sanitize=none -Db_lundef=true"
 ASAN_OPTS="-Dbuildtype=debugoptimized -Db_sanitize=address,undefined -Db_lundef=false"
+# The libFuzzer tree, build-fuzz/, with CC=clang CXX=clang++ (fuzz_step).
+FUZZ_OPTS="$ASAN_OPTS -Dfuzz=true"
 
 in_ci() { case "${CI:-}" in "" | 0) return 1 ;; *) return 0 ;; esac }
 
@@ -80,7 +86,9 @@ print("; ".join(out))
 ' "$@"
 }
 
-build() { # dir -Dname=value...
+# Sets a tree up, or configures it again when its options differ; 1 (said
+# so) when that fails.
+configure() { # dir -Dname=value...
     dir=$1
     shift
     if [ -f "$dir/build.ninja" ]; then
@@ -90,16 +98,22 @@ build() { # dir -Dname=value...
             # meson configure, not setup --reconfigure: meson 1.0's reconfigure
             # leaves b_* options as they were.
             meson configure "$dir" "$@" >/dev/null ||
-                { log "$dir: meson configure failed: wiping it"; meson setup --wipe "$dir" "$@" >/dev/null; }
-            stale=$(options_differ "$dir" "$@")
+                { log "$dir: meson configure failed: wiping it"; meson setup --wipe "$dir" "$@" >/dev/null; } ||
+                { log "$dir: meson setup --wipe failed"; return 1; }
+            stale=$(options_differ "$dir" "$@") || stale="its options cannot be read"
             if [ -n "$stale" ]; then
                 log "$dir: still configured otherwise after configuring it again ($stale)"
-                exit 1
+                return 1
             fi
         fi
     else
-        meson setup "$dir" "$@" >/dev/null
+        meson setup "$dir" "$@" >/dev/null || { log "$dir: meson setup failed"; return 1; }
     fi
+}
+
+build() { # dir -Dname=value...
+    configure "$@" || exit 1
+    dir=$1
     ninja -C "$dir" >/dev/null
     [ "$dir" != build ] || link_programs "$dir"
 }
@@ -167,6 +181,89 @@ add_results() { # log file, the tree's name
     [ -z "$names" ] || skipped_names="${skipped_names:+$skipped_names, }$names"
 }
 
+# The fuzz step (tests/fuzz/README.md): the libFuzzer targets built alone in
+# build-fuzz/ (clang, ASan/UBSan; not the engine), each target's committed
+# corpus checked to still decode (make_seeds) and replayed with its
+# regression inputs, then fuzzed for MIRAGE_FUZZ_TIME seconds (30; 0: replay
+# only) from a fixed seed. New inputs, crashes and logs go to
+# build-fuzz/fuzz/TARGET/, emptied first; the corpus is never written.
+# Adds a pass or a failure per target to passed and failed; a failure is one
+# line naming the input that crashed. Prints "fuzz: ..." with the executions.
+FUZZ_TARGETS="fuzz_frame:frame fuzz_tile:tile"
+fuzz_step() {
+    fuzz_time=${MIRAGE_FUZZ_TIME:-30}
+    summary="" fuzz_failed=""
+    if ! fuzz_build; then
+        for tc in $FUZZ_TARGETS; do summary="${summary:+$summary, }${tc%%:*} not built"; done
+        failed=$((failed + 2))
+        echo "fuzz: $summary"
+        return 0
+    fi
+    for tc in $FUZZ_TARGETS; do
+        if fuzz_target "${tc%%:*}" "${tc#*:}" "$fuzz_time"; then
+            passed=$((passed + 1))
+            if [ "$fuzz_time" -gt 0 ]; then
+                summary="${summary:+$summary, }${tc%%:*} $execs execs"
+            else
+                summary="${summary:+$summary, }${tc%%:*} replayed"
+            fi
+        else
+            failed=$((failed + 1)) fuzz_failed=1
+            summary="${summary:+$summary, }${tc%%:*} FAILED"
+        fi
+    done
+    [ -n "$fuzz_failed" ] || summary="$summary, no crash"
+    echo "fuzz: $summary"
+}
+
+fuzz_build() {
+    # A tree set up by another compiler cannot be switched to clang: set up anew.
+    if [ -f build-fuzz/build.ninja ] &&
+        [ "$(awk '/^rule c_COMPILER/ { getline; print $3; exit }' build-fuzz/build.ninja)" != clang ]; then
+        log "build-fuzz: not configured with clang: setting it up again"
+        rm -rf build-fuzz
+    fi
+    # shellcheck disable=SC2086
+    (CC=clang CXX=clang++ && export CC CXX && configure build-fuzz $FUZZ_OPTS) || return 1
+    log "fuzz: building build-fuzz/ (the fuzz targets alone)"
+    ninja -C build-fuzz tests/fuzz/fuzz_frame tests/fuzz/fuzz_tile tests/fuzz/make_seeds >build-fuzz/fuzz-build.log 2>&1 ||
+        { log "build-fuzz: the fuzz targets do not build (build-fuzz/fuzz-build.log)"; return 1; }
+}
+
+# One target: 0, and its executions in execs; 1 with one line saying why.
+fuzz_target() { # target, corpus name, seconds
+    exe=build-fuzz/tests/fuzz/$1
+    scratch=build-fuzz/fuzz/$1
+    execs=0
+    rm -rf "$scratch"
+    mkdir -p "$scratch/corpus" "$scratch/artifacts"
+    inputs="tests/fuzz/corpus/$2"
+    [ ! -d "tests/fuzz/regress/$1" ] || inputs="$inputs tests/fuzz/regress/$1"
+    build-fuzz/tests/fuzz/make_seeds "check-$2" "tests/fuzz/corpus/$2" >"$scratch/check.log" 2>&1 ||
+        { log "$1: the committed corpus no longer decodes ($scratch/check.log): $(grep -m1 refused "$scratch/check.log")"; return 1; }
+    # UBSan stops at its first report, so that libFuzzer keeps the input.
+    export UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
+    log "fuzz: $1: replaying $inputs"
+    # shellcheck disable=SC2086
+    "$exe" -runs=0 -timeout=10 -artifact_prefix="$scratch/artifacts/" $inputs >"$scratch/replay.log" 2>&1 ||
+        { fuzz_crash "$1" "$scratch/replay.log"; return 1; }
+    [ "$3" -gt 0 ] || return 0
+    log "fuzz: $1: fuzzing for $3 s (seed 1)"
+    # shellcheck disable=SC2086
+    "$exe" -seed=1 -max_total_time="$3" -timeout=10 -print_final_stats=1 -artifact_prefix="$scratch/artifacts/" \
+        "$scratch/corpus" $inputs >"$scratch/fuzz.log" 2>&1 ||
+        { fuzz_crash "$1" "$scratch/fuzz.log"; return 1; }
+    execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$scratch/fuzz.log")
+}
+
+fuzz_crash() { # target, log
+    # The target's own words (a failed round-trip), else the sanitizer's summary.
+    what=$(grep -m1 "^$1: " "$2" | cut -c1-200)
+    [ -n "$what" ] || what=$(grep -m1 '^SUMMARY: ' "$2" | cut -c10- | cut -c1-200)
+    input=$(sed -n 's/.*Test unit written to \(.*\)$/\1/p' "$2" | head -n1)
+    log "$1: ${what:-failed}: input ${input:-none written} (log $2; to keep it as a regression input, copy it to tests/fuzz/regress/$1/)"
+}
+
 # Charts (PNG) from the benchmarks' and the accuracy suite's JSON in bench/, drawn by
 # tools/chart.py with the venv's matplotlib.
 charts() {
@@ -206,6 +303,7 @@ test)
     log "tests (ASan/UBSan build)"
     meson test -C build-asan --setup sanitize --print-errorlogs "$@" || status=1
     add_results build-asan/meson-logs/testlog-sanitize.json build-asan
+    fuzz_step
     [ -z "$skipped_names" ] || log "skipped: $skipped_names"
     echo "$passed passed, $failed failed, $skipped skipped"
     [ "$failed" -eq 0 ] || status=1

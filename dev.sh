@@ -339,7 +339,7 @@ bench)
     .venv/bin/python3 tools/bench_vobj.py --json bench/vobj.json ${MIRAGE_BASELINE:+--baseline "$MIRAGE_BASELINE"}
     .venv/bin/python3 tools/bench_textures.py --json bench/textures.json
     tools/bench_regen.sh bench/regen.json
-    python3 tools/bench_net.py --json bench/net.json
+    .venv/bin/python3 tools/bench_net.py --json bench/net.json
     charts
     ;;
 truth)

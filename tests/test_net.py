@@ -10,6 +10,10 @@ every worker did tiles. Unlit, and lit with --shadows off: lit frames with
 shadows take their lights from the shadow classification, which stays on
 the engine's machine (its tiles are traced locally).
 
+Also: mirage-worker's command line; two engines at once on one worker;
+--cache-dir keeping a level across runs; --cache-mb dropping the least
+recently used level; a worker that is not running.
+
 In a sanitizer build (MIRAGE_NET_QUICK=1) one camera per case.
 
 Environment (tests/meson.build): MIRAGE_BIN, MIRAGE_WORKER_BIN, MIRAGE_SOURCE.
@@ -94,14 +98,15 @@ def main():
     key = os.path.join(tmp, "key")
     subprocess.run([os.environ["MIRAGE_WORKER_BIN"], "--new-key", key], check=True, capture_output=True)
     cases = [(n, threads) for n in counts for threads in ("0", "1")]
-    print("1..%d" % (len(cases) + 4))
+    print("1..%d" % (len(cases) + 5))
+    command_line(tmp, key)
     local = {}
     for level, cam in cameras:
         for sh in shadings:
             out = os.path.join(tmp, "local-%s-%s-%s.png" % (level, cam, sh))
             render(tmp, level, cam, sh, out, ["--threads", "1"])
             local[(level, cam, sh)] = open(out, "rb").read()
-    number = 0
+    number = 1
     for n, threads in cases:
         number += 1
         name = "%d worker%s, --threads %s: every curved camera byte-identical to local rendering, every worker did tiles" % (
@@ -158,6 +163,33 @@ def main():
         print("ok %d - %s" % (number, name))
     except Fail as e:
         not_ok(number, name, str(e))
+
+
+def command_line(tmp, key):
+    """mirage-worker's own options: --help, --version, usage errors (2), a failure (1)."""
+    name = "mirage-worker: --help and --version exit 0, a usage error exits 2 and a bad key file 1, one line each"
+    try:
+        def run(*args):
+            return subprocess.run([os.environ["MIRAGE_WORKER_BIN"]] + list(args), cwd=tmp, env=env(),
+                                  capture_output=True, text=True, timeout=60)
+        p = run("--help")
+        check(p.returncode == 0 and "--listen HOST:PORT" in p.stdout and "127.0.0.1:7878" in p.stdout,
+              "--help: exit %d, %r" % (p.returncode, p.stdout))
+        p = run("--version")
+        check(p.returncode == 0 and "protocol 1." in p.stdout, "--version: exit %d, %r" % (p.returncode, p.stdout))
+        for args, words in ((["--bogus"], ["--bogus"]), (["--key-file", key, "--listen", "nonsense"], ["--listen"]),
+                            ([], ["--key-file"]), (["--key-file", key, "--threads", "0"], ["--threads"])):
+            p = run(*args)
+            lines = p.stderr.strip().splitlines()
+            check(p.returncode == 2 and len(lines) == 1 and all(w in lines[0] for w in words),
+                  "%s: exit %d, stderr %r" % (args, p.returncode, p.stderr))
+        p = run("--key-file", os.path.join(tmp, "no-such-key"))
+        lines = p.stderr.strip().splitlines()
+        check(p.returncode == 1 and len(lines) == 1 and "no-such-key" in lines[0], "missing key: exit %d, %r" % (
+            p.returncode, p.stderr))
+        print("ok 1 - %s" % name)
+    except Fail as e:
+        not_ok(1, name, str(e))
 
 
 def engines_at_once(tmp, key, local, number):

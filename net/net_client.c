@@ -19,6 +19,7 @@
 #define MAX_WORKERS 64
 #define WINDOW_PER_THREAD 2        /* tiles in flight per worker thread */
 #define SEND_AHEAD (1u << 20)      /* level bytes queued on a socket, at most */
+#define TILE_DEADLINE_MS 5000      /* a worker with a tile out longer is closed, its tiles re-issued */
 
 typedef enum wstate { W_IDLE, W_RESOLVING, W_CONNECTING, W_HELLO, W_AUTH, W_LEVEL, W_READY, W_RETRY, W_GIVEN_UP } wstate;
 static const char *const state_names[] = { "idle", "connecting", "connecting", "handshake", "handshake",
@@ -27,6 +28,7 @@ static const char *const state_names[] = { "idle", "connecting", "connecting", "
 typedef struct inflight {
     uint64_t request;
     uint32_t tile, attempt;
+    uint64_t sent_ns;
 } inflight;
 
 typedef struct worker {
@@ -212,7 +214,7 @@ static void feed(worker *w)
             w->epoch = t.req.id;
         }
         net_tile_request m = { .attempt = (uint32_t)++c->attempt, .epoch = t.req.id, .tile = t.index,
-                               .deadline_ms = 1000, .req = t.req, .pose_time = t.pose_time,
+                               .deadline_ms = TILE_DEADLINE_MS, .req = t.req, .pose_time = t.pose_time,
                                .pose_version = t.pose_version, .mover_count = t.mover_count };
         memcpy(m.scene, c->pack.hash, NET_HASH_BYTES);
         net_writer wr;
@@ -222,7 +224,7 @@ static void feed(worker *w)
             vob_system_return_tile(c->d.system, t.req.id, t.index);
             return;
         }
-        w->flight[w->flight_count++] = (inflight){ t.req.id, t.index, m.attempt };
+        w->flight[w->flight_count++] = (inflight){ t.req.id, t.index, m.attempt, core_time_ns() };
     }
 }
 
@@ -452,8 +454,15 @@ static void on_pump(uv_check_t *h)
 static void on_ping(uv_timer_t *t)
 {
     net_client *c = t->data;
+    uint64_t now = core_time_ns();
     for (uint32_t i = 0; i < c->worker_count; i++) {
         worker *w = &c->workers[i];
+        // A worker that sits on a tile past its deadline is let go (and
+        // tried again later): its tiles are traced elsewhere, and a frame
+        // never waits on it for good.
+        for (uint32_t k = 0; k < w->flight_count && !w->net.closing; k++)
+            if (now - w->flight[k].sent_ns > (uint64_t)TILE_DEADLINE_MS * 1000000)
+                net_conn_close(&w->net, "no result for tile %u within %d ms", w->flight[k].tile, TILE_DEADLINE_MS);
         if (w->state == W_READY && w->flight_count == 0 && !w->net.closing) net_conn_send(&w->net, NET_PING, 0, NULL, 0);
     }
     publish(c);

@@ -12,7 +12,8 @@ the engine's machine (its tiles are traced locally).
 
 Also: mirage-worker's command line; two engines at once on one worker;
 --cache-dir keeping a level across runs; --cache-mb dropping the least
-recently used level; a worker that is not running.
+recently used level; a worker that answers after the tile deadline; a
+worker that is not running.
 
 In a sanitizer build (MIRAGE_NET_QUICK=1) one camera per case.
 
@@ -98,7 +99,7 @@ def main():
     key = os.path.join(tmp, "key")
     subprocess.run([os.environ["MIRAGE_WORKER_BIN"], "--new-key", key], check=True, capture_output=True)
     cases = [(n, threads) for n in counts for threads in ("0", "1")]
-    print("1..%d" % (len(cases) + 5))
+    print("1..%d" % (len(cases) + 6))
     command_line(tmp, key)
     local = {}
     for level, cam in cameras:
@@ -148,6 +149,7 @@ def main():
                     w.proc.kill()
     number = engines_at_once(tmp, key, local, number)
     number = cache(tmp, key, number)
+    number = late(tmp, key, local, number)
     number += 1
     name = "a worker that is not running: the frame is rendered locally, identical, one line naming it"
     try:
@@ -219,6 +221,33 @@ def engines_at_once(tmp, key, local, number):
         check(log.count("authenticated") == 2, "the worker's log:\n" + log)
         w = None
         print("ok %d - %s" % (number, name))
+    except Fail as e:
+        not_ok(number, name, str(e))
+    finally:
+        if w and w.proc.poll() is None:
+            w.proc.kill()
+    return number
+
+
+def late(tmp, key, local, number):
+    """A worker whose replies come after the tile deadline (5 s) is let go: its tiles are traced here."""
+    number += 1
+    name = "a worker that answers after the 5 s deadline: let go, its tiles re-issued here, the frame identical"
+    w = None
+    try:
+        w = Worker(tmp, key, 904, ["--delay-ms", "8000"])
+        level, cam, sh = next(iter(local))
+        out = os.path.join(tmp, "late.png")
+        t0 = time.time()
+        st = render(tmp, level, cam, sh, out, ["--workers", w.address(), "--key-file", key, "--threads", "0"])
+        took = time.time() - t0
+        check(open(out, "rb").read() == local[(level, cam, sh)], "the PNG differs from local rendering")
+        ws = st["workers"][0]
+        check(ws["reissued"] > 0 and st["local_tiles"] > 0, "stats: %r, local %d" % (ws, st["local_tiles"]))
+        check(took < 30, "the frame took %.1f s" % took)
+        check(w.stop() == 0, "the worker did not exit 0 on SIGTERM")
+        w = None
+        print("ok %d - %s  # %.1f s, %d re-issued" % (number, name, took, ws["reissued"]))
     except Fail as e:
         not_ok(number, name, str(e))
     finally:

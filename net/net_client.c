@@ -155,7 +155,7 @@ static void on_conn_closed(net_conn *nc)
     w->bytes_out += nc->bytes_out;
     if (w->state == W_READY) {
         w->ready_time += core_time_s() - w->ready_since;
-        say(w, "disconnected: %s", nc->why);
+        if (!c->stopping) say(w, "disconnected: %s", nc->why); // the engine's own end is no news
     }
     give_back(w);
     net_hs_wipe(&w->hs);

@@ -79,7 +79,9 @@ static RTCGeometry make_triangles(ray_world *w, int32_t mover, uint32_t **tri_of
 }
 
 /* Embree's ISA names, widest first, and whether this CPU runs each. */
-static const char *const isa_names[] = { "avx512", "avx2", "avx", "sse4.2", "sse2" };
+static const char *const isa_names[RAY_ISA_COUNT] = { "avx512", "avx2", "avx", "sse4.2", "sse2" };
+
+const char *ray_isa_name(int i) { return isa_names[i]; }
 
 bool ray_isa_supported(const char *isa)
 {

@@ -40,6 +40,9 @@ int ray_world_create_isa(const scn_scene *s, unsigned threads, const char *isa, 
 /* ---- the ISA Embree runs ----------------------------------------------------------
  * Names as Embree's "isa=" takes them: "sse2", "sse4.2", "avx", "avx2",
  * "avx512". */
+#define RAY_ISA_COUNT 5
+/* Embree's ISAs by number, widest first (i < RAY_ISA_COUNT). */
+const char *ray_isa_name(int i);
 /* The widest this CPU runs (what Embree would choose unpinned). */
 const char *ray_isa_best(void);
 /* Whether this CPU runs isa (a known name). */

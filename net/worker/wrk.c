@@ -21,13 +21,12 @@
 #include "ray.h"
 #include "wrk.h"
 
-#define ISA_COUNT 5
-static const char *const isa_names[ISA_COUNT] = { "avx512", "avx2", "avx", "sse4.2", "sse2" };
+#define ISA_COUNT RAY_ISA_COUNT
 
 static int isa_index(const char *isa)
 {
     for (int i = 0; i < ISA_COUNT; i++)
-        if (!strcmp(isa, isa_names[i])) return i;
+        if (!strcmp(isa, ray_isa_name(i))) return i;
     return -1;
 }
 
@@ -397,7 +396,7 @@ static void load_level(uv_work_t *req)
         lv->tri_portal = vob_tri_portals(s);
     }
     level_world *world = &lv->worlds[lw->isa];
-    if (ray_world_create_isa(lv->scene, 1, isa_names[lw->isa], &world->rays, err, sizeof err)) {
+    if (ray_world_create_isa(lv->scene, 1, ray_isa_name(lw->isa), &world->rays, err, sizeof err)) {
         snprintf(lw->error, sizeof lw->error, "%s", err);
         return;
     }
@@ -583,8 +582,8 @@ static const net_kernel *kernel_at(wrk *w, int isa)
 {
     if (!(w->kernel_mask & (1u << isa))) {
         char err[256];
-        if (net_kernel_local(isa_names[isa], &w->kernels[isa], err, sizeof err)) {
-            say("the test tile at %s cannot be traced: %s", isa_names[isa], err);
+        if (net_kernel_local(ray_isa_name(isa), &w->kernels[isa], err, sizeof err)) {
+            say("the test tile at %s cannot be traced: %s", ray_isa_name(isa), err);
             return NULL;
         }
         w->kernel_mask |= 1u << isa;
@@ -642,7 +641,7 @@ static void on_auth(conn *c, const uint8_t *p, size_t n)
     c->net.secure = true;
     c->state = CONN_READY;
     uv_timer_stop(&c->timer);
-    say("%s authenticated (%s, %s)", c->net.peer, c->name, isa_names[c->isa]);
+    say("%s authenticated (%s, %s)", c->net.peer, c->name, ray_isa_name(c->isa));
 }
 
 static void send_scene_ref(conn *c, uint16_t type, const uint8_t hash[NET_HASH_BYTES])

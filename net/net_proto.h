@@ -9,6 +9,13 @@
  * crypto_secretstream message (net_auth.h), so only the length is seen on
  * the wire.
  *
+ * Versions: a frame of another major is refused, naming both. Minors of
+ * one major interoperate: a HELLO may grow at its end (its reader ignores
+ * what follows the fields it knows), and each side learns the other's
+ * minor from its HELLO's header; a later minor that adds a message or a
+ * field sends it only to a peer of that minor or later, so that every
+ * other message is read exactly (trailing bytes refused).
+ *
  * Payloads are little-endian fields in a fixed order (net_put_* and
  * net_get_*). A reader that runs past the end marks itself failed instead of
  * reading out of bounds; each decoder then returns CORE_EPARSE with what was
@@ -27,7 +34,7 @@
 #define NET_DEFAULT_PORT 7878
 #define NET_MAGIC 0x4752494du       /* "MIRG" */
 #define NET_MAJOR 1                 /* an engine and a worker of other majors refuse each other */
-#define NET_MINOR 0                 /* minors of one major interoperate (new fields at the end) */
+#define NET_MINOR 0                 /* minors of one major interoperate (below) */
 #define NET_LENGTH_BYTES 4
 #define NET_HEADER_BYTES 16
 #define NET_MAX_FRAME (8u << 20)    /* bytes after the length prefix, at most */

@@ -9,7 +9,9 @@
  * A worker that closes or says bye gives its tiles back to the system at
  * once; one that cannot connect is tried again every second. One that
  * refuses the key, runs another kernel or cannot take the level is given
- * up, with one line saying why. */
+ * up, with one line saying why. Starting a client sets SIGPIPE to be
+ * ignored (a write to a worker that has gone is then an error, not the
+ * engine's end). */
 #ifndef MIRAGE_NET_H
 #define MIRAGE_NET_H
 
@@ -26,7 +28,8 @@ typedef struct net_client_desc {
     const char *key_file;
     const scn_scene *scene;       /* loaded from files (its pack is sent to workers that lack it) */
     vob_system *system;
-    uint32_t ping_ms;             /* ping an idle worker this often (0: 250) */
+    uint32_t ping_ms;             /* ping every ready worker this often (0: 250) */
+    uint32_t timeout_ms;          /* a worker heard nothing from this long is let go (0: 1000) */
 } net_client_desc;
 
 /* Parses the list, reads the key and the level's files, starts the loop
@@ -48,6 +51,7 @@ typedef struct net_worker_stats {
     double level_ms;              /* authenticated -> ready (the level sent or found held), the last time */
     uint64_t level_bytes;         /* level bytes sent to it, in all */
     uint64_t setup_bytes;         /* bytes both ways before it was ready (handshakes, levels), in all */
+    uint64_t bad_results;         /* results refused (each counts against it; BAD_RESULTS_MAX drop it) */
 } net_worker_stats;
 /* Up to max workers' stats into out; returns how many workers there are. Any thread. */
 uint32_t net_client_stats(net_client *c, net_worker_stats *out, uint32_t max);

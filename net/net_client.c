@@ -1,4 +1,5 @@
 /* net_client: the engine's side of the cluster (see net.h). */
+#include <signal.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -15,7 +16,16 @@
 #include "net_pack.h"
 #include "ray.h"
 
-#define RETRY_MS 1000
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <sys/socket.h>
+
+#define RETRY_FIRST_MS 100         /* a refused connection is tried again after this, doubling... */
+#define RETRY_MAX_MS 1000          /* ...up to this */
+#define FAULTY_FIRST_MS 2000       /* a worker dropped for bad results waits this, doubling... */
+#define FAULTY_MAX_MS 8000         /* ...up to this */
+#define BAD_RESULTS_MAX 3          /* bad results before a worker is dropped */
+#define CHECK_MS 50                /* how often silence and deadlines are looked at */
 #define MAX_WORKERS 64
 #define WINDOW_PER_THREAD 2        /* tiles in flight per worker thread */
 #define SEND_AHEAD (1u << 20)      /* level bytes queued on a socket, at most */
@@ -29,6 +39,7 @@ typedef struct inflight {
     uint64_t request;
     uint32_t tile, attempt;
     uint64_t sent_ns;
+    vob_request req;               /* what its result must answer */
 } inflight;
 
 typedef struct worker {
@@ -52,13 +63,18 @@ typedef struct worker {
     double connected_at, authenticated_at, handshake_ms, level_ms;
     uint64_t level_bytes, setup_bytes;
     bool logged_retry;
+    uint64_t heard_ns;             /* the last frame from it */
+    uint32_t backoff_ms;           /* the next retry's wait */
+    uint32_t bad;                  /* bad results on this connection */
+    uint64_t bad_total;
+    bool faulty;                   /* dropped for bad results: the longer back-off */
 } worker;
 
 struct net_client {
     net_client_desc d;
     uv_loop_t loop;
     uv_async_t wake, stop;
-    uv_timer_t ping;
+    uv_timer_t ping, check;
     uv_check_t pump;
     thrd_t thread;
     uint8_t key[NET_KEY_BYTES];
@@ -107,6 +123,7 @@ static void publish_stats(net_client *c, uint32_t ready, uint32_t settled)
         s->level_ms = w->level_ms;
         s->level_bytes = w->level_bytes;
         s->setup_bytes = w->setup_bytes;
+        s->bad_results = w->bad_total;
     }
     c->ready = ready;
     c->settled = settled;
@@ -136,6 +153,17 @@ static void on_retry(uv_timer_t *t)
     if (!w->client->stopping) start_connect(w);
 }
 
+/* Tries w again later: a growing back-off, capped at 1 s for a worker that
+ * could not be reached and a few seconds for one dropped for bad results. */
+static void schedule_retry(worker *w)
+{
+    uint32_t first = w->faulty ? FAULTY_FIRST_MS : RETRY_FIRST_MS, cap = w->faulty ? FAULTY_MAX_MS : RETRY_MAX_MS;
+    uint32_t wait = w->backoff_ms ? w->backoff_ms : first;
+    w->backoff_ms = CORE_MIN(wait * 2, cap);
+    w->state = W_RETRY;
+    uv_timer_start(&w->retry, on_retry, CORE_MIN(wait, cap), 0);
+}
+
 /* Every tile in flight at w goes back to the system. */
 static void give_back(worker *w)
 {
@@ -159,10 +187,7 @@ static void on_conn_closed(net_conn *nc)
     }
     give_back(w);
     net_hs_wipe(&w->hs);
-    if (w->state != W_GIVEN_UP && !c->stopping) {
-        w->state = W_RETRY;
-        uv_timer_start(&w->retry, on_retry, RETRY_MS, 0);
-    }
+    if (w->state != W_GIVEN_UP && !c->stopping) schedule_retry(w);
     publish(c);
 }
 
@@ -224,7 +249,7 @@ static void feed(worker *w)
             vob_system_return_tile(c->d.system, t.req.id, t.index);
             return;
         }
-        w->flight[w->flight_count++] = (inflight){ t.req.id, t.index, m.attempt, core_time_ns() };
+        w->flight[w->flight_count++] = (inflight){ t.req.id, t.index, m.attempt, core_time_ns(), t.req };
     }
 }
 
@@ -239,6 +264,25 @@ static void on_result(worker *w, uint64_t id, const uint8_t *p, size_t n)
     for (uint32_t i = 0; i < w->flight_count; i++) {
         inflight *f = &w->flight[i];
         if (f->request != id || f->tile != m.tile || f->attempt != m.attempt) continue;
+        // Checked here, against what was asked, so that a bad result counts
+        // against its worker (the system checks again before it meshes).
+        vob_tile check;
+        if (vob_tile_read(w->client->d.scene, &f->req, f->tile, m.blob, m.len, &check, err, sizeof err)) {
+            vob_system_return_tile(w->client->d.system, id, f->tile);
+            w->reissued++;
+            w->bad++;
+            w->bad_total++;
+            *f = w->flight[--w->flight_count];
+            say(w, "a bad result for tile %u (traced elsewhere): %s", m.tile, err);
+            if (w->bad >= BAD_RESULTS_MAX) {
+                w->faulty = true;
+                net_conn_close(&w->net, "%u bad results", w->bad);
+                return;
+            }
+            feed(w);
+            return;
+        }
+        vob_tile_release(&check);
         // Counted and published before the system has it: a frame that
         // ends with this tile reads stats that hold it.
         w->tiles++;
@@ -326,6 +370,7 @@ static void on_auth(worker *w, const uint8_t *p, size_t n)
 static void on_frame(net_conn *nc, const net_header *h, const uint8_t *p, size_t n, const uint8_t *body, size_t len)
 {
     worker *w = nc->user;
+    w->heard_ns = core_time_ns();
     if (h->type == NET_ERROR) return on_error_frame(w, h->id, p, n);
     switch (w->state) {
     case W_HELLO:
@@ -352,6 +397,8 @@ static void on_frame(net_conn *nc, const net_header *h, const uint8_t *p, size_t
         w->window = WINDOW_PER_THREAD * w->threads;
         w->flight = core_realloc(w->flight, w->window * sizeof *w->flight);
         say(w, "ready (%u threads)", w->threads);
+        w->backoff_ms = 0;
+        w->faulty = false;
         publish(w->client);
         feed(w);
         return;
@@ -376,14 +423,23 @@ static void on_connected(uv_connect_t *req, int status)
     worker *w = req->data;
     net_client *c = w->client;
     if (status) {
-        if (!w->logged_retry) say(w, "cannot connect: %s (trying again every second)", uv_strerror(status));
+        if (!w->logged_retry) say(w, "cannot connect: %s (trying again, at least every second)", uv_strerror(status));
         w->logged_retry = true;
         net_conn_close(&w->net, "%s", uv_strerror(status));
         return;
     }
     w->logged_retry = false;
     w->connected_at = core_time_s();
+    w->heard_ns = core_time_ns();
+    w->bad = 0;
     net_conn_start(&w->net);
+    // A cable pulled mid-write: the kernel gives up after the timeout too.
+    uv_os_fd_t fd;
+    if (uv_fileno((uv_handle_t *)&w->net.tcp, &fd) == 0) {
+        unsigned ms = c->d.timeout_ms;
+        setsockopt(fd, IPPROTO_TCP, TCP_USER_TIMEOUT, &ms, sizeof ms);
+    }
+    uv_tcp_keepalive(&w->net.tcp, 1, 1);
     snprintf(w->net.peer, sizeof w->net.peer, "%s", w->address);
     net_hs_init(&w->hs, NET_ROLE_ENGINE, c->key);
     net_hello m = { .role = NET_ROLE_ENGINE, .kernel = c->kernel };
@@ -410,11 +466,11 @@ static void on_resolved(uv_getaddrinfo_t *req, int status, struct addrinfo *res)
         return;
     }
     if (status || !res) {
-        if (!w->logged_retry) say(w, "cannot resolve %s: %s (trying again every second)", w->host, uv_strerror(status));
+        if (!w->logged_retry)
+            say(w, "cannot resolve %s: %s (trying again, at least every second)", w->host, uv_strerror(status));
         w->logged_retry = true;
         uv_freeaddrinfo(res);
-        w->state = W_RETRY;
-        uv_timer_start(&w->retry, on_retry, RETRY_MS, 0);
+        schedule_retry(w);
         return;
     }
     net_conn_init(&w->net, &c->loop, on_frame, on_conn_closed, w);
@@ -432,10 +488,7 @@ static void start_connect(worker *w)
     struct addrinfo hints = { .ai_family = AF_UNSPEC, .ai_socktype = SOCK_STREAM };
     w->state = W_RESOLVING;
     w->resolve.data = w;
-    if (uv_getaddrinfo(&c->loop, &w->resolve, on_resolved, w->host, w->port, &hints)) {
-        w->state = W_RETRY;
-        uv_timer_start(&w->retry, on_retry, RETRY_MS, 0);
-    }
+    if (uv_getaddrinfo(&c->loop, &w->resolve, on_resolved, w->host, w->port, &hints)) schedule_retry(w);
 }
 
 static void on_wake(uv_async_t *a)
@@ -451,21 +504,37 @@ static void on_pump(uv_check_t *h)
         if (c->workers[i].sending && c->workers[i].conn_live) send_level_chunks(&c->workers[i]);
 }
 
+/* Every ping_ms: a ping to every worker past its handshake (its pong says
+ * it is alive while it traces or loads a level). */
 static void on_ping(uv_timer_t *t)
+{
+    net_client *c = t->data;
+    for (uint32_t i = 0; i < c->worker_count; i++) {
+        worker *w = &c->workers[i];
+        if (w->conn_live && !w->net.closing && (w->state == W_READY || w->state == W_LEVEL))
+            net_conn_send(&w->net, NET_PING, 0, NULL, 0);
+    }
+    publish(c);
+}
+
+/* Every CHECK_MS: a worker heard nothing from for timeout_ms (dead, stopped,
+ * cut off) or sitting on a tile past its deadline is let go, its tiles
+ * re-issued. While a level is being sent, its chunks may hold the pongs up. */
+static void on_check(uv_timer_t *t)
 {
     net_client *c = t->data;
     uint64_t now = core_time_ns();
     for (uint32_t i = 0; i < c->worker_count; i++) {
         worker *w = &c->workers[i];
-        // A worker that sits on a tile past its deadline is let go (and
-        // tried again later): its tiles are traced elsewhere, and a frame
-        // never waits on it for good.
+        if (!w->conn_live || w->net.closing || w->state < W_HELLO || w->state > W_READY) continue;
+        if (!w->sending && now - w->heard_ns > (uint64_t)c->d.timeout_ms * 1000000) {
+            net_conn_close(&w->net, "nothing heard for %u ms", c->d.timeout_ms);
+            continue;
+        }
         for (uint32_t k = 0; k < w->flight_count && !w->net.closing; k++)
             if (now - w->flight[k].sent_ns > (uint64_t)TILE_DEADLINE_MS * 1000000)
                 net_conn_close(&w->net, "no result for tile %u within %d ms", w->flight[k].tile, TILE_DEADLINE_MS);
-        if (w->state == W_READY && w->flight_count == 0 && !w->net.closing) net_conn_send(&w->net, NET_PING, 0, NULL, 0);
     }
-    publish(c);
 }
 
 static void on_closed_handle(uv_handle_t *h) { (void)h; }
@@ -485,6 +554,7 @@ static void on_stop(uv_async_t *a)
     uv_close((uv_handle_t *)&c->wake, on_closed_handle);
     uv_close((uv_handle_t *)&c->stop, on_closed_handle);
     uv_close((uv_handle_t *)&c->ping, on_closed_handle);
+    uv_close((uv_handle_t *)&c->check, on_closed_handle);
     uv_close((uv_handle_t *)&c->pump, on_closed_handle);
 }
 
@@ -529,10 +599,14 @@ int net_client_start(const net_client_desc *d, net_client **out, char *err, size
         snprintf(err, err_size, "--workers: libsodium cannot start");
         return CORE_EINVAL;
     }
+    // A write to a worker that has gone is an error libuv reports, not a
+    // signal that ends the engine (process-wide: nothing else here wants it).
+    signal(SIGPIPE, SIG_IGN);
     net_client *c = core_calloc(1, sizeof *c);
     int rc = CORE_EINVAL;
     c->d = *d;
     if (!c->d.ping_ms) c->d.ping_ms = 250;
+    if (!c->d.timeout_ms) c->d.timeout_ms = 1000;
     c->workers = core_calloc(MAX_WORKERS, sizeof *c->workers);
     for (const char *p = d->workers; *p;) {
         const char *e = strchr(p, ',');
@@ -575,6 +649,9 @@ int net_client_start(const net_client_desc *d, net_client **out, char *err, size
     uv_timer_init(&c->loop, &c->ping);
     c->ping.data = c;
     uv_timer_start(&c->ping, on_ping, c->d.ping_ms, c->d.ping_ms);
+    uv_timer_init(&c->loop, &c->check);
+    c->check.data = c;
+    uv_timer_start(&c->check, on_check, CHECK_MS, CHECK_MS);
     uv_check_init(&c->loop, &c->pump);
     c->pump.data = c;
     uv_check_start(&c->pump, on_pump);

@@ -131,6 +131,10 @@ if get_option('b_sanitize') != 'none'
 endif
 test('net', python3, args: [files('test_net.py')], protocol: 'tap', suite: 'net', env: net_env, timeout: 600,
   depends: [mirage_worker_exe, mirage_exe])
+# The client under faults: killed, stopped, garbage, mute, late and all-gone
+# workers, every frame identical to local rendering.
+test('net_faults', python3, args: [files('test_net_faults.py')], protocol: 'tap', suite: 'net', env: net_env,
+  timeout: 300, depends: [mirage_worker_exe, mirage_exe])
 test('systemd-unit', sh, args: unit_args, protocol: 'tap', suite: 'net', env: test_env)
 
 # The worker daemon against hostile peers (a wrong key, another version,

@@ -54,7 +54,7 @@ class Worker:
         with open(self.log, "w") as log:
             self.proc = subprocess.Popen([os.environ["MIRAGE_WORKER_BIN"], "--listen", "127.0.0.1:0", "--key-file", key,
                                           "--threads", "1", "--ready-file", ready] + list(extra),
-                                         cwd=self.dir, stderr=log, env=env())
+                                         cwd=self.dir, stdout=subprocess.DEVNULL, stderr=log, env=env())
         for _ in range(200):
             if os.path.exists(ready) and open(ready).read().strip():
                 self.port = int(open(ready).read())

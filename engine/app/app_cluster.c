@@ -58,6 +58,7 @@ void app_cluster_json(cJSON *j, net_client *c, vob_system *v)
         core_json_real(o, "level_ms", st[i].level_ms, 3);
         core_json_count(o, "level_bytes", st[i].level_bytes);
         core_json_count(o, "setup_bytes", st[i].setup_bytes);
+        core_json_count(o, "bad_results", st[i].bad_results);
         cJSON_AddItemToArray(arr, o);
     }
 }

@@ -2,6 +2,7 @@
 #include <errno.h>
 #include <limits.h>
 #include <math.h>
+#include <signal.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -39,6 +40,15 @@ static void say(const char *fmt, ...)
     vsnprintf(line, sizeof line, fmt, ap);
     va_end(ap);
     fprintf(stderr, "mirage-worker: %s\n", line);
+}
+
+/* MIRAGE_WORKER_FAULT (tests only): "garbage" damages every result's blob
+ * (its framing intact), "mute" stops answering anything after the
+ * handshake. */
+static const char *fault(void)
+{
+    const char *f = getenv("MIRAGE_WORKER_FAULT");
+    return f ? f : "";
 }
 
 /* ---- levels --------------------------------------------------------------------------- */
@@ -882,6 +892,7 @@ static void on_frame(net_conn *nc, const net_header *h, const uint8_t *p, size_t
     char err[256];
     switch (h->type) {
     case NET_PING: {
+        if (!strcmp(fault(), "mute")) return;
         mtx_lock(&c->w->mtx);
         uint32_t queued = 0;
         for (queue *q = c->w->queues; q; q = q->next) queued += q->count;
@@ -944,7 +955,11 @@ static void on_connection(uv_stream_t *server, int status)
 static void deliver(wrk *w, job *j)
 {
     conn *c = conn_by_id(w, j->conn_id);
-    if (c && c->state == CONN_READY && !c->net.closing) {
+    if (j->payload && !strcmp(fault(), "garbage") && j->payload_len > 64)
+        for (size_t i = 40; i < j->payload_len; i += 97) j->payload[i] ^= 0x5a;
+    if (c && c->state == CONN_READY && !c->net.closing && !strcmp(fault(), "mute")) {
+        c->queued--;
+    } else if (c && c->state == CONN_READY && !c->net.closing) {
         if (j->payload) net_conn_send(&c->net, NET_TILE_RESULT, j->id, j->payload, j->payload_len);
         else tile_error(c, j->id, j->tile, "%s", j->error);
         c->queued--;
@@ -1070,6 +1085,8 @@ int wrk_run(const wrk_desc *d)
     w->d = d;
     char err[512];
     int status = 1;
+    // A write to an engine that has gone is an error libuv reports, not a signal that ends the daemon.
+    signal(SIGPIPE, SIG_IGN);
     if (net_crypto_init()) {
         say("libsodium cannot start");
         core_free(w);

@@ -4,6 +4,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <stdatomic.h>
 #include <threads.h>
 
 #include <uv.h>
@@ -26,6 +27,8 @@
 #define FAULTY_MAX_MS 8000         /* ...up to this */
 #define BAD_RESULTS_MAX 3          /* bad results before a worker is dropped */
 #define CHECK_MS 50                /* how often silence and deadlines are looked at */
+#define SPOT_FIRST 8               /* a connection's first results are all spot-checked... */
+#define SPOT_EVERY 64              /* ...then one in this many */
 #define MAX_WORKERS 64
 #define WINDOW_PER_THREAD 2        /* tiles in flight per worker thread */
 #define SEND_AHEAD (1u << 20)      /* level bytes queued on a socket, at most */
@@ -68,6 +71,8 @@ typedef struct worker {
     uint32_t bad;                  /* bad results on this connection */
     uint64_t bad_total;
     bool faulty;                   /* dropped for bad results: the longer back-off */
+    uint64_t results;              /* on this connection: which are spot-checked */
+    atomic_bool mismatch;          /* a spot check failed (set by a system thread) */
 } worker;
 
 struct net_client {
@@ -227,7 +232,8 @@ static void feed(worker *w)
     net_client *c = w->client;
     if (w->state != W_READY || w->net.closing) return;
     vob_remote_tile t = { .matrices = c->matrices };
-    while (w->flight_count < w->window && vob_system_take_tile(c->d.system, &t)) {
+    uint32_t source = (uint32_t)(w - c->workers) + 1;
+    while (w->flight_count < w->window && vob_system_take_tile(c->d.system, source, &t)) {
         if (t.req.id > w->epoch) {
             // A newer view: whatever of older ones still waits there goes.
             if (w->epoch) {
@@ -289,7 +295,9 @@ static void on_result(worker *w, uint64_t id, const uint8_t *p, size_t n)
         w->rays += m.rays;
         net_client *c = w->client;
         publish_stats(c, c->ready, c->settled);
-        vob_system_put_tile(c->d.system, id, m.tile, m.blob, m.len);
+        bool spot = w->results < SPOT_FIRST || w->results % SPOT_EVERY == 0;
+        w->results++;
+        vob_system_put_tile(c->d.system, id, m.tile, m.blob, m.len, (uint32_t)(w - c->workers) + 1, spot);
         *f = w->flight[--w->flight_count];
         feed(w);
         return;
@@ -432,6 +440,7 @@ static void on_connected(uv_connect_t *req, int status)
     w->connected_at = core_time_s();
     w->heard_ns = core_time_ns();
     w->bad = 0;
+    w->results = 0;
     net_conn_start(&w->net);
     // A cable pulled mid-write: the kernel gives up after the timeout too.
     uv_os_fd_t fd;
@@ -494,7 +503,26 @@ static void start_connect(worker *w)
 static void on_wake(uv_async_t *a)
 {
     net_client *c = a->data;
-    for (uint32_t i = 0; i < c->worker_count; i++) feed(&c->workers[i]);
+    for (uint32_t i = 0; i < c->worker_count; i++) {
+        worker *w = &c->workers[i];
+        if (atomic_exchange(&w->mismatch, false) && w->conn_live && !w->net.closing) {
+            w->bad_total++;
+            w->faulty = true;
+            say(w, "a spot check failed: its tile differs from the same tile traced here (its tiles of the request traced here)");
+            net_conn_close(&w->net, "a spot check failed");
+        }
+        feed(w);
+    }
+}
+
+/* A system thread: a spot check of source's tile failed. */
+static void on_mismatch(void *user, uint32_t source)
+{
+    net_client *c = user;
+    if (source >= 1 && source <= c->worker_count) {
+        atomic_store(&c->workers[source - 1].mismatch, true);
+        uv_async_send(&c->wake);
+    }
 }
 
 static void on_pump(uv_check_t *h)
@@ -664,6 +692,7 @@ int net_client_start(const net_client_desc *d, net_client **out, char *err, size
     }
     publish(c);
     vob_system_set_listener(d->system, wake_client, c);
+    vob_system_set_mismatch_listener(d->system, on_mismatch, c);
     if (thrd_create(&c->thread, loop_thread, c) != thrd_success) core_panic("cannot start the network thread");
     *out = c;
     return CORE_OK;
@@ -712,6 +741,7 @@ void net_client_stop(net_client *c)
 {
     if (!c) return;
     vob_system_set_listener(c->d.system, NULL, NULL);
+    vob_system_set_mismatch_listener(c->d.system, NULL, NULL);
     uv_async_send(&c->stop);
     thrd_join(c->thread, NULL);
     uv_run(&c->loop, UV_RUN_DEFAULT); // anything closing still

@@ -7,7 +7,8 @@ seconds and a fault lands in the middle of it; the engine runs with
 Each case ends with every frame byte-identical to local rendering, the
 engine's exit 0 and the surviving workers alive: kill -9 of one of two
 workers; SIGSTOP of one (found by silence within about a second); a worker
-whose results are garbage (dropped after three); one whose answers stop
+whose results are garbage (dropped after three); one whose results are
+well-formed and wrong (found by a spot check); one whose answers stop
 after the handshake; a listed worker started a second after the engine;
 every worker killed (local threads finish); a --frames run with a worker
 killed between frames. Detection times are printed as TAP diagnostics.
@@ -86,7 +87,7 @@ def main():
                    cwd=tmp, env=env(), check=True, capture_output=True)
     for i in range(3):
         frames_want.append(open(os.path.join(tmp, "lf_%02d.png" % i), "rb").read())
-    cases = [kill_one, stop_one, garbage, mute, late_start, kill_all, frames_kill]
+    cases = [kill_one, stop_one, garbage, wrong, mute, late_start, kill_all, frames_kill]
     print("1..%d" % len(cases))
     serial = [0]
     started = []
@@ -200,6 +201,22 @@ def garbage(tmp, key, want, frames_want, workers):
     for w in ws:
         check(w.stop() == 0, "a worker did not exit 0 on SIGTERM")
     return "%d bad results counted" % mine[ws[0].address()]["bad_results"]
+
+
+def wrong(tmp, key, want, frames_want, workers):
+    """a worker whose results are well-formed and wrong from its first tile: a spot check finds it, the frame identical"""
+    ws = workers(2, envs=[{"MIRAGE_WORKER_FAULT": "wrong"}, None])
+    out = os.path.join(tmp, "wrong.png")
+    e = Engine(tmp, out, ",".join(w.address() for w in ws), key, ["--stats", out + ".json"])
+    t_seen = e.wait_line([ws[0].address(), "spot check failed"])
+    e.finish()
+    same(out, want, "the frame")
+    check(t_seen is not None, "no spot check failed")
+    st = stats(out)
+    check(st["spot_check_failures"] >= 1 and st["spot_checks"] >= st["spot_check_failures"], "stats: %r" % st)
+    for w in ws:
+        check(w.stop() == 0, "a worker did not exit 0 on SIGTERM")
+    return "%d spot checks, %d failed" % (st["spot_checks"], st["spot_check_failures"])
 
 
 def mute(tmp, key, want, frames_want, workers):

@@ -384,13 +384,23 @@ typedef struct vob_remote_tile {
     uint32_t mover_count;
     float *matrices;              /* mover_count * 16, the caller's (vob_system_take_tile fills it) */
 } vob_remote_tile;
-/* Claims the next unclaimed tile of the request being traced into *out
- * (out->matrices must hold the scene's movers): true, or false when there
- * is none to hand out. */
-bool vob_system_take_tile(vob_system *v, vob_remote_tile *out);
-/* A claimed tile's blob (copied). A blob for a request no longer traced is
- * ignored. */
-void vob_system_put_tile(vob_system *v, uint64_t request, uint32_t index, const uint8_t *blob, size_t len);
+/* Claims the next unclaimed tile of the request being traced for worker
+ * `source` into *out (out->matrices must hold the scene's movers): true,
+ * or false when there is none to hand out (or source failed a spot check
+ * in this request). */
+bool vob_system_take_tile(vob_system *v, uint32_t source, vob_remote_tile *out);
+/* A claimed tile's blob (copied), from worker `source` (1 and up). A blob
+ * for a request no longer traced is ignored. With `spot`, the tile is also
+ * traced here and the two compared bit for bit before it counts as done; on
+ * a mismatch the local tile is used, every tile of that source in the
+ * request is traced again here, and the mismatch listener hears the source. */
+void vob_system_put_tile(vob_system *v, uint64_t request, uint32_t index, const uint8_t *blob, size_t len,
+                         uint32_t source, bool spot);
+/* Calls fn(user, source) (on a system thread, without the lock) when a spot
+ * check of source's tile failed. */
+void vob_system_set_mismatch_listener(vob_system *v, void (*fn)(void *user, uint32_t source), void *user);
+/* Spot checks made and failed so far (any thread). */
+void vob_system_spot_counts(vob_system *v, uint64_t *checked, uint64_t *failed);
 /* Gives a claimed tile back untraced: the system's threads trace it. */
 void vob_system_return_tile(vob_system *v, uint64_t request, uint32_t index);
 /* How many worker PCs can take tiles now; with the desc's remote_only,

@@ -24,7 +24,8 @@ enum { TILE_FREE, TILE_LOCAL, TILE_REMOTE, TILE_BLOB, TILE_DONE };
 
 /* A blob handed back for a tile of the request being traced. */
 typedef struct received {
-    uint32_t index;
+    uint32_t index, source;
+    bool spot;
     size_t len;
     struct received *next;
     uint8_t bytes[];
@@ -57,6 +58,8 @@ struct vob_system {
     vob_request cur;
     vob_tile *tiles;
     uint8_t *state;               /* per tile: TILE_FREE, _LOCAL, _REMOTE, _BLOB, _DONE */
+    uint32_t *source;             /* per tile: the worker whose blob it is (0: traced here) */
+    uint64_t bad_sources;         /* bit s - 1: source s failed a spot check in this request */
     uint32_t tile_count, next_tile, tiles_done, free_tiles;
     uint64_t started_ns;
     uint32_t assembling;
@@ -68,7 +71,9 @@ struct vob_system {
     bool remote_only;
     void (*listener)(void *user);
     void *listener_user;
-    uint64_t local_tiles, refused_blobs;
+    uint64_t local_tiles, refused_blobs, spot_checked, spot_failed;
+    void (*mismatch)(void *user, uint32_t source);
+    void *mismatch_user;
 
     core_queue *results;
     uint64_t *lost;               /* requests whose result was dropped, not yet taken */
@@ -122,6 +127,8 @@ static void tile_done(vob_system *v)
     v->tiles = NULL;
     core_free(v->state);
     v->state = NULL;
+    core_free(v->source);
+    v->source = NULL;
     v->assembling++;
     mtx_unlock(&v->mtx);
     uint64_t t1 = core_time_ns();
@@ -135,21 +142,80 @@ static void tile_done(vob_system *v)
     cnd_broadcast(&v->cnd);
 }
 
-/* Reads and meshes a blob (lock not held); one that fails is traced here. */
-static void take_blob(vob_system *v, const vob_request *req, received *b)
+/* Whether tile t written as a blob is exactly blob. */
+static bool same_blob(const vob_tile *t, const uint8_t *blob, size_t len)
+{
+    size_t n = vob_tile_blob_size(t);
+    if (n != len) return false;
+    uint8_t *mine = core_malloc(n);
+    vob_tile_write(t, mine);
+    bool same = memcmp(mine, blob, n) == 0;
+    core_free(mine);
+    return same;
+}
+
+/* A spot check failed (lock held): every other tile of that source in the
+ * request is traced again here; the lock is let go to tell the listener. */
+static uint64_t source_bit(uint32_t source) { return source >= 1 && source <= 64 ? 1ull << (source - 1) : 0; }
+
+static void distrust(vob_system *v, uint32_t source, uint32_t except)
+{
+    v->bad_sources |= source_bit(source);
+    for (uint32_t i = 0; i < v->tile_count; i++) {
+        if (i == except || v->source[i] != source) continue;
+        if (v->state[i] == TILE_DONE) {
+            vob_tile_release(&v->tiles[i]);
+            v->tiles_done--;
+        }
+        if (v->state[i] == TILE_DONE || v->state[i] == TILE_BLOB) {
+            // A blob of it still queued is dropped when its turn comes (state FREE).
+            v->state[i] = TILE_FREE;
+            v->source[i] = 0;
+            v->free_tiles++;
+            if (i < v->next_tile) v->next_tile = i;
+        }
+    }
+    v->spot_failed++;
+    void (*fn)(void *, uint32_t) = v->mismatch;
+    void *user = v->mismatch_user;
+    mtx_unlock(&v->mtx);
+    if (fn) fn(user, source);
+    mtx_lock(&v->mtx);
+    cnd_broadcast(&v->cnd);
+}
+
+/* Reads and meshes a blob (lock not held); one that fails is traced here,
+ * and a spot-checked one is traced here too and compared. Returns false
+ * when the spot check failed (the tile holds the local trace then). */
+static bool take_blob(vob_system *v, const vob_request *req, received *b)
 {
     vob_tile *tile = &v->tiles[b->index];
     char err[256];
     bool refused = vob_tile_read(v->scene, req, b->index, b->bytes, b->len, tile, err, sizeof err) != CORE_OK;
+    bool same = true;
     if (refused) {
         core_log(CORE_LOG_WARN, "vob", "a worker's tile %u refused (traced here): %s", b->index, err);
         vob_trace_tile(&v->ctx, req, b->index, tile);
+    } else if (b->spot) {
+        vob_tile mine;
+        vob_trace_tile(&v->ctx, req, b->index, &mine);
+        same = same_blob(&mine, b->bytes, b->len);
+        if (!same) {
+            core_log(CORE_LOG_WARN, "vob", "worker %u's tile %u differs from the same tile traced here", b->source,
+                     b->index);
+            vob_tile_release(tile);
+            *tile = mine;
+        } else {
+            vob_tile_release(&mine);
+        }
     }
     vob_mesh_tile(&v->ctx, req, tile);
     mtx_lock(&v->mtx);
     v->refused_blobs += refused;
-    v->local_tiles += refused;
+    v->local_tiles += refused || !same;
+    v->spot_checked += b->spot && !refused;
     mtx_unlock(&v->mtx);
+    return same;
 }
 
 static int worker(void *arg)
@@ -161,17 +227,43 @@ static int worker(void *arg)
         if (v->active && v->blobs) {
             received *b = v->blobs;
             v->blobs = b->next;
-            uint32_t idx = b->index;
+            uint32_t idx = b->index, source = b->source;
+            if (v->state[idx] != TILE_BLOB || (v->bad_sources & source_bit(source))) {
+                // Its source failed a spot check meanwhile: traced here instead.
+                if (v->state[idx] == TILE_BLOB) {
+                    v->state[idx] = TILE_FREE;
+                    v->source[idx] = 0;
+                    v->free_tiles++;
+                    if (idx < v->next_tile) v->next_tile = idx;
+                }
+                core_free(b);
+                continue;
+            }
+            v->state[idx] = TILE_LOCAL;   // being read: nobody else touches it
             vob_request req = v->cur;
             mtx_unlock(&v->mtx);
-            take_blob(v, &req, b);
+            bool trusted = take_blob(v, &req, b);
             core_free(b);
             mtx_lock(&v->mtx);
+            if (trusted && (v->bad_sources & source_bit(source))) {
+                // Found faulty while this one was read: not to be trusted either.
+                vob_tile_release(&v->tiles[idx]);
+                v->state[idx] = TILE_FREE;
+                v->source[idx] = 0;
+                v->free_tiles++;
+                if (idx < v->next_tile) v->next_tile = idx;
+                cnd_broadcast(&v->cnd);
+                continue;
+            }
             v->state[idx] = TILE_DONE;
+            v->source[idx] = trusted ? source : 0;
+            if (!trusted) distrust(v, source, idx);
             tile_done(v);
             continue;
         }
-        bool may_trace = !(v->remote_only && v->remote_workers > 0 && v->shareable);
+        // remote_only: local threads trace while no worker can (none
+        // connected, or one failed a spot check in this request).
+        bool may_trace = !(v->remote_only && v->remote_workers > 0 && v->shareable && !v->bad_sources);
         if (v->active && may_trace && next_free(v) < v->tile_count) {
             uint32_t idx = v->next_tile++;
             v->state[idx] = TILE_LOCAL;
@@ -209,6 +301,8 @@ static int worker(void *arg)
             v->tile_count = vob_tile_count(&v->cur);
             v->tiles = core_malloc((v->tile_count ? v->tile_count : 1) * sizeof *v->tiles);
             v->state = core_calloc(v->tile_count ? v->tile_count : 1, 1);
+            v->source = core_calloc(v->tile_count ? v->tile_count : 1, sizeof *v->source);
+            v->bad_sources = 0;
             v->next_tile = v->tiles_done = 0;
             v->free_tiles = v->tile_count;
             v->started_ns = core_time_ns();
@@ -230,10 +324,10 @@ static int worker(void *arg)
     return 0;
 }
 
-bool vob_system_take_tile(vob_system *v, vob_remote_tile *out)
+bool vob_system_take_tile(vob_system *v, uint32_t source, vob_remote_tile *out)
 {
     mtx_lock(&v->mtx);
-    bool got = v->active && v->shareable && next_free(v) < v->tile_count;
+    bool got = v->active && v->shareable && !(v->bad_sources & source_bit(source)) && next_free(v) < v->tile_count;
     if (got) {
         uint32_t idx = v->next_tile++;
         v->state[idx] = TILE_REMOTE;
@@ -249,10 +343,13 @@ bool vob_system_take_tile(vob_system *v, vob_remote_tile *out)
     return got;
 }
 
-void vob_system_put_tile(vob_system *v, uint64_t request, uint32_t index, const uint8_t *blob, size_t len)
+void vob_system_put_tile(vob_system *v, uint64_t request, uint32_t index, const uint8_t *blob, size_t len,
+                         uint32_t source, bool spot)
 {
     received *b = core_malloc(sizeof *b + len);
     b->index = index;
+    b->source = source;
+    b->spot = spot;
     b->len = len;
     b->next = NULL;
     memcpy(b->bytes, blob, len);
@@ -262,7 +359,17 @@ void vob_system_put_tile(vob_system *v, uint64_t request, uint32_t index, const 
         core_free(b);
         return;
     }
+    if (v->bad_sources & source_bit(source)) { // failed a spot check in this request: traced here
+        v->state[index] = TILE_FREE;
+        v->free_tiles++;
+        if (index < v->next_tile) v->next_tile = index;
+        cnd_broadcast(&v->cnd);
+        mtx_unlock(&v->mtx);
+        core_free(b);
+        return;
+    }
     v->state[index] = TILE_BLOB;
+    v->source[index] = source;
     received **p = &v->blobs;
     while (*p) p = &(*p)->next;
     *p = b;
@@ -297,6 +404,22 @@ void vob_system_set_listener(vob_system *v, void (*fn)(void *user), void *user)
     mtx_lock(&v->mtx);
     v->listener = fn;
     v->listener_user = user;
+    mtx_unlock(&v->mtx);
+}
+
+void vob_system_set_mismatch_listener(vob_system *v, void (*fn)(void *user, uint32_t source), void *user)
+{
+    mtx_lock(&v->mtx);
+    v->mismatch = fn;
+    v->mismatch_user = user;
+    mtx_unlock(&v->mtx);
+}
+
+void vob_system_spot_counts(vob_system *v, uint64_t *checked, uint64_t *failed)
+{
+    mtx_lock(&v->mtx);
+    *checked = v->spot_checked;
+    *failed = v->spot_failed;
     mtx_unlock(&v->mtx);
 }
 
@@ -368,6 +491,7 @@ void vob_system_destroy(vob_system *v)
             if (v->state[i] == TILE_DONE) vob_tile_release(&v->tiles[i]);
     core_free(v->tiles);
     core_free(v->state);
+    core_free(v->source);
     for (received *b = v->blobs, *n; b; b = n) {
         n = b->next;
         core_free(b);

@@ -43,8 +43,9 @@ static void say(const char *fmt, ...)
 }
 
 /* MIRAGE_WORKER_FAULT (tests only): "garbage" damages every result's blob
- * (its framing intact), "mute" stops answering anything after the
- * handshake. */
+ * (its framing intact), "wrong" traces from an eye a millimetre off (every
+ * result well-formed and wrong), "mute" stops answering anything after
+ * the handshake. */
 static const char *fault(void)
 {
     const char *f = getenv("MIRAGE_WORKER_FAULT");
@@ -214,7 +215,9 @@ static void trace_job(wrk *w, job *j, level_world *lw)
     vob_ctx c = { .scene = lv->scene, .rays = lw->rays, .pose = &lw->pose, .tri_portal = lv->tri_portal };
     uint64_t t0 = core_time_ns();
     vob_tile t;
-    vob_trace_tile(&c, &j->req, j->tile, &t);
+    vob_request req = j->req;
+    if (!strcmp(fault(), "wrong")) req.eye[0] += 1e-3f; // well-formed, and wrong
+    vob_trace_tile(&c, &req, j->tile, &t);
     size_t n = vob_tile_blob_size(&t);
     if (n + 64 > NET_MAX_FRAME) {
         snprintf(j->error, sizeof j->error, "tile %u: its result (%zu bytes) is larger than a frame", j->tile, n);

@@ -396,8 +396,8 @@ bool vob_system_take_tile(vob_system *v, uint32_t source, vob_remote_tile *out);
  * request is traced again here, and the mismatch listener hears the source. */
 void vob_system_put_tile(vob_system *v, uint64_t request, uint32_t index, const uint8_t *blob, size_t len,
                          uint32_t source, bool spot);
-/* Calls fn(user, source) (on a system thread, without the lock) when a spot
- * check of source's tile failed. */
+/* Calls fn(user, source) (on a system thread, with the lock held, as the
+ * listener above) when a spot check of source's tile failed. */
 void vob_system_set_mismatch_listener(vob_system *v, void (*fn)(void *user, uint32_t source), void *user);
 /* Spot checks made and failed so far (any thread). */
 void vob_system_spot_counts(vob_system *v, uint64_t *checked, uint64_t *failed);
@@ -406,8 +406,9 @@ void vob_system_return_tile(vob_system *v, uint64_t request, uint32_t index);
 /* How many worker PCs can take tiles now; with the desc's remote_only,
  * local threads trace nothing while that is above 0. */
 void vob_system_set_remote(vob_system *v, uint32_t workers);
-/* Calls fn(user) (on any thread, without the lock) whenever tiles become
- * claimable: the client's wake-up. */
+/* Calls fn(user) (on any thread, with the system's lock held: fn must only
+ * signal, never call back in) whenever tiles become claimable: the
+ * client's wake-up. Once it returns with fn NULL, no call is running. */
 void vob_system_set_listener(vob_system *v, void (*fn)(void *user), void *user);
 /* Tiles traced by the system's own threads so far; blobs refused (and
  * traced here instead) so far. Any thread. */

@@ -24,6 +24,7 @@ enum { TILE_FREE, TILE_LOCAL, TILE_REMOTE, TILE_BLOB, TILE_DONE };
 
 /* A blob handed back for a tile of the request being traced. */
 typedef struct received {
+    uint64_t request;
     uint32_t index, source;
     bool spot;
     size_t len;
@@ -109,6 +110,9 @@ static uint32_t next_free(vob_system *v)
     return v->next_tile;
 }
 
+/* The client's wake-up, called with the lock held (it only signals its
+ * loop), so that once vob_system_set_listener(NULL) returns no call is left
+ * running. */
 static void notify(vob_system *v)
 {
     if (v->listener) v->listener(v->listener_user);
@@ -129,6 +133,11 @@ static void tile_done(vob_system *v)
     v->state = NULL;
     core_free(v->source);
     v->source = NULL;
+    for (received *b = v->blobs, *next; b; b = next) { // of tiles traced here meanwhile
+        next = b->next;
+        core_free(b);
+    }
+    v->blobs = NULL;
     v->assembling++;
     mtx_unlock(&v->mtx);
     uint64_t t1 = core_time_ns();
@@ -155,7 +164,7 @@ static bool same_blob(const vob_tile *t, const uint8_t *blob, size_t len)
 }
 
 /* A spot check failed (lock held): every other tile of that source in the
- * request is traced again here; the lock is let go to tell the listener. */
+ * request is traced again here, and the mismatch listener hears of it. */
 static uint64_t source_bit(uint32_t source) { return source >= 1 && source <= 64 ? 1ull << (source - 1) : 0; }
 
 static void distrust(vob_system *v, uint32_t source, uint32_t except)
@@ -176,11 +185,8 @@ static void distrust(vob_system *v, uint32_t source, uint32_t except)
         }
     }
     v->spot_failed++;
-    void (*fn)(void *, uint32_t) = v->mismatch;
-    void *user = v->mismatch_user;
-    mtx_unlock(&v->mtx);
-    if (fn) fn(user, source);
-    mtx_lock(&v->mtx);
+    // Under the lock, as notify: the listener only flags and signals.
+    if (v->mismatch) v->mismatch(v->mismatch_user, source);
     cnd_broadcast(&v->cnd);
 }
 
@@ -228,6 +234,10 @@ static int worker(void *arg)
             received *b = v->blobs;
             v->blobs = b->next;
             uint32_t idx = b->index, source = b->source;
+            if (b->request != v->cur.id) { // of a request finished meanwhile
+                core_free(b);
+                continue;
+            }
             if (v->state[idx] != TILE_BLOB || (v->bad_sources & source_bit(source))) {
                 // Its source failed a spot check meanwhile: traced here instead.
                 if (v->state[idx] == TILE_BLOB) {
@@ -311,11 +321,7 @@ static int worker(void *arg)
             v->shareable = !(v->cur.lit && v->cur.shadows && v->cur.shadow_version);
             CORE_ASSERT(v->tile_count > 0); // vob_request_check: a window of a pixel at least
             cnd_broadcast(&v->cnd);
-            if (v->shareable && v->remote_workers > 0) {
-                mtx_unlock(&v->mtx);
-                notify(v);
-                mtx_lock(&v->mtx);
-            }
+            if (v->shareable && v->remote_workers > 0) notify(v);
             continue;
         }
         cnd_wait(&v->cnd, &v->mtx);
@@ -347,6 +353,7 @@ void vob_system_put_tile(vob_system *v, uint64_t request, uint32_t index, const 
                          uint32_t source, bool spot)
 {
     received *b = core_malloc(sizeof *b + len);
+    b->request = request;
     b->index = index;
     b->source = source;
     b->spot = spot;
@@ -394,9 +401,8 @@ void vob_system_set_remote(vob_system *v, uint32_t workers)
     mtx_lock(&v->mtx);
     v->remote_workers = workers;
     cnd_broadcast(&v->cnd);
-    bool wake = workers > 0 && v->active && v->shareable && v->free_tiles > 0;
+    if (workers > 0 && v->active && v->shareable && v->free_tiles > 0) notify(v);
     mtx_unlock(&v->mtx);
-    if (wake) notify(v);
 }
 
 void vob_system_set_listener(vob_system *v, void (*fn)(void *user), void *user)

@@ -39,12 +39,12 @@ int app_cluster_start(vob_system *v, const scn_scene *s, const char *workers, co
 
 void app_cluster_json(cJSON *j, net_client *c, vob_system *v)
 {
-    if (v) core_json_count(j, "local_tiles", vob_system_local_tiles(v));
+    if (!v) return;
+    vob_system_counts counts = vob_system_get_counts(v);
+    core_json_count(j, "local_tiles", counts.local_tiles);
     if (!c) return;
-    uint64_t checked, failed;
-    vob_system_spot_counts(v, &checked, &failed);
-    core_json_count(j, "spot_checks", checked);
-    core_json_count(j, "spot_check_failures", failed);
+    core_json_count(j, "spot_checks", counts.spot_checks);
+    core_json_count(j, "spot_check_failures", counts.spot_check_failures);
     net_worker_stats st[64];
     uint32_t n = CORE_MIN(net_client_stats(c, st, 64), 64u);
     cJSON *arr = cJSON_AddArrayToObject(j, "workers");

@@ -399,8 +399,7 @@ void vob_system_put_tile(vob_system *v, uint64_t request, uint32_t index, const 
 /* Calls fn(user, source) (on a system thread, with the lock held, as the
  * listener above) when a spot check of source's tile failed. */
 void vob_system_set_mismatch_listener(vob_system *v, void (*fn)(void *user, uint32_t source), void *user);
-/* Spot checks made and failed so far (any thread). */
-void vob_system_spot_counts(vob_system *v, uint64_t *checked, uint64_t *failed);
+
 /* Gives a claimed tile back untraced: the system's threads trace it. */
 void vob_system_return_tile(vob_system *v, uint64_t request, uint32_t index);
 /* How many worker PCs can take tiles now; with the desc's remote_only,
@@ -410,10 +409,13 @@ void vob_system_set_remote(vob_system *v, uint32_t workers);
  * signal, never call back in) whenever tiles become claimable: the
  * client's wake-up. Once it returns with fn NULL, no call is running. */
 void vob_system_set_listener(vob_system *v, void (*fn)(void *user), void *user);
-/* Tiles traced by the system's own threads so far; blobs refused (and
- * traced here instead) so far. Any thread. */
-uint64_t vob_system_local_tiles(vob_system *v);
-uint64_t vob_system_refused_blobs(vob_system *v);
+/* What the cluster's tiles came to so far (any thread; takes the lock). */
+typedef struct vob_system_counts {
+    uint64_t local_tiles;         /* traced by the system's own threads (refused and distrusted blobs included) */
+    uint64_t refused_blobs;       /* blobs vob_tile_read refused */
+    uint64_t spot_checks, spot_check_failures;
+} vob_system_counts;
+vob_system_counts vob_system_get_counts(vob_system *v);
 
 /* Waits until nothing is queued or in flight (mirage render). */
 void vob_system_drain(vob_system *v);

@@ -113,6 +113,15 @@ static uint32_t next_free(vob_system *v)
 /* The client's wake-up, called with the lock held (it only signals its
  * loop), so that once vob_system_set_listener(NULL) returns no call is left
  * running. */
+/* Tile i is to be traced again, here or elsewhere (lock held). */
+static void free_tile(vob_system *v, uint32_t i)
+{
+    v->state[i] = TILE_FREE;
+    v->source[i] = 0;
+    v->free_tiles++;
+    if (i < v->next_tile) v->next_tile = i;
+}
+
 static void notify(vob_system *v)
 {
     if (v->listener) v->listener(v->listener_user);
@@ -176,13 +185,8 @@ static void distrust(vob_system *v, uint32_t source, uint32_t except)
             vob_tile_release(&v->tiles[i]);
             v->tiles_done--;
         }
-        if (v->state[i] == TILE_DONE || v->state[i] == TILE_BLOB) {
-            // A blob of it still queued is dropped when its turn comes (state FREE).
-            v->state[i] = TILE_FREE;
-            v->source[i] = 0;
-            v->free_tiles++;
-            if (i < v->next_tile) v->next_tile = i;
-        }
+        // A blob of it still queued is dropped when its turn comes (state FREE).
+        if (v->state[i] == TILE_DONE || v->state[i] == TILE_BLOB) free_tile(v, i);
     }
     v->spot_failed++;
     // Under the lock, as notify: the listener only flags and signals.
@@ -240,12 +244,7 @@ static int worker(void *arg)
             }
             if (v->state[idx] != TILE_BLOB || (v->bad_sources & source_bit(source))) {
                 // Its source failed a spot check meanwhile: traced here instead.
-                if (v->state[idx] == TILE_BLOB) {
-                    v->state[idx] = TILE_FREE;
-                    v->source[idx] = 0;
-                    v->free_tiles++;
-                    if (idx < v->next_tile) v->next_tile = idx;
-                }
+                if (v->state[idx] == TILE_BLOB) free_tile(v, idx);
                 core_free(b);
                 continue;
             }
@@ -258,10 +257,7 @@ static int worker(void *arg)
             if (trusted && (v->bad_sources & source_bit(source))) {
                 // Found faulty while this one was read: not to be trusted either.
                 vob_tile_release(&v->tiles[idx]);
-                v->state[idx] = TILE_FREE;
-                v->source[idx] = 0;
-                v->free_tiles++;
-                if (idx < v->next_tile) v->next_tile = idx;
+                free_tile(v, idx);
                 cnd_broadcast(&v->cnd);
                 continue;
             }
@@ -367,9 +363,7 @@ void vob_system_put_tile(vob_system *v, uint64_t request, uint32_t index, const 
         return;
     }
     if (v->bad_sources & source_bit(source)) { // failed a spot check in this request: traced here
-        v->state[index] = TILE_FREE;
-        v->free_tiles++;
-        if (index < v->next_tile) v->next_tile = index;
+        free_tile(v, index);
         cnd_broadcast(&v->cnd);
         mtx_unlock(&v->mtx);
         core_free(b);
@@ -388,9 +382,7 @@ void vob_system_return_tile(vob_system *v, uint64_t request, uint32_t index)
 {
     mtx_lock(&v->mtx);
     if (v->active && v->cur.id == request && index < v->tile_count && v->state[index] == TILE_REMOTE) {
-        v->state[index] = TILE_FREE;
-        v->free_tiles++;
-        if (index < v->next_tile) v->next_tile = index;
+        free_tile(v, index);
         cnd_broadcast(&v->cnd);
     }
     mtx_unlock(&v->mtx);
@@ -421,28 +413,13 @@ void vob_system_set_mismatch_listener(vob_system *v, void (*fn)(void *user, uint
     mtx_unlock(&v->mtx);
 }
 
-void vob_system_spot_counts(vob_system *v, uint64_t *checked, uint64_t *failed)
+vob_system_counts vob_system_get_counts(vob_system *v)
 {
     mtx_lock(&v->mtx);
-    *checked = v->spot_checked;
-    *failed = v->spot_failed;
+    vob_system_counts c = { .local_tiles = v->local_tiles, .refused_blobs = v->refused_blobs,
+                            .spot_checks = v->spot_checked, .spot_check_failures = v->spot_failed };
     mtx_unlock(&v->mtx);
-}
-
-uint64_t vob_system_local_tiles(vob_system *v)
-{
-    mtx_lock(&v->mtx);
-    uint64_t n = v->local_tiles;
-    mtx_unlock(&v->mtx);
-    return n;
-}
-
-uint64_t vob_system_refused_blobs(vob_system *v)
-{
-    mtx_lock(&v->mtx);
-    uint64_t n = v->refused_blobs;
-    mtx_unlock(&v->mtx);
-    return n;
+    return c;
 }
 
 int vob_system_create(const scn_scene *s, const vob_system_desc *d, vob_system **out, char *err, size_t err_size)

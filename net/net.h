@@ -52,6 +52,9 @@ typedef struct net_worker_stats {
     uint64_t level_bytes;         /* level bytes sent to it, in all */
     uint64_t setup_bytes;         /* bytes both ways before it was ready (handshakes, levels), in all */
     uint64_t bad_results;         /* results refused (each counts against it; BAD_RESULTS_MAX drop it) */
+    uint32_t in_flight;           /* tiles sent to it and not yet answered, now */
+    uint32_t queued;              /* tiles waiting there (for every engine), at its last pong */
+    double rtt_ms;                /* ping to pong, the last one (0: none yet) */
 } net_worker_stats;
 /* Up to max workers' stats into out; returns how many workers there are. Any thread. */
 uint32_t net_client_stats(net_client *c, net_worker_stats *out, uint32_t max);

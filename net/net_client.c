@@ -67,6 +67,8 @@ typedef struct worker {
     uint64_t level_bytes, setup_bytes;
     bool logged_retry;
     uint64_t heard_ns;             /* the last frame from it */
+    double rtt_ms;                 /* the last ping's round trip */
+    uint32_t queued;               /* its queue, at the last pong */
     uint32_t backoff_ms;           /* the next retry's wait */
     uint32_t bad;                  /* bad results on this connection */
     uint64_t bad_total;
@@ -129,6 +131,9 @@ static void publish_stats(net_client *c, uint32_t ready, uint32_t settled)
         s->level_bytes = w->level_bytes;
         s->setup_bytes = w->setup_bytes;
         s->bad_results = w->bad_total;
+        s->in_flight = w->flight_count;
+        s->queued = w->queued;
+        s->rtt_ms = w->rtt_ms;
     }
     c->ready = ready;
     c->settled = settled;
@@ -413,7 +418,19 @@ static void on_frame(net_conn *nc, const net_header *h, const uint8_t *p, size_t
     case NET_TILE_RESULT:
         if (w->state != W_READY) break;
         return on_result(w, h->id, p, n);
-    case NET_PONG: return;
+    case NET_PONG: {
+        // A ping's id is the time it was sent.
+        net_pong m;
+        char err[200];
+        if (net_pong_read(p, n, &m, err, sizeof err)) {
+            net_conn_close(&w->net, "%s", err);
+            return;
+        }
+        uint64_t now = core_time_ns();
+        if (h->id && h->id <= now) w->rtt_ms = (double)(now - h->id) / 1e6;
+        w->queued = m.queued;
+        return;
+    }
     case NET_BYE: {
         net_text_msg m;
         char err[200];
@@ -540,7 +557,7 @@ static void on_ping(uv_timer_t *t)
     for (uint32_t i = 0; i < c->worker_count; i++) {
         worker *w = &c->workers[i];
         if (w->conn_live && !w->net.closing && (w->state == W_READY || w->state == W_LEVEL))
-            net_conn_send(&w->net, NET_PING, 0, NULL, 0);
+            net_conn_send(&w->net, NET_PING, core_time_ns(), NULL, 0);
     }
     publish(c);
 }

@@ -63,6 +63,9 @@ void app_cluster_json(cJSON *j, net_client *c, vob_system *v)
         core_json_count(o, "level_bytes", st[i].level_bytes);
         core_json_count(o, "setup_bytes", st[i].setup_bytes);
         core_json_count(o, "bad_results", st[i].bad_results);
+        core_json_count(o, "in_flight", st[i].in_flight);
+        core_json_count(o, "queued", st[i].queued);
+        core_json_real(o, "rtt_ms", st[i].rtt_ms, 3);
         cJSON_AddItemToArray(arr, o);
     }
 }

@@ -15,35 +15,23 @@
 #include "net_conn.h"
 #include "net_kernel.h"
 #include "net_pack.h"
+#include "net_sched.h"
 #include "ray.h"
 
 #include <netinet/in.h>
 #include <netinet/tcp.h>
 #include <sys/socket.h>
 
-#define RETRY_FIRST_MS 100         /* a refused connection is tried again after this, doubling... */
-#define RETRY_MAX_MS 1000          /* ...up to this */
-#define FAULTY_FIRST_MS 2000       /* a worker dropped for bad results waits this, doubling... */
-#define FAULTY_MAX_MS 8000         /* ...up to this */
-#define BAD_RESULTS_MAX 3          /* bad results before a worker is dropped */
+/* The rules of net_sched (silence, deadlines, bad results, spot checks,
+ * back-off) are its defaults but for the timeout (net_client_desc). */
 #define CHECK_MS 50                /* how often silence and deadlines are looked at */
-#define SPOT_FIRST 8               /* a connection's first results are all spot-checked... */
-#define SPOT_EVERY 64              /* ...then one in this many */
 #define MAX_WORKERS 64
 #define WINDOW_PER_THREAD 2        /* tiles in flight per worker thread */
 #define SEND_AHEAD (1u << 20)      /* level bytes queued on a socket, at most */
-#define TILE_DEADLINE_MS 5000      /* a worker with a tile out longer is closed, its tiles re-issued */
 
 typedef enum wstate { W_IDLE, W_RESOLVING, W_CONNECTING, W_HELLO, W_AUTH, W_LEVEL, W_READY, W_RETRY, W_GIVEN_UP } wstate;
 static const char *const state_names[] = { "idle", "connecting", "connecting", "handshake", "handshake",
                                            "level", "ready", "retrying", "refused" };
-
-typedef struct inflight {
-    uint64_t request;
-    uint32_t tile, attempt;
-    uint64_t sent_ns;
-    vob_request req;               /* what its result must answer */
-} inflight;
 
 typedef struct worker {
     struct net_client *client;
@@ -58,22 +46,15 @@ typedef struct worker {
     uint32_t threads;
     uint64_t sent;                 /* level bytes sent */
     bool sending;
-    inflight *flight;
-    uint32_t flight_count, window;
-    uint64_t tiles, rays, reissued, bytes_in, bytes_out;
+    net_sched sched;               /* tiles in flight, silence, bad results, back-off */
+    uint64_t rays, bytes_in, bytes_out;
     uint64_t epoch;                /* the newest view epoch (request id) sent */
     double ready_since, ready_time;
     double connected_at, authenticated_at, handshake_ms, level_ms;
     uint64_t level_bytes, setup_bytes;
     bool logged_retry;
-    uint64_t heard_ns;             /* the last frame from it */
     double rtt_ms;                 /* the last ping's round trip */
     uint32_t queued;               /* its queue, at the last pong */
-    uint32_t backoff_ms;           /* the next retry's wait */
-    uint32_t bad;                  /* bad results on this connection */
-    uint64_t bad_total;
-    bool faulty;                   /* dropped for bad results: the longer back-off */
-    uint64_t results;              /* on this connection: which are spot-checked */
     atomic_bool mismatch;          /* a spot check failed (set by a system thread) */
 } worker;
 
@@ -119,19 +100,19 @@ static void publish_stats(net_client *c, uint32_t ready, uint32_t settled)
         net_worker_stats *s = &c->stats[i];
         snprintf(s->address, sizeof s->address, "%s", w->address);
         snprintf(s->state, sizeof s->state, "%s", state_names[w->state]);
-        s->tiles = w->tiles;
+        s->tiles = w->sched.tiles;
         s->rays = w->rays;
         s->bytes_in = w->bytes_in + (w->conn_live ? w->net.bytes_in : 0);
         s->bytes_out = w->bytes_out + (w->conn_live ? w->net.bytes_out : 0);
-        s->reissued = w->reissued;
+        s->reissued = w->sched.reissued;
         double t = w->ready_time + (w->state == W_READY ? core_time_s() - w->ready_since : 0);
         s->perf_index = t > 0 ? (double)w->rays / t : 0;
         s->handshake_ms = w->handshake_ms;
         s->level_ms = w->level_ms;
         s->level_bytes = w->level_bytes;
         s->setup_bytes = w->setup_bytes;
-        s->bad_results = w->bad_total;
-        s->in_flight = w->flight_count;
+        s->bad_results = w->sched.bad_total;
+        s->in_flight = w->sched.count;
         s->queued = w->queued;
         s->rtt_ms = w->rtt_ms;
     }
@@ -167,22 +148,14 @@ static void on_retry(uv_timer_t *t)
  * could not be reached and a few seconds for one dropped for bad results. */
 static void schedule_retry(worker *w)
 {
-    uint32_t first = w->faulty ? FAULTY_FIRST_MS : RETRY_FIRST_MS, cap = w->faulty ? FAULTY_MAX_MS : RETRY_MAX_MS;
-    uint32_t wait = w->backoff_ms ? w->backoff_ms : first;
-    w->backoff_ms = CORE_MIN(wait * 2, cap);
     w->state = W_RETRY;
-    uv_timer_start(&w->retry, on_retry, CORE_MIN(wait, cap), 0);
+    uv_timer_start(&w->retry, on_retry, net_sched_backoff(&w->sched), 0);
 }
 
+static void return_tile(void *system, const net_flight *f) { vob_system_return_tile(system, f->request, f->tile); }
+
 /* Every tile in flight at w goes back to the system. */
-static void give_back(worker *w)
-{
-    for (uint32_t i = 0; i < w->flight_count; i++) {
-        vob_system_return_tile(w->client->d.system, w->flight[i].request, w->flight[i].tile);
-        w->reissued++;
-    }
-    w->flight_count = 0;
-}
+static void give_back(worker *w) { net_sched_lose(&w->sched, return_tile, w->client->d.system); }
 
 static void on_conn_closed(net_conn *nc)
 {
@@ -238,7 +211,7 @@ static void feed(worker *w)
     if (w->state != W_READY || w->net.closing) return;
     vob_remote_tile t = { .matrices = c->matrices };
     uint32_t source = (uint32_t)(w - c->workers) + 1;
-    while (w->flight_count < w->window && vob_system_take_tile(c->d.system, source, &t)) {
+    while (net_sched_has_room(&w->sched) && vob_system_take_tile(c->d.system, source, &t)) {
         if (t.req.id > w->epoch) {
             // A newer view: whatever of older ones still waits there goes.
             if (w->epoch) {
@@ -250,7 +223,7 @@ static void feed(worker *w)
             w->epoch = t.req.id;
         }
         net_tile_request m = { .attempt = (uint32_t)++c->attempt, .epoch = t.req.id, .tile = t.index,
-                               .deadline_ms = TILE_DEADLINE_MS, .req = t.req, .pose_time = t.pose_time,
+                               .deadline_ms = w->sched.rules.deadline_ms, .req = t.req, .pose_time = t.pose_time,
                                .pose_version = t.pose_version, .mover_count = t.mover_count };
         memcpy(m.scene, c->pack.hash, NET_HASH_BYTES);
         net_writer wr;
@@ -260,54 +233,42 @@ static void feed(worker *w)
             vob_system_return_tile(c->d.system, t.req.id, t.index);
             return;
         }
-        w->flight[w->flight_count++] = (inflight){ t.req.id, t.index, m.attempt, core_time_ns(), t.req };
+        net_sched_sent(&w->sched, &(net_flight){ t.req.id, t.index, m.attempt, core_time_ns(), t.req });
     }
 }
 
 static void on_result(worker *w, uint64_t id, const uint8_t *p, size_t n)
 {
+    net_client *c = w->client;
     net_tile_result m;
     char err[256];
     if (net_tile_result_read(p, n, &m, err, sizeof err)) {
         net_conn_close(&w->net, "%s", err);
         return;
     }
-    for (uint32_t i = 0; i < w->flight_count; i++) {
-        inflight *f = &w->flight[i];
-        if (f->request != id || f->tile != m.tile || f->attempt != m.attempt) continue;
-        // Checked here, against what was asked, so that a bad result counts
-        // against its worker (the system checks again before it meshes).
-        vob_tile check;
-        if (vob_tile_read(w->client->d.scene, &f->req, f->tile, m.blob, m.len, &check, err, sizeof err)) {
-            vob_system_return_tile(w->client->d.system, id, f->tile);
-            w->reissued++;
-            w->bad++;
-            w->bad_total++;
-            *f = w->flight[--w->flight_count];
-            say(w, "a bad result for tile %u (traced elsewhere): %s", m.tile, err);
-            if (w->bad >= BAD_RESULTS_MAX) {
-                w->faulty = true;
-                net_conn_close(&w->net, "%u bad results", w->bad);
-                return;
-            }
-            feed(w);
+    int i = net_sched_find(&w->sched, id, m.tile, m.attempt);
+    if (i < 0) return; // not asked for, answered already, or asked again elsewhere: dropped
+    // Checked here, against what was asked, so that a bad result counts
+    // against its worker (the system checks again before it meshes).
+    vob_tile check;
+    if (vob_tile_read(c->d.scene, &w->sched.flight[i].req, m.tile, m.blob, m.len, &check, err, sizeof err)) {
+        vob_system_return_tile(c->d.system, id, m.tile);
+        say(w, "a bad result for tile %u (traced elsewhere): %s", m.tile, err);
+        if (net_sched_bad(&w->sched, (uint32_t)i)) {
+            net_conn_close(&w->net, "%u bad results", w->sched.bad);
             return;
         }
-        vob_tile_release(&check);
-        // Counted and published before the system has it: a frame that
-        // ends with this tile reads stats that hold it.
-        w->tiles++;
-        w->rays += m.rays;
-        net_client *c = w->client;
-        publish_stats(c, c->ready, c->settled);
-        bool spot = w->results < SPOT_FIRST || w->results % SPOT_EVERY == 0;
-        w->results++;
-        vob_system_put_tile(c->d.system, id, m.tile, m.blob, m.len, (uint32_t)(w - c->workers) + 1, spot);
-        *f = w->flight[--w->flight_count];
         feed(w);
         return;
     }
-    // Not asked for (or asked again elsewhere meanwhile): dropped.
+    vob_tile_release(&check);
+    bool spot = net_sched_answered(&w->sched, (uint32_t)i);
+    w->rays += m.rays;
+    // Counted and published before the system has it: a frame that ends
+    // with this tile reads stats that hold it.
+    publish_stats(c, c->ready, c->settled);
+    vob_system_put_tile(c->d.system, id, m.tile, m.blob, m.len, (uint32_t)(w - c->workers) + 1, spot);
+    feed(w);
 }
 
 static void on_error_frame(worker *w, uint64_t id, const uint8_t *p, size_t n)
@@ -320,15 +281,12 @@ static void on_error_frame(worker *w, uint64_t id, const uint8_t *p, size_t n)
     }
     if (m.code == NET_ERR_TILE) {
         unsigned tile;
-        if (sscanf(m.text, "tile %u:", &tile) == 1)
-            for (uint32_t i = 0; i < w->flight_count; i++)
-                if (w->flight[i].request == id && w->flight[i].tile == tile) {
-                    vob_system_return_tile(w->client->d.system, id, tile);
-                    w->reissued++;
-                    w->flight[i] = w->flight[--w->flight_count];
-                    say(w, "%s (traced here instead)", m.text);
-                    break;
-                }
+        int i = sscanf(m.text, "tile %u:", &tile) == 1 ? net_sched_find(&w->sched, id, tile, 0) : -1;
+        if (i >= 0) {
+            vob_system_return_tile(w->client->d.system, id, tile);
+            net_sched_unable(&w->sched, (uint32_t)i);
+            say(w, "%s (traced here instead)", m.text);
+        }
         feed(w);
         return;
     }
@@ -383,7 +341,7 @@ static void on_auth(worker *w, const uint8_t *p, size_t n)
 static void on_frame(net_conn *nc, const net_header *h, const uint8_t *p, size_t n, const uint8_t *body, size_t len)
 {
     worker *w = nc->user;
-    w->heard_ns = core_time_ns();
+    net_sched_heard(&w->sched, core_time_ns());
     if (h->type == NET_ERROR) return on_error_frame(w, h->id, p, n);
     switch (w->state) {
     case W_HELLO:
@@ -407,11 +365,8 @@ static void on_frame(net_conn *nc, const net_header *h, const uint8_t *p, size_t
         w->ready_since = core_time_s();
         w->level_ms = (w->ready_since - w->authenticated_at) * 1e3;
         w->setup_bytes += w->net.bytes_in + w->net.bytes_out;
-        w->window = WINDOW_PER_THREAD * w->threads;
-        w->flight = core_realloc(w->flight, w->window * sizeof *w->flight);
+        net_sched_ready(&w->sched, WINDOW_PER_THREAD * w->threads);
         say(w, "ready (%u threads)", w->threads);
-        w->backoff_ms = 0;
-        w->faulty = false;
         publish(w->client);
         feed(w);
         return;
@@ -455,9 +410,7 @@ static void on_connected(uv_connect_t *req, int status)
     }
     w->logged_retry = false;
     w->connected_at = core_time_s();
-    w->heard_ns = core_time_ns();
-    w->bad = 0;
-    w->results = 0;
+    net_sched_connected(&w->sched, core_time_ns());
     net_conn_start(&w->net);
     // A cable pulled mid-write: the kernel gives up after the timeout too.
     uv_os_fd_t fd;
@@ -523,8 +476,7 @@ static void on_wake(uv_async_t *a)
     for (uint32_t i = 0; i < c->worker_count; i++) {
         worker *w = &c->workers[i];
         if (atomic_exchange(&w->mismatch, false) && w->conn_live && !w->net.closing) {
-            w->bad_total++;
-            w->faulty = true;
+            net_sched_mismatch(&w->sched);
             say(w, "a spot check failed: its tile differs from the same tile traced here (its tiles of the request traced here)");
             net_conn_close(&w->net, "a spot check failed");
         }
@@ -572,13 +524,14 @@ static void on_check(uv_timer_t *t)
     for (uint32_t i = 0; i < c->worker_count; i++) {
         worker *w = &c->workers[i];
         if (!w->conn_live || w->net.closing || w->state < W_HELLO || w->state > W_READY) continue;
-        if (!w->sending && now - w->heard_ns > (uint64_t)c->d.timeout_ms * 1000000) {
-            net_conn_close(&w->net, "nothing heard for %u ms", c->d.timeout_ms);
-            continue;
+        uint32_t late = 0;
+        switch (net_sched_check(&w->sched, now, w->sending, &late)) {
+        case NET_SCHED_SILENT: net_conn_close(&w->net, "nothing heard for %u ms", w->sched.rules.timeout_ms); break;
+        case NET_SCHED_LATE:
+            net_conn_close(&w->net, "no result for tile %u within %u ms", late, w->sched.rules.deadline_ms);
+            break;
+        case NET_SCHED_OK: break;
         }
-        for (uint32_t k = 0; k < w->flight_count && !w->net.closing; k++)
-            if (now - w->flight[k].sent_ns > (uint64_t)TILE_DEADLINE_MS * 1000000)
-                net_conn_close(&w->net, "no result for tile %u within %d ms", w->flight[k].tile, TILE_DEADLINE_MS);
     }
 }
 
@@ -703,6 +656,7 @@ int net_client_start(const net_client_desc *d, net_client **out, char *err, size
     for (uint32_t i = 0; i < c->worker_count; i++) {
         worker *w = &c->workers[i];
         w->client = c;
+        net_sched_init(&w->sched, &(net_sched_rules){ .timeout_ms = c->d.timeout_ms });
         uv_timer_init(&c->loop, &w->retry);
         w->retry.data = w;
         start_connect(w);
@@ -766,7 +720,7 @@ void net_client_stop(net_client *c)
     vob_system_set_remote(c->d.system, 0);
     for (uint32_t i = 0; i < c->worker_count; i++) {
         give_back(&c->workers[i]);
-        core_free(c->workers[i].flight);
+        net_sched_free(&c->workers[i].sched);
     }
     mtx_destroy(&c->mtx);
     cnd_destroy(&c->cnd);

@@ -148,6 +148,11 @@ test_net_worker = executable('test_net_worker', 'test_net_worker.c', dependencie
 test('net_worker', test_net_worker, protocol: 'tap', suite: 'net', env: net_worker_env,
   depends: mirage_worker_exe, timeout: 120)
 
+# The client's bookkeeping (net/net_sched.c) on a simulated clock: silence,
+# deadlines, duplicates, bad results, back-off, spot-check sampling.
+test_net_sched = executable('test_net_sched', 'test_net_sched.c', dependencies: [net_proto_dep])
+test('net_sched', test_net_sched, protocol: 'tap', suite: 'net', env: test_env, timeout: 60)
+
 # Accuracy against the Embree reference (mean FLIP; flip-evaluator in .venv).
 test('accuracy', python3, args: [files('test_accuracy.py')], protocol: 'tap', suite: 'accuracy',
   env: test_env, timeout: 1800, is_parallel: false)

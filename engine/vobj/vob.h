@@ -346,7 +346,8 @@ typedef struct vob_system_desc {
     bool remote_only;             /* while a worker PC is connected, local threads trace no tile */
 } vob_system_desc;
 
-/* The system owns its own ray world (posed per request) and threads. */
+/* The system owns its own ray world (posed per request) and threads: the
+ * tracing threads, and one low-priority thread for spot checks (below). */
 int vob_system_create(const scn_scene *s, const vob_system_desc *d, vob_system **out, char *err, size_t err_size);
 void vob_system_destroy(vob_system *v);
 /* Hands a request over (copied, with the pose). Returns 0; CORE_EINVAL
@@ -391,7 +392,8 @@ typedef struct vob_remote_tile {
 bool vob_system_take_tile(vob_system *v, uint32_t source, vob_remote_tile *out);
 /* A claimed tile's blob (copied), from worker `source` (1 and up). A blob
  * for a request no longer traced is ignored. With `spot`, the tile is also
- * traced here and the two compared bit for bit before it counts as done; on
+ * traced here, on the spot-check thread, and the two compared bit for bit
+ * before it counts as done (so the request waits for the check); on
  * a mismatch the local tile is used, every tile of that source in the
  * request is traced again here, and the mismatch listener hears the source. */
 void vob_system_put_tile(vob_system *v, uint64_t request, uint32_t index, const uint8_t *blob, size_t len,

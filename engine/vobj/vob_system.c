@@ -8,12 +8,17 @@
  * finds the result queue full is freed and its request reported lost
  * (vob_system_lost), so that whoever asked can ask again. Tiles may also be
  * claimed by the cluster client (vob_system_take_tile) and come back as
- * blobs, which these threads read and mesh like their own. Only
+ * blobs, which these threads read and mesh like their own; the blobs picked
+ * for a spot check go to one low-priority thread of their own, which traces
+ * the tile too and compares (whatever the thread count: a spot check never
+ * takes a tracing thread from the frame's tiles). Only
  * vob_system_drain (sync mode) and vob_system_lost_total may block the
  * caller, and they count it (core_lock).
  */
 #include <stdatomic.h>
 #include <string.h>
+#include <sys/resource.h>
+#include <sys/syscall.h>
 #include <threads.h>
 #include <unistd.h>
 
@@ -68,6 +73,7 @@ struct vob_system {
 
     /* tiles traced elsewhere */
     received *blobs;              /* blobs waiting to be read, oldest first */
+    received *spot_blobs;         /* blobs to be spot-checked (the spot thread's), oldest first */
     uint32_t remote_workers;
     bool remote_only;
     void (*listener)(void *user);
@@ -82,6 +88,7 @@ struct vob_system {
     uint64_t lost_total;
     thrd_t *threads;
     uint32_t thread_count;
+    thrd_t spot_thread;
 };
 
 /* Hands a result over, or (queue full) frees it and notes its request lost.
@@ -110,9 +117,6 @@ static uint32_t next_free(vob_system *v)
     return v->next_tile;
 }
 
-/* The client's wake-up, called with the lock held (it only signals its
- * loop), so that once vob_system_set_listener(NULL) returns no call is left
- * running. */
 /* Tile i is to be traced again, here or elsewhere (lock held). */
 static void free_tile(vob_system *v, uint32_t i)
 {
@@ -122,9 +126,21 @@ static void free_tile(vob_system *v, uint32_t i)
     if (i < v->next_tile) v->next_tile = i;
 }
 
+/* The client's wake-up, called with the lock held (it only signals its
+ * loop), so that once vob_system_set_listener(NULL) returns no call is left
+ * running. */
 static void notify(vob_system *v)
 {
     if (v->listener) v->listener(v->listener_user);
+}
+
+static void free_blobs(received **list)
+{
+    for (received *b = *list, *next; b; b = next) {
+        next = b->next;
+        core_free(b);
+    }
+    *list = NULL;
 }
 
 /* A tile is done (lock held): the last one assembles the result, the lock
@@ -142,11 +158,8 @@ static void tile_done(vob_system *v)
     v->state = NULL;
     core_free(v->source);
     v->source = NULL;
-    for (received *b = v->blobs, *next; b; b = next) { // of tiles traced here meanwhile
-        next = b->next;
-        core_free(b);
-    }
-    v->blobs = NULL;
+    free_blobs(&v->blobs); // of tiles traced here meanwhile
+    free_blobs(&v->spot_blobs);
     v->assembling++;
     mtx_unlock(&v->mtx);
     uint64_t t1 = core_time_ns();
@@ -228,6 +241,62 @@ static bool take_blob(vob_system *v, const vob_request *req, received *b)
     return same;
 }
 
+/* Reads, checks and meshes a blob the list gave up (lock held, let go
+ * meanwhile), or drops it: of a request finished meanwhile, or of a source
+ * that failed a spot check meanwhile (its tile is traced here then). */
+static void use_blob(vob_system *v, received *b)
+{
+    uint32_t idx = b->index, source = b->source;
+    if (b->request != v->cur.id) { // of a request finished meanwhile
+        core_free(b);
+        return;
+    }
+    if (v->state[idx] != TILE_BLOB || (v->bad_sources & source_bit(source))) {
+        if (v->state[idx] == TILE_BLOB) free_tile(v, idx);
+        cnd_broadcast(&v->cnd);
+        core_free(b);
+        return;
+    }
+    v->state[idx] = TILE_LOCAL; // being read: nobody else touches it
+    vob_request req = v->cur;
+    mtx_unlock(&v->mtx);
+    bool trusted = take_blob(v, &req, b);
+    core_free(b);
+    mtx_lock(&v->mtx);
+    if (trusted && (v->bad_sources & source_bit(source))) {
+        // Found faulty while this one was read: not to be trusted either.
+        vob_tile_release(&v->tiles[idx]);
+        free_tile(v, idx);
+        cnd_broadcast(&v->cnd);
+        return;
+    }
+    v->state[idx] = TILE_DONE;
+    v->source[idx] = trusted ? source : 0;
+    if (!trusted) distrust(v, source, idx);
+    tile_done(v);
+}
+
+/* The spot thread: spot-checked blobs only, at a low priority. */
+static int spot_worker(void *arg)
+{
+    vob_system *v = arg;
+    // Linux: a thread's nice value is its own (best effort: none is fine).
+    (void)setpriority(PRIO_PROCESS, (id_t)syscall(SYS_gettid), 10);
+    ray_thread_init();
+    mtx_lock(&v->mtx);
+    while (!v->stop) {
+        if (v->active && v->spot_blobs) {
+            received *b = v->spot_blobs;
+            v->spot_blobs = b->next;
+            use_blob(v, b);
+            continue;
+        }
+        cnd_wait(&v->cnd, &v->mtx);
+    }
+    mtx_unlock(&v->mtx);
+    return 0;
+}
+
 static int worker(void *arg)
 {
     vob_system *v = arg;
@@ -237,34 +306,7 @@ static int worker(void *arg)
         if (v->active && v->blobs) {
             received *b = v->blobs;
             v->blobs = b->next;
-            uint32_t idx = b->index, source = b->source;
-            if (b->request != v->cur.id) { // of a request finished meanwhile
-                core_free(b);
-                continue;
-            }
-            if (v->state[idx] != TILE_BLOB || (v->bad_sources & source_bit(source))) {
-                // Its source failed a spot check meanwhile: traced here instead.
-                if (v->state[idx] == TILE_BLOB) free_tile(v, idx);
-                core_free(b);
-                continue;
-            }
-            v->state[idx] = TILE_LOCAL;   // being read: nobody else touches it
-            vob_request req = v->cur;
-            mtx_unlock(&v->mtx);
-            bool trusted = take_blob(v, &req, b);
-            core_free(b);
-            mtx_lock(&v->mtx);
-            if (trusted && (v->bad_sources & source_bit(source))) {
-                // Found faulty while this one was read: not to be trusted either.
-                vob_tile_release(&v->tiles[idx]);
-                free_tile(v, idx);
-                cnd_broadcast(&v->cnd);
-                continue;
-            }
-            v->state[idx] = TILE_DONE;
-            v->source[idx] = trusted ? source : 0;
-            if (!trusted) distrust(v, source, idx);
-            tile_done(v);
+            use_blob(v, b);
             continue;
         }
         // remote_only: local threads trace while no worker can (none
@@ -371,7 +413,7 @@ void vob_system_put_tile(vob_system *v, uint64_t request, uint32_t index, const 
     }
     v->state[index] = TILE_BLOB;
     v->source[index] = source;
-    received **p = &v->blobs;
+    received **p = spot ? &v->spot_blobs : &v->blobs;
     while (*p) p = &(*p)->next;
     *p = b;
     cnd_broadcast(&v->cnd);
@@ -451,6 +493,7 @@ int vob_system_create(const scn_scene *s, const vob_system_desc *d, vob_system *
     v->threads = core_calloc(v->thread_count, sizeof *v->threads);
     for (uint32_t i = 0; i < v->thread_count; i++)
         if (thrd_create(&v->threads[i], worker, v) != thrd_success) core_panic("cannot start a worker thread");
+    if (thrd_create(&v->spot_thread, spot_worker, v) != thrd_success) core_panic("cannot start the spot-check thread");
     *out = v;
     return CORE_OK;
 }
@@ -463,6 +506,7 @@ void vob_system_destroy(vob_system *v)
     cnd_broadcast(&v->cnd);
     mtx_unlock(&v->mtx);
     for (uint32_t i = 0; i < v->thread_count; i++) thrd_join(v->threads[i], NULL);
+    thrd_join(v->spot_thread, NULL);
     void *item;
     while (core_queue_try_pop(v->results, &item)) vob_result_free(item);
     core_queue_destroy(v->results);
@@ -475,10 +519,8 @@ void vob_system_destroy(vob_system *v)
     core_free(v->tiles);
     core_free(v->state);
     core_free(v->source);
-    for (received *b = v->blobs, *n; b; b = n) {
-        n = b->next;
-        core_free(b);
-    }
+    free_blobs(&v->blobs);
+    free_blobs(&v->spot_blobs);
     core_free(v->threads);
     core_free(v->tri_portal);
     vob_shadow_free(v->shadow);

@@ -56,7 +56,11 @@ typedef struct net_worker_stats {
     uint32_t queued;              /* tiles waiting there (for every engine), at its last pong */
     double rtt_ms;                /* ping to pong, the last one (0: none yet) */
 } net_worker_stats;
-/* Up to max workers' stats into out; returns how many workers there are. Any thread. */
+/* Up to max workers' stats into out; returns how many workers there are.
+ * Any thread (it may wait for the network thread's copy, briefly). */
 uint32_t net_client_stats(net_client *c, net_worker_stats *out, uint32_t max);
+/* The same without waiting (the render thread's F1 overlay): false, and
+ * out untouched, when the network thread is writing the copy this instant. */
+bool net_client_stats_try(net_client *c, net_worker_stats *out, uint32_t max, uint32_t *count);
 
 #endif

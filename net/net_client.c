@@ -708,6 +708,15 @@ uint32_t net_client_stats(net_client *c, net_worker_stats *out, uint32_t max)
     return n;
 }
 
+bool net_client_stats_try(net_client *c, net_worker_stats *out, uint32_t max, uint32_t *count)
+{
+    if (mtx_trylock(&c->mtx) != thrd_success) return false;
+    memcpy(out, c->stats, CORE_MIN(max, c->worker_count) * sizeof *out);
+    *count = c->worker_count;
+    mtx_unlock(&c->mtx);
+    return true;
+}
+
 void net_client_stop(net_client *c)
 {
     if (!c) return;

@@ -418,6 +418,9 @@ typedef struct vob_system_counts {
     uint64_t spot_checks, spot_check_failures;
 } vob_system_counts;
 vob_system_counts vob_system_get_counts(vob_system *v);
+/* The same without waiting (the render thread): false, and out untouched,
+ * when a worker holds the system's lock this instant. */
+bool vob_system_try_counts(vob_system *v, vob_system_counts *out);
 
 /* Waits until nothing is queued or in flight (mirage render). */
 void vob_system_drain(vob_system *v);

@@ -455,13 +455,26 @@ void vob_system_set_mismatch_listener(vob_system *v, void (*fn)(void *user, uint
     mtx_unlock(&v->mtx);
 }
 
+static vob_system_counts counts(const vob_system *v) // lock held
+{
+    return (vob_system_counts){ .local_tiles = v->local_tiles, .refused_blobs = v->refused_blobs,
+                                .spot_checks = v->spot_checked, .spot_check_failures = v->spot_failed };
+}
+
 vob_system_counts vob_system_get_counts(vob_system *v)
 {
     mtx_lock(&v->mtx);
-    vob_system_counts c = { .local_tiles = v->local_tiles, .refused_blobs = v->refused_blobs,
-                            .spot_checks = v->spot_checked, .spot_check_failures = v->spot_failed };
+    vob_system_counts c = counts(v);
     mtx_unlock(&v->mtx);
     return c;
+}
+
+bool vob_system_try_counts(vob_system *v, vob_system_counts *out)
+{
+    if (mtx_trylock(&v->mtx) != thrd_success) return false;
+    *out = counts(v);
+    mtx_unlock(&v->mtx);
+    return true;
 }
 
 int vob_system_create(const scn_scene *s, const vob_system_desc *d, vob_system **out, char *err, size_t err_size)

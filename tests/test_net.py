@@ -12,8 +12,8 @@ the engine's machine (its tiles are traced locally).
 
 Also: mirage-worker's command line; two engines at once on one worker;
 --cache-dir keeping a level across runs; --cache-mb dropping the least
-recently used level; a worker that answers after the tile deadline; a
-worker that is not running.
+recently used level; a worker that answers after the tile deadline;
+workers of different speeds and latencies; a worker that is not running.
 
 In a sanitizer build (MIRAGE_NET_QUICK=1) one camera per case.
 
@@ -99,7 +99,7 @@ def main():
     key = os.path.join(tmp, "key")
     subprocess.run([os.environ["MIRAGE_WORKER_BIN"], "--new-key", key], check=True, capture_output=True)
     cases = [(n, threads) for n in counts for threads in ("0", "1")]
-    print("1..%d" % (len(cases) + 6))
+    print("1..%d" % (len(cases) + 7))
     command_line(tmp, key)
     local = {}
     for level, cam in cameras:
@@ -150,6 +150,7 @@ def main():
     number = engines_at_once(tmp, key, local, number)
     number = cache(tmp, key, number)
     number = late(tmp, key, local, number)
+    number = speeds(tmp, key, local, number)
     number += 1
     name = "a worker that is not running: the frame is rendered locally, identical, one line naming it"
     try:
@@ -226,6 +227,42 @@ def engines_at_once(tmp, key, local, number):
     finally:
         if w and w.proc.poll() is None:
             w.proc.kill()
+    return number
+
+
+def speeds(tmp, key, local, number):
+    """Workers of different speeds and latencies: every frame identical, whoever traced what."""
+    number += 1
+    name = "4 workers at different speeds (--pace 2000, 6000, 20000, none; --delay-ms 20 on one), --frames 2: " \
+           "every frame identical to local rendering, every worker did tiles"
+    ws = []
+    try:
+        extra = [["--pace", "2000"], ["--pace", "6000", "--delay-ms", "20"], ["--pace", "20000"], []]
+        ws = [Worker(tmp, key, 910 + i, x) for i, x in enumerate(extra)]
+        level, cam, sh = next(iter(local))
+        want = []
+        for mode in ("local", "net"):
+            pattern = os.path.join(tmp, "speeds-%s-%%d.png" % mode)
+            more = ["--threads", "1"] if mode == "local" else \
+                ["--workers", ",".join(w.address() for w in ws), "--key-file", key, "--threads", "0"]
+            st = render(tmp, level, cam, sh, pattern, ["--frames", "2", "--fps", "4"] + more)
+            frames = [open(pattern % i, "rb").read() for i in range(2)]
+            if mode == "local":
+                want = frames
+                continue
+            check(frames == want, "the frames differ from local rendering")
+            tiles = [x["tiles"] for x in st["workers"]]
+            check(all(t > 0 for t in tiles), "a worker did no tile: %r" % tiles)
+        for w in ws:
+            check(w.stop() == 0, "a worker did not exit 0 on SIGTERM")
+        ws = []
+        print("ok %d - %s  # tiles %s" % (number, name, tiles))
+    except Fail as e:
+        not_ok(number, name, str(e))
+    finally:
+        for w in ws:
+            if w.proc.poll() is None:
+                w.proc.kill()
     return number
 
 

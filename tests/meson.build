@@ -152,6 +152,10 @@ test('net_worker', test_net_worker, protocol: 'tap', suite: 'net', env: net_work
 # deadlines, duplicates, bad results, back-off, spot-check sampling.
 test_net_sched = executable('test_net_sched', 'test_net_sched.c', dependencies: [net_proto_dep])
 test('net_sched', test_net_sched, protocol: 'tap', suite: 'net', env: test_env, timeout: 60)
+# The load balancing's arithmetic (net/net_balance.c): the paper's formulas
+# (1) and (2) with their fixes, credit windows, the straggler threshold.
+test_net_balance = executable('test_net_balance', 'test_net_balance.c', dependencies: [net_proto_dep])
+test('net_balance', test_net_balance, protocol: 'tap', suite: 'net', env: test_env, timeout: 60)
 
 # Accuracy against the Embree reference (mean FLIP; flip-evaluator in .venv).
 test('accuracy', python3, args: [files('test_accuracy.py')], protocol: 'tap', suite: 'accuracy',

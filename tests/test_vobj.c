@@ -161,6 +161,35 @@ T_TEST(the_system_refuses_a_bad_request_and_traces_nothing)
     vob_system_destroy(v);
 }
 
+T_TEST(a_paced_system_keeps_to_its_rate)
+{
+    setup();
+    vob_request r = concave_request(160, 90, 2);
+    double secs[2];
+    uint64_t rays[2];
+    for (int paced = 0; paced < 2; paced++) {
+        vob_system *v = NULL;
+        char err[256];
+        // 2 threads sharing 4000 rays a second.
+        vob_system_desc d = { .threads = 2, .pace = paced ? 4000 : 0 };
+        T_ASSERT_EQ(vob_system_create(g.s, &d, &v, err, sizeof err), CORE_OK);
+        uint64_t t0 = core_time_ns();
+        T_ASSERT_EQ(vob_system_submit(v, &r, &g.pose, err, sizeof err), CORE_OK);
+        vob_system_drain(v);
+        secs[paced] = (double)(core_time_ns() - t0) * 1e-9;
+        vob_result *res = vob_system_poll(v);
+        T_ASSERT(res != NULL);
+        rays[paced] = res->rays;
+        vob_result_free(res);
+        vob_system_destroy(v);
+    }
+    T_ASSERT_EQ(rays[0], rays[1]);
+    printf("# %llu rays: %.3f s unpaced, %.3f s at 4000 rays/s\n", (unsigned long long)rays[0], secs[0], secs[1]);
+    // A lower bound: a tile's sleep never comes short, whatever the machine
+    // (each thread's share, less one tile's rounding of a millisecond).
+    T_ASSERT_LE((double)rays[1] / 4000 - 0.05, secs[1]);
+}
+
 T_TEST(a_tight_cast_budget_coarsens_the_request_instead_of_growing_it)
 {
     vob_request r = concave_request(480, 270, 2);

@@ -344,6 +344,8 @@ typedef struct vob_system_desc {
     uint32_t queue;               /* requests in flight, at most (0: 16) */
     uint32_t results;             /* finished results held for the poller, at most (0: 2 * queue + 2) */
     bool remote_only;             /* while a worker PC is connected, local threads trace no tile */
+    double pace;                  /* rays per second the tracing threads keep to, together (0: as fast
+                                     as they can); what the cluster benchmark paces them to */
 } vob_system_desc;
 
 /* The system owns its own ray world (posed per request) and threads: the

@@ -76,6 +76,7 @@ struct vob_system {
     received *spot_blobs;         /* blobs to be spot-checked (the spot thread's), oldest first */
     uint32_t remote_workers;
     bool remote_only;
+    double pace;                  /* rays per second, all tracing threads together (0: unpaced) */
     void (*listener)(void *user);
     void *listener_user;
     uint64_t local_tiles, refused_blobs, spot_checked, spot_failed;
@@ -276,6 +277,15 @@ static void use_blob(vob_system *v, received *b)
     tile_done(v);
 }
 
+/* With a pace, a tile of `rays` takes a thread at least rays / (pace /
+ * threads) seconds from t0 (each thread keeps its share of the rate). */
+static void keep_pace(const vob_system *v, uint64_t rays, uint64_t t0)
+{
+    if (!(v->pace > 0)) return;
+    double want = (double)rays / (v->pace / v->thread_count), took = (double)(core_time_ns() - t0) * 1e-9;
+    if (want > took) core_sleep_ms((unsigned)((want - took) * 1e3 + 0.5));
+}
+
 /* The spot thread: spot-checked blobs only, at a low priority. */
 static int spot_worker(void *arg)
 {
@@ -319,8 +329,10 @@ static int worker(void *arg)
             vob_request req = v->cur;
             vob_tile *tile = &v->tiles[idx];
             mtx_unlock(&v->mtx);
+            uint64_t t0 = core_time_ns();
             vob_trace_tile(&v->ctx, &req, idx, tile);
             vob_mesh_tile(&v->ctx, &req, tile);
+            keep_pace(v, tile->rays, t0);
             mtx_lock(&v->mtx);
             v->state[idx] = TILE_DONE;
             v->local_tiles++;
@@ -500,6 +512,7 @@ int vob_system_create(const scn_scene *s, const vob_system_desc *d, vob_system *
         v->queue[i].matrix = core_calloc(s->mover_count ? s->mover_count : 1, sizeof(float) * 16);
     v->results = core_queue_create(d && d->results ? d->results : v->queue_cap * 2 + 2);
     v->remote_only = d && d->remote_only;
+    v->pace = d ? d->pace : 0;
     uint32_t n = d ? d->threads : 0;
     if (!n) n = core_cpu_count() > 1 ? core_cpu_count() - 1 : 1;
     v->thread_count = CORE_MIN(n, 64u);

@@ -62,196 +62,12 @@
 #include "shd.h"
 #include "trc.h"
 #include "vob.h"
+#include "bench_kit.h"
 
 #define MAX_CASES 16
 #define MAX_REQ 64
 #define MAX_THREADS 8
-static float g_tolerance = VOB_DEFAULT_TOLERANCE; /* --tolerance */
 static volatile double g_ref_sink; /* keeps the reference's radiance alive */
-
-static int cmp_double(const void *a, const void *b)
-{
-    double x = *(const double *)a, y = *(const double *)b;
-    return x < y ? -1 : x > y;
-}
-
-/* The q-quantile of v (sorted in place). */
-static double quantile(double *v, size_t n, double q)
-{
-    if (!n) return 0;
-    qsort(v, n, sizeof *v, cmp_double);
-    return v[(size_t)((double)(n - 1) * q + 0.5)];
-}
-
-static double ms_since(uint64_t t0) { return (double)(core_time_ns() - t0) * 1e-6; }
-
-static void sleep_us(long us)
-{
-    struct timespec ts = { us / 1000000, (us % 1000000) * 1000 };
-    nanosleep(&ts, NULL);
-}
-
-/* ---- a level, with the renderer's lists of mirrors and curved portals ----------------- */
-typedef struct level {
-    char name[64];
-    scn_scene *s;
-    scn_pose pose;
-    ray_world *rays;          /* Embree, one thread: part 1 */
-    uint32_t *tri_portal;
-    vob_ctx ctx;
-    rdr_mirror *mirrors;
-    float *mirror_tris;
-    uint32_t mirror_count;
-    rdr_curved *curved;
-    uint32_t curved_count;
-    rdr_tree *tree;
-    vob_shadow *shadow;       /* the classification at the pose */
-    double shadow_ms;         /* its time, on one thread */
-} level;
-
-static int level_load(level *L, const char *name)
-{
-    memset(L, 0, sizeof *L);
-    snprintf(L->name, sizeof L->name, "%s", name);
-    char path[SCN_PATH_MAX], err[1024];
-    if (lvl_resolve(name, path, sizeof path, err, sizeof err) || lvl_load(path, &L->s, err, sizeof err)) {
-        fprintf(stderr, "%s\n", err);
-        return 1;
-    }
-    const scn_scene *s = L->s;
-    scn_pose_init(&L->pose, s);
-    if (ray_world_create(s, 1, &L->rays, err, sizeof err)) {
-        fprintf(stderr, "%s: %s\n", s->path, err);
-        return 1;
-    }
-    ray_world_set_pose(L->rays, &L->pose);
-    L->tri_portal = vob_tri_portals(s);
-    shd_mesh sm;
-    shd_stats ss;
-    uint64_t t0 = core_time_ns();
-    if (shd_compute(s, &L->pose, L->rays, 1, &sm, &ss)) {
-        fprintf(stderr, "%s: shadow classification failed\n", s->path);
-        return 1;
-    }
-    L->shadow = vob_shadow_create(s, &sm);
-    L->shadow_ms = ms_since(t0);
-    shd_mesh_free(&sm);
-    L->ctx = (vob_ctx){ .scene = s, .rays = L->rays, .pose = &L->pose, .tri_portal = L->tri_portal,
-                        .shadow = L->shadow };
-    // As rdr_world.c and rdr_draw.c: planar mirrors by plane and triangles,
-    // every other portal (curved mirrors, glass) by its bounds, at this pose.
-    uint32_t tris = 0;
-    for (uint32_t i = 0; i < s->portal_count; i++)
-        if (scn_portal_is_planar_mirror(&s->portals[i])) {
-            L->mirror_count++;
-            tris += s->portals[i].index_count / 3;
-        }
-    L->mirrors = core_calloc(L->mirror_count ? L->mirror_count : 1, sizeof *L->mirrors);
-    L->mirror_tris = core_malloc((tris ? tris : 1) * 9 * sizeof(float));
-    L->curved = core_calloc(s->portal_count ? s->portal_count : 1, sizeof *L->curved);
-    float *at = L->mirror_tris;
-    uint32_t m = 0;
-    for (uint32_t i = 0; i < s->portal_count; i++) {
-        const scn_portal *p = &s->portals[i];
-        mat4 mm;
-        scn_pose_mover_matrix(&L->pose, p->mover, (float *)mm);
-        if (scn_portal_is_planar_mirror(p)) {
-            rdr_mirror *mr = &L->mirrors[m++];
-            mr->portal = i;
-            mr->tris = at;
-            mr->tri_count = p->index_count / 3;
-            memcpy(mr->ks, s->materials[p->material].ks, sizeof mr->ks);
-            for (uint32_t k = 0; k < p->index_count; k++) {
-                vec3 q;
-                glm_mat4_mulv3(mm, (float *)s->vertices[s->draw_indices[p->first_index + k]].pos, 1.0f, q);
-                memcpy(&at[k * 3], q, sizeof q);
-            }
-            at += mr->tri_count * 9;
-            core_plane_transform(p->plane, mm, mr->plane);
-        } else {
-            rdr_curved *c = &L->curved[L->curved_count++];
-            c->portal = i;
-            vec3 box[2] = { { p->bmin[0], p->bmin[1], p->bmin[2] }, { p->bmax[0], p->bmax[1], p->bmax[2] } }, nb[2];
-            glm_aabb_transform(box, mm, nb);
-            memcpy(c->bmin, nb[0], sizeof nb[0]);
-            memcpy(c->bmax, nb[1], sizeof nb[1]);
-        }
-    }
-    L->tree = core_malloc(sizeof *L->tree);
-    return 0;
-}
-
-static void level_free(level *L)
-{
-    core_free(L->tree);
-    core_free(L->curved);
-    core_free(L->mirror_tris);
-    core_free(L->mirrors);
-    core_free(L->tri_portal);
-    vob_shadow_free(L->shadow);
-    ray_world_destroy(L->rays);
-    if (L->s) scn_pose_deinit(&L->pose);
-    scn_destroy(L->s);
-}
-
-/* The requests the renderer would submit for this view (rdr_draw.c's tree,
- * rdr_vobj.c's rdr__vo_request), with ids from *next_id. Returns the count;
- * *windows gets the curved-portal windows. */
-static uint32_t view_requests(level *L, const scn_view *v, uint32_t width, uint32_t height, bool lit, bool shadows,
-                              uint64_t *next_id, vob_request *out, uint32_t max, uint32_t *windows)
-{
-    const scn_scene *s = L->s;
-    int depth = s->max_depth;
-    rdr_tree_build(L->tree,
-                   &(rdr_tree_desc){ .eye = { v->eye[0], v->eye[1], v->eye[2] },
-                                     .at = { v->at[0], v->at[1], v->at[2] },
-                                     .up = { v->up[0], v->up[1], v->up[2] },
-                                     .fov_deg = v->fov_deg,
-                                     .width = width,
-                                     .height = height,
-                                     .max_depth = (uint32_t)depth },
-                   L->mirrors, L->mirror_count, L->curved, L->curved_count);
-    uint32_t n = 0;
-    *windows = 0;
-    for (uint32_t i = 0; i < L->tree->count; i++) {
-        const rdr_node *nd = &L->tree->nodes[i];
-        if (nd->kind != RDR_NODE_VOBJ) continue;
-        (*windows)++;
-        const rdr_node *parent = &L->tree->nodes[nd->parent];
-        const scn_portal *p = &s->portals[L->curved[nd->curved].portal];
-        uint32_t spacing = 2, ww = (uint32_t)(nd->rect.x1 - nd->rect.x0), wh = (uint32_t)(nd->rect.y1 - nd->rect.y0);
-        while ((uint64_t)((ww + spacing - 1) / spacing + 1) * ((wh + spacing - 1) / spacing + 1) > VOB_MAX_GRID &&
-               spacing < VOB_MAX_SPACING)
-            spacing++;
-        vob_request r = {
-            .window = nd->key,
-            .scene_hash = s->content_hash,
-            .pose_version = L->pose.version,
-            .portal = L->curved[nd->curved].portal,
-            .eye = { parent->eye[0], parent->eye[1], parent->eye[2] },
-            .clip_plane = { parent->clip_plane[0], parent->clip_plane[1], parent->clip_plane[2],
-                            parent->clip_plane[3] },
-            .x0 = nd->rect.x0, .y0 = nd->rect.y0, .x1 = nd->rect.x1, .y1 = nd->rect.y1,
-            .width = width,
-            .height = height,
-            .spacing = spacing,
-            .tolerance = g_tolerance,
-            .shadow_version = lit && shadows ? vob_shadow_version(L->shadow) : 0,
-            .depth = depth - (int)parent->level,
-            .lit = lit,
-            .shadows = lit && shadows,
-            .method = VOB_MIRAGE,
-        };
-        memcpy(r.viewproj, parent->viewproj, sizeof r.viewproj);
-        int layers = (p->kind == SCN_MAT_GLASS && lit) ? 2 : 1;
-        for (int k = 0; k < layers && n < max; k++) {
-            r.layer = (vob_layer)k;
-            r.id = ++*next_id;
-            out[n++] = r;
-        }
-    }
-    return n;
-}
 
 /* ---- part 1 ------------------------------------------------------------------------------- */
 typedef struct gen_totals {
@@ -301,7 +117,7 @@ static double time_generation(const vob_ctx *c, const vob_request *rq, uint32_t 
     for (uint32_t i = 0; i < nreq; i++) {
         uint64_t t0 = core_time_ns();
         vob_result *res = generate(c, &rq[i]);
-        ms += ms_since(t0);
+        ms += bench_ms_since(t0);
         tot->assemble_ms += res->assemble_ms;
         tot->engine_rays += res->rays;
         tot->grid_rays += res->grid_rays;
@@ -332,7 +148,7 @@ static double time_raw(const ray_world *w, const ray_log *log, double *cpu_ms)
         const ray_query *q = &log->occlusions[i];
         hits += ray_occluded(w, q->org, q->dir, q->tmin, q->tmax);
     }
-    double ms = ms_since(t0);
+    double ms = bench_ms_since(t0);
     *cpu_ms = thread_cpu_now_ms() - c0;
     g_sink += hits;
     return ms;
@@ -346,13 +162,13 @@ static double time_packets(const ray_world *w, const ray_log *log, ray_hit *hits
         const ray_query *q = &log->occlusions[i];
         found += ray_occluded(w, q->org, q->dir, q->tmin, q->tmax);
     }
-    double ms = ms_since(t0);
+    double ms = bench_ms_since(t0);
     g_sink += found;
     return ms;
 }
 
 typedef struct bench_case {
-    level *L;
+    bench_level *L;
     char camera[64];
     scn_view view;
     // vob_trace_tile reads viewproj as cglm's mat4 (SSE loads): 16-byte aligned.
@@ -424,7 +240,7 @@ static double run_path(thread_run *tr, const path_step *steps, uint32_t nsteps, 
                 sub_ns[sent++] = core_time_ns();
             vob_result *res = vob_system_poll(tr->sys);
             if (!res) {
-                sleep_us(100);
+                bench_sleep_us(100);
                 continue;
             }
             uint64_t now = core_time_ns();
@@ -465,7 +281,7 @@ typedef struct latency_row {
 /* The window pixels of a request whose centre ray meets its portal first:
  * what the reference tracer computes for that window. dirs: 4 floats per
  * pixel (direction, tmin), malloc'd. */
-static uint32_t window_pixels(const level *L, const vob_request *r, float **dirs)
+static uint32_t window_pixels(const bench_level *L, const vob_request *r, float **dirs)
 {
     mat4 inv;
     vob_request_inverse(r, (float *)inv);
@@ -486,7 +302,7 @@ static uint32_t window_pixels(const level *L, const vob_request *r, float **dirs
 
 /* The reference (trc_radiance at one sample per pixel, as --method raytrace)
  * over the view's window pixels on this thread: ms, median of `rounds`. */
-static double time_reference(const level *L, const vob_request *req, uint32_t nreq, bool lit, bool shadows,
+static double time_reference(const bench_level *L, const vob_request *req, uint32_t nreq, bool lit, bool shadows,
                              int rounds, uint64_t *pixels)
 {
     float *dirs[MAX_REQ];
@@ -511,11 +327,11 @@ static double time_reference(const level *L, const vob_request *req, uint32_t nr
                 sum += rgb[0];
             }
         }
-        ms[k] = ms_since(t0);
+        ms[k] = bench_ms_since(t0);
         g_ref_sink += (double)sum;
     }
     for (uint32_t i = 0; i < nreq; i++) core_free(dirs[i]);
-    return quantile(ms, (size_t)nr, 0.5);
+    return bench_quantile(ms, (size_t)nr, 0.5);
 }
 
 /* The view's requests (already made for this shading) on a one-thread system,
@@ -537,7 +353,7 @@ static void run_latency(vob_system *sys, const scn_pose *pose, const vob_request
                 sub_ns[sent++] = core_time_ns();
             vob_result *res = vob_system_poll(sys);
             if (!res) {
-                sleep_us(100);
+                bench_sleep_us(100);
                 continue;
             }
             uint64_t k = res->request - req[0].id;
@@ -552,12 +368,12 @@ static void run_latency(vob_system *sys, const scn_pose *pose, const vob_request
             vob_result_free(res);
             got++;
         }
-        if (r >= 0) view[r] = ms_since(t0);
+        if (r >= 0) view[r] = bench_ms_since(t0);
     }
-    row->med = quantile(lat, nl, 0.5);
-    row->p90 = quantile(lat, nl, 0.9);
+    row->med = bench_quantile(lat, nl, 0.5);
+    row->p90 = bench_quantile(lat, nl, 0.9);
     row->max = nl ? lat[nl - 1] : 0;
-    row->view_ms = quantile(view, (size_t)rounds, 0.5);
+    row->view_ms = bench_quantile(view, (size_t)rounds, 0.5);
     core_free(lat);
     core_free(view);
 }
@@ -576,14 +392,14 @@ static const char k_help[] =
 static const char *const k_default_cases[] = { "funhouse:convex", "funhouse:concave", "funhouse:wavy",
                                                "atrium:sphere", "atrium:glass_wall" };
 
-static level *find_level(level *levels, uint32_t *nlevels, const char *name)
+static bench_level *find_level(bench_level *levels, uint32_t *nlevels, const char *name)
 {
     for (uint32_t i = 0; i < *nlevels; i++)
         if (!strcmp(levels[i].name, name)) return &levels[i];
     if (*nlevels >= MAX_CASES) return NULL;
-    level *L = &levels[*nlevels];
-    if (level_load(L, name)) {
-        level_free(L);
+    bench_level *L = &levels[*nlevels];
+    if (bench_level_load(L, name)) {
+        bench_level_free(L);
         return NULL;
     }
     (*nlevels)++;
@@ -602,7 +418,7 @@ static bool split_case(const char *arg, char *lvl, size_t lsz, char *cam, size_t
 
 /* Option opt's "LEVEL:CAMERA": the level (loaded once) and its camera. Returns
  * 0, 1 (the level failed to load, said) or 2 (a usage error, said). */
-static int resolve_case(level *levels, uint32_t *nlevels, const char *opt, const char *arg, level **L,
+static int resolve_case(bench_level *levels, uint32_t *nlevels, const char *opt, const char *arg, bench_level **L,
                         const scn_camera **cam, char *cname, size_t csz)
 {
     char lname[64];
@@ -633,14 +449,14 @@ static void report_generation(bench_case *cases, uint32_t ncase, int rounds, cJS
     uint64_t sum_casts = 0, sum_vv = 0, sum_mesh = 0, sum_grid = 0, sum_engine = 0, sum_mismatch = 0;
     for (uint32_t c = 0; c < ncase; c++) {
         bench_case *bc = &cases[c];
-        bc->gen_med = quantile(bc->gen_ms, (size_t)rounds, 0.5);
-        bc->raw_med = quantile(bc->raw_ms, (size_t)rounds, 0.5);
-        bc->pkt_med = quantile(bc->pkt_ms, (size_t)rounds, 0.5);
-        bc->asm_med = quantile(bc->asm_ms, (size_t)rounds, 0.5);
-        bc->user_med = quantile(bc->user_ms, (size_t)rounds, 0.5);
-        bc->sys_med = quantile(bc->sys_ms, (size_t)rounds, 0.5);
-        bc->gen_cpu_med = quantile(bc->gen_cpu, (size_t)rounds, 0.5);
-        bc->raw_cpu_med = quantile(bc->raw_cpu, (size_t)rounds, 0.5);
+        bc->gen_med = bench_quantile(bc->gen_ms, (size_t)rounds, 0.5);
+        bc->raw_med = bench_quantile(bc->raw_ms, (size_t)rounds, 0.5);
+        bc->pkt_med = bench_quantile(bc->pkt_ms, (size_t)rounds, 0.5);
+        bc->asm_med = bench_quantile(bc->asm_ms, (size_t)rounds, 0.5);
+        bc->user_med = bench_quantile(bc->user_ms, (size_t)rounds, 0.5);
+        bc->sys_med = bench_quantile(bc->sys_ms, (size_t)rounds, 0.5);
+        bc->gen_cpu_med = bench_quantile(bc->gen_cpu, (size_t)rounds, 0.5);
+        bc->raw_cpu_med = bench_quantile(bc->raw_cpu, (size_t)rounds, 0.5);
         uint64_t casts = bc->log.cast_count + bc->log.occlusion_count;
         double gen_s = bc->gen_med * 1e-3, raw_s = bc->raw_med * 1e-3, pkt_s = bc->pkt_med * 1e-3;
         double cast_rate = ratio((double)casts, gen_s), raw_rate = ratio((double)casts, raw_s);
@@ -753,7 +569,7 @@ static void report_generation(bench_case *cases, uint32_t ncase, int rounds, cJS
 }
 
 /* Part 2's report, printed and into doc["threads"]. */
-static void report_threads(thread_run *runs, uint32_t nthreads, const level *PL, const char *camera, uint32_t steps,
+static void report_threads(thread_run *runs, uint32_t nthreads, const bench_level *PL, const char *camera, uint32_t steps,
                            double dur, uint32_t steps_with_windows, uint64_t path_requests, uint64_t path_pixels,
                            int path_rounds, cJSON *doc)
 {
@@ -774,10 +590,10 @@ static void report_threads(thread_run *runs, uint32_t nthreads, const level *PL,
     double base_sec = 0, base_med = 0;
     for (uint32_t t = 0; t < nthreads; t++) {
         thread_run *tr = &runs[t];
-        tr->lat_med = quantile(tr->lat, tr->lat_count, 0.5);
-        tr->lat_p90 = quantile(tr->lat, tr->lat_count, 0.9);
+        tr->lat_med = bench_quantile(tr->lat, tr->lat_count, 0.5);
+        tr->lat_p90 = bench_quantile(tr->lat, tr->lat_count, 0.9);
         tr->lat_max = tr->lat_count ? tr->lat[tr->lat_count - 1] : 0;
-        tr->sec_med = quantile(tr->seconds, (size_t)path_rounds, 0.5);
+        tr->sec_med = bench_quantile(tr->seconds, (size_t)path_rounds, 0.5);
         if (t == 0 || tr->threads == 1) {
             base_sec = tr->sec_med;
             base_med = tr->lat_med;
@@ -824,7 +640,7 @@ static void part_latency(bench_case *cases, uint32_t ncase, uint32_t width, uint
            "ref_ms", "ref_px", "gen/ref");
     cJSON *arr = cJSON_AddArrayToObject(doc, "latency");
     vob_system *sys = NULL;
-    const level *sys_level = NULL;
+    const bench_level *sys_level = NULL;
     for (uint32_t c = 0; c < ncase; c++) {
         bench_case *bc = &cases[c];
         if (bc->L != sys_level) {
@@ -847,7 +663,7 @@ static void part_latency(bench_case *cases, uint32_t ncase, uint32_t width, uint
         for (size_t k = 0; k < CORE_COUNTOF(k_shadings); k++) {
             const shading_cfg *cfg = &k_shadings[k];
             _Alignas(16) vob_request req[MAX_REQ];
-            uint32_t windows, n = view_requests(bc->L, &bc->view, width, height, cfg->lit, cfg->shadows, next_id,
+            uint32_t windows, n = bench_view_requests(bc->L, &bc->view, width, height, cfg->lit, cfg->shadows, next_id,
                                                 req, MAX_REQ, &windows);
             for (uint32_t i = 0; cfg->rays && i < n; i++) req[i].shadow_version = 0;
             latency_row row = { .bc = bc, .cfg = cfg };
@@ -879,7 +695,7 @@ static void part_latency(bench_case *cases, uint32_t ncase, uint32_t width, uint
             core_json_real(j, "shadow_classification_ms", bc->L->shadow_ms, 3);
             core_json_real(j, "reference_ms", row.ref_ms, 3);
             core_json_count(j, "reference_pixels", row.ref_pixels);
-            core_json_real(j, "tolerance_px", g_tolerance, 3);
+            core_json_real(j, "tolerance_px", bench_tolerance, 3);
             cJSON_AddItemToArray(arr, j);
         }
     }
@@ -923,8 +739,8 @@ int main(int argc, char **argv)
         } else if (!strcmp(argv[i], "--path") && i + 1 < argc) {
             path_arg = argv[++i];
         } else if (!strcmp(argv[i], "--tolerance") && i + 1 < argc) {
-            g_tolerance = (float)atof(argv[++i]);
-            if (!(g_tolerance >= 0 && g_tolerance <= VOB_MAX_TOLERANCE)) {
+            bench_tolerance = (float)atof(argv[++i]);
+            if (!(bench_tolerance >= 0 && bench_tolerance <= VOB_MAX_TOLERANCE)) {
                 fprintf(stderr, "mirage-bench-vobj --tolerance: 0..%g pixels\n", (double)VOB_MAX_TOLERANCE);
                 return 2;
             }
@@ -961,7 +777,7 @@ int main(int argc, char **argv)
     double load[1] = { -1 }; // other work on the machine at the start skews every figure
     if (getloadavg(load, 1) != 1) load[0] = -1;
 
-    static level levels[MAX_CASES];
+    static bench_level levels[MAX_CASES];
     uint32_t nlevels = 0;
     static bench_case cases[MAX_CASES];
     uint32_t ncase = 0;
@@ -975,7 +791,7 @@ int main(int argc, char **argv)
     cJSON *doc = cJSON_CreateObject();
     for (uint32_t i = 0; i < ncase_args; i++) {
         char cname[64];
-        level *L;
+        bench_level *L;
         const scn_camera *cam;
         if ((rc = resolve_case(levels, &nlevels, "--case", case_args[i], &L, &cam, cname, sizeof cname))) goto done;
         rc = 1;
@@ -985,7 +801,7 @@ int main(int argc, char **argv)
         scn_view view;
         scn_camera_view(cam, 0, &view);
         bc->view = view;
-        bc->nreq = view_requests(L, &view, width, height, lit, false, &next_id, bc->req, MAX_REQ, &bc->windows);
+        bc->nreq = bench_view_requests(L, &view, width, height, lit, false, &next_id, bc->req, MAX_REQ, &bc->windows);
         bc->gen_ms = core_calloc((size_t)rounds, sizeof(double));
         bc->raw_ms = core_calloc((size_t)rounds, sizeof(double));
         bc->pkt_ms = core_calloc((size_t)rounds, sizeof(double));
@@ -1047,7 +863,7 @@ int main(int argc, char **argv)
     if (part[2]) {
         // A moving eye, one vob_system per thread count.
         char pc[64];
-        level *PL;
+        bench_level *PL;
         const scn_camera *pcam;
         if ((rc = resolve_case(levels, &nlevels, "--path", path_arg, &PL, &pcam, pc, sizeof pc))) goto done;
         rc = 1;
@@ -1060,7 +876,7 @@ int main(int argc, char **argv)
             scn_camera_view(pcam, steps > 1 ? dur * (double)st / (double)(steps - 1) : 0.0, &v);
             uint32_t windows;
             path[st].nreq =
-                view_requests(PL, &v, width, height, lit, false, &next_id, path[st].req, MAX_REQ, &windows);
+                bench_view_requests(PL, &v, width, height, lit, false, &next_id, path[st].req, MAX_REQ, &windows);
             path_requests += path[st].nreq;
             steps_with_windows += path[st].nreq > 0;
             for (uint32_t i = 0; i < path[st].nreq; i++) {
@@ -1123,6 +939,6 @@ done:
         core_free(cases[c].gen_cpu);
         core_free(cases[c].raw_cpu);
     }
-    for (uint32_t i = 0; i < nlevels; i++) level_free(&levels[i]);
+    for (uint32_t i = 0; i < nlevels; i++) bench_level_free(&levels[i]);
     return rc;
 }

@@ -1,0 +1,49 @@
+/* bench_kit: what the benchmarks share: a level loaded with the
+ * renderer's lists of mirrors and curved portals, the requests the renderer
+ * would submit for a view, quantiles and small timing helpers. */
+#ifndef MIRAGE_BENCH_KIT_H
+#define MIRAGE_BENCH_KIT_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "rdr_portal.h"
+#include "scn.h"
+#include "vob.h"
+
+extern float bench_tolerance;     /* requests' tolerance (--tolerance; VOB_DEFAULT_TOLERANCE) */
+
+/* A level, with the renderer's lists of mirrors and curved portals. */
+typedef struct bench_level {
+    char name[64];
+    scn_scene *s;
+    scn_pose pose;
+    ray_world *rays;          /* Embree, one thread: part 1 */
+    uint32_t *tri_portal;
+    vob_ctx ctx;
+    rdr_mirror *mirrors;
+    float *mirror_tris;
+    uint32_t mirror_count;
+    rdr_curved *curved;
+    uint32_t curved_count;
+    rdr_tree *tree;
+    vob_shadow *shadow;       /* the classification at the pose */
+    double shadow_ms;         /* its time, on one thread */
+} bench_level;
+
+/* Loads a level by name (lvl_resolve), its shadow classification at the
+ * pose on one thread. Returns 0, or 1 with one line on stderr. */
+int bench_level_load(bench_level *L, const char *name);
+void bench_level_free(bench_level *L);
+/* The requests the renderer would submit for this view (rdr_draw.c's tree,
+ * rdr_vobj.c's rdr__vo_request), with ids from *next_id. Returns the count;
+ * *windows gets the curved-portal windows. */
+uint32_t bench_view_requests(bench_level *L, const scn_view *v, uint32_t width, uint32_t height, bool lit, bool shadows,
+                             uint64_t *next_id, vob_request *out, uint32_t max, uint32_t *windows);
+
+/* The q-quantile of v (sorted in place; 0 for none). */
+double bench_quantile(double *v, size_t n, double q);
+double bench_ms_since(uint64_t t0_ns);
+void bench_sleep_us(long us);
+
+#endif

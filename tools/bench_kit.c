@@ -175,3 +175,37 @@ uint32_t bench_view_requests(bench_level *L, const scn_view *v, uint32_t width, 
     return n;
 }
 
+
+double bench_run_path(vob_system *sys, const bench_step *steps, uint32_t nsteps, const scn_pose *pose,
+                      bench_path_run *out)
+{
+    uint64_t t_start = core_time_ns();
+    uint64_t sub_ns[BENCH_MAX_REQ];
+    out->lat_count = 0;
+    out->requests = out->rays = out->vertices = 0;
+    out->assemble_ms = 0;
+    for (uint32_t st = 0; st < nsteps; st++) {
+        const bench_step *p = &steps[st];
+        uint64_t base = p->nreq ? p->req[0].id : 0;
+        uint32_t sent = 0, got = 0;
+        while (got < p->nreq) {
+            while (sent < p->nreq && vob_system_submit(sys, &p->req[sent], pose, NULL, 0) == CORE_OK)
+                sub_ns[sent++] = core_time_ns();
+            vob_result *res = vob_system_poll(sys);
+            if (!res) {
+                bench_sleep_us(100);
+                continue;
+            }
+            uint64_t now = core_time_ns();
+            uint64_t k = res->request - base;
+            if (k < sent) out->lat[out->lat_count++] = (double)(now - sub_ns[k]) * 1e-6;
+            out->requests++;
+            out->rays += res->rays;
+            out->vertices += res->vertex_count;
+            out->assemble_ms += res->assemble_ms;
+            vob_result_free(res);
+            got++;
+        }
+    }
+    return (double)(core_time_ns() - t_start) * 1e-9;
+}

@@ -41,6 +41,28 @@ void bench_level_free(bench_level *L);
 uint32_t bench_view_requests(bench_level *L, const scn_view *v, uint32_t width, uint32_t height, bool lit, bool shadows,
                              uint64_t *next_id, vob_request *out, uint32_t max, uint32_t *windows);
 
+/* One step of a camera path: the requests of its view. */
+#define BENCH_MAX_REQ 64
+typedef struct bench_step {
+    _Alignas(16) vob_request req[BENCH_MAX_REQ];
+    uint32_t nreq;
+} bench_step;
+
+/* What bench_run_path saw: lat (room for every request, filled from
+ * lat_count 0) gets each request's submit -> result in ms. */
+typedef struct bench_path_run {
+    double *lat;
+    size_t lat_count;
+    uint64_t requests, rays, vertices;
+    double assemble_ms;           /* the results' assembly, summed: the engine's serial part */
+} bench_path_run;
+
+/* Submits every step's requests and polls until they have all landed (a
+ * full queue is retried while results are taken), then the next step.
+ * Returns the seconds taken. */
+double bench_run_path(vob_system *sys, const bench_step *steps, uint32_t nsteps, const scn_pose *pose,
+                      bench_path_run *out);
+
 /* The q-quantile of v (sorted in place; 0 for none). */
 double bench_quantile(double *v, size_t n, double q);
 double bench_ms_since(uint64_t t0_ns);

@@ -65,7 +65,7 @@
 #include "bench_kit.h"
 
 #define MAX_CASES 16
-#define MAX_REQ 64
+#define MAX_REQ BENCH_MAX_REQ
 #define MAX_THREADS 8
 static volatile double g_ref_sink; /* keeps the reference's radiance alive */
 
@@ -209,11 +209,6 @@ static void record_case(bench_case *bc, ray_hit **hits, size_t *cap)
 }
 
 /* ---- part 2 ------------------------------------------------------------------------------- */
-typedef struct path_step {
-    _Alignas(16) vob_request req[MAX_REQ]; /* as bench_case.req */
-    uint32_t nreq;
-} path_step;
-
 typedef struct thread_run {
     uint32_t threads;
     vob_system *sys;
@@ -224,36 +219,15 @@ typedef struct thread_run {
     double lat_med, lat_p90, lat_max, sec_med;
 } thread_run;
 
-/* Submits every step's requests and polls until they have all landed (a
- * full queue is retried while results are taken). Returns the seconds taken. */
-static double run_path(thread_run *tr, const path_step *steps, uint32_t nsteps, const scn_pose *pose)
+static double run_path(thread_run *tr, const bench_step *steps, uint32_t nsteps, const scn_pose *pose)
 {
-    uint64_t t_start = core_time_ns();
-    uint64_t sub_ns[MAX_REQ];
-    tr->requests = tr->rays = tr->vertices = 0;
-    for (uint32_t st = 0; st < nsteps; st++) {
-        const path_step *p = &steps[st];
-        uint64_t base = p->nreq ? p->req[0].id : 0;
-        uint32_t sent = 0, got = 0;
-        while (got < p->nreq) {
-            while (sent < p->nreq && vob_system_submit(tr->sys, &p->req[sent], pose, NULL, 0) == CORE_OK)
-                sub_ns[sent++] = core_time_ns();
-            vob_result *res = vob_system_poll(tr->sys);
-            if (!res) {
-                bench_sleep_us(100);
-                continue;
-            }
-            uint64_t now = core_time_ns();
-            uint64_t k = res->request - base;
-            if (k < sent) tr->lat[tr->lat_count++] = (double)(now - sub_ns[k]) * 1e-6;
-            tr->requests++;
-            tr->rays += res->rays;
-            tr->vertices += res->vertex_count;
-            vob_result_free(res);
-            got++;
-        }
-    }
-    return (double)(core_time_ns() - t_start) * 1e-9;
+    bench_path_run pr = { .lat = tr->lat + tr->lat_count };
+    double sec = bench_run_path(tr->sys, steps, nsteps, pose, &pr);
+    tr->lat_count += pr.lat_count;
+    tr->requests = pr.requests;
+    tr->rays = pr.rays;
+    tr->vertices = pr.vertices;
+    return sec;
 }
 
 /* ---- part 3 ------------------------------------------------------------------------------- */
@@ -785,7 +759,7 @@ int main(int argc, char **argv)
     uint64_t next_id = 0;
     ray_hit *hits = NULL;
     size_t hits_cap = 0;
-    path_step *path = NULL;
+    bench_step *path = NULL;
     thread_run runs[MAX_THREADS];
     memset(runs, 0, sizeof runs);
     cJSON *doc = cJSON_CreateObject();

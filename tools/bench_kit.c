@@ -209,3 +209,25 @@ double bench_run_path(vob_system *sys, const bench_step *steps, uint32_t nsteps,
     }
     return (double)(core_time_ns() - t_start) * 1e-9;
 }
+
+bench_step *bench_path(bench_level *L, const scn_camera *cam, uint32_t steps, uint32_t width, uint32_t height, bool lit,
+                       uint64_t *next_id, bench_path_info *info)
+{
+    double dur = scn_camera_duration(cam);
+    bench_step *path = core_calloc(steps ? steps : 1, sizeof *path);
+    *info = (bench_path_info){ 0 };
+    for (uint32_t st = 0; st < steps; st++) {
+        scn_view v;
+        scn_camera_view(cam, steps > 1 ? dur * (double)st / (double)(steps - 1) : 0.0, &v);
+        uint32_t windows;
+        path[st].nreq = bench_view_requests(L, &v, width, height, lit, false, next_id, path[st].req, BENCH_MAX_REQ,
+                                            &windows);
+        info->requests += path[st].nreq;
+        info->steps_with_windows += path[st].nreq > 0;
+        for (uint32_t i = 0; i < path[st].nreq; i++) {
+            const vob_request *q = &path[st].req[i];
+            info->pixels += (uint64_t)(q->x1 - q->x0) * (uint64_t)(q->y1 - q->y0);
+        }
+    }
+    return path;
+}

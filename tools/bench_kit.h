@@ -48,6 +48,17 @@ typedef struct bench_step {
     uint32_t nreq;
 } bench_step;
 
+typedef struct bench_path_info {
+    uint64_t requests, pixels;    /* requests of every step, and their windows' pixels */
+    uint32_t steps_with_windows;
+} bench_path_info;
+
+/* A camera's path as `steps` views evenly over its duration (the first
+ * only, for one step), each view's requests (lit, shadows off: shareable
+ * with workers), ids from *next_id. Free with core_free. */
+bench_step *bench_path(bench_level *L, const scn_camera *cam, uint32_t steps, uint32_t width, uint32_t height, bool lit,
+                       uint64_t *next_id, bench_path_info *info);
+
 /* What bench_run_path saw: lat (room for every request, filled from
  * lat_count 0) gets each request's submit -> result in ms. */
 typedef struct bench_path_run {

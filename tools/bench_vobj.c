@@ -842,22 +842,10 @@ int main(int argc, char **argv)
         if ((rc = resolve_case(levels, &nlevels, "--path", path_arg, &PL, &pcam, pc, sizeof pc))) goto done;
         rc = 1;
         double dur = scn_camera_duration(pcam);
-        path = core_calloc(steps, sizeof *path);
-        uint64_t path_requests = 0, path_pixels = 0;
-        uint32_t steps_with_windows = 0;
-        for (uint32_t st = 0; st < steps; st++) {
-            scn_view v;
-            scn_camera_view(pcam, steps > 1 ? dur * (double)st / (double)(steps - 1) : 0.0, &v);
-            uint32_t windows;
-            path[st].nreq =
-                bench_view_requests(PL, &v, width, height, lit, false, &next_id, path[st].req, MAX_REQ, &windows);
-            path_requests += path[st].nreq;
-            steps_with_windows += path[st].nreq > 0;
-            for (uint32_t i = 0; i < path[st].nreq; i++) {
-                const vob_request *q = &path[st].req[i];
-                path_pixels += (uint64_t)(q->x1 - q->x0) * (uint64_t)(q->y1 - q->y0);
-            }
-        }
+        bench_path_info info;
+        path = bench_path(PL, pcam, steps, width, height, lit, &next_id, &info);
+        uint64_t path_requests = info.requests, path_pixels = info.pixels;
+        uint32_t steps_with_windows = info.steps_with_windows;
         for (uint32_t t = 0; t < nthreads; t++) {
             char err[512];
             runs[t].threads = thread_counts[t];

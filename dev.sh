@@ -340,6 +340,7 @@ bench)
     .venv/bin/python3 tools/bench_textures.py --json bench/textures.json
     tools/bench_regen.sh bench/regen.json
     .venv/bin/python3 tools/bench_net.py --json bench/net.json
+    .venv/bin/python3 tools/bench_cluster.py --json bench/cluster.json
     charts
     ;;
 truth)

@@ -404,7 +404,13 @@ void vob_system_put_tile(vob_system *v, uint64_t request, uint32_t index, const 
  * listener above) when a spot check of source's tile failed. */
 void vob_system_set_mismatch_listener(vob_system *v, void (*fn)(void *user, uint32_t source), void *user);
 
-/* Gives a claimed tile back untraced: the system's threads trace it. */
+/* Claims a tile another worker holds already, for `source` to trace too
+ * (a straggler's tile onto idle capacity): true when tile `index` of
+ * `request` is still out at one worker only. The first blob put wins; the
+ * other is ignored. */
+bool vob_system_hedge_tile(vob_system *v, uint64_t request, uint32_t index, uint32_t source, vob_remote_tile *out);
+/* Gives a claimed tile back untraced: the system's threads trace it (a
+ * hedged tile once neither holder has it). */
 void vob_system_return_tile(vob_system *v, uint64_t request, uint32_t index);
 /* How many worker PCs can take tiles now; with the desc's remote_only,
  * local threads trace nothing while that is above 0. */
@@ -418,6 +424,7 @@ typedef struct vob_system_counts {
     uint64_t local_tiles;         /* traced by the system's own threads (refused and distrusted blobs included) */
     uint64_t refused_blobs;       /* blobs vob_tile_read refused */
     uint64_t spot_checks, spot_check_failures;
+    uint64_t hedged;              /* tiles claimed a second time (vob_system_hedge_tile) */
 } vob_system_counts;
 vob_system_counts vob_system_get_counts(vob_system *v);
 /* The same without waiting (the render thread): false, and out untouched,

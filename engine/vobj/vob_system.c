@@ -20,6 +20,7 @@
 #include <sys/resource.h>
 #include <sys/syscall.h>
 #include <threads.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "core.h"
@@ -65,6 +66,7 @@ struct vob_system {
     vob_tile *tiles;
     uint8_t *state;               /* per tile: TILE_FREE, _LOCAL, _REMOTE, _BLOB, _DONE */
     uint32_t *source;             /* per tile: the worker whose blob it is (0: traced here) */
+    uint8_t *holders;             /* per TILE_REMOTE tile: the workers that hold it (2: hedged) */
     uint64_t bad_sources;         /* bit s - 1: source s failed a spot check in this request */
     uint32_t tile_count, next_tile, tiles_done, free_tiles;
     uint64_t started_ns;
@@ -79,7 +81,7 @@ struct vob_system {
     double pace;                  /* rays per second, all tracing threads together (0: unpaced) */
     void (*listener)(void *user);
     void *listener_user;
-    uint64_t local_tiles, refused_blobs, spot_checked, spot_failed;
+    uint64_t local_tiles, refused_blobs, spot_checked, spot_failed, hedged;
     void (*mismatch)(void *user, uint32_t source);
     void *mismatch_user;
 
@@ -123,6 +125,7 @@ static void free_tile(vob_system *v, uint32_t i)
 {
     v->state[i] = TILE_FREE;
     v->source[i] = 0;
+    v->holders[i] = 0;
     v->free_tiles++;
     if (i < v->next_tile) v->next_tile = i;
 }
@@ -159,6 +162,8 @@ static void tile_done(vob_system *v)
     v->state = NULL;
     core_free(v->source);
     v->source = NULL;
+    core_free(v->holders);
+    v->holders = NULL;
     free_blobs(&v->blobs); // of tiles traced here meanwhile
     free_blobs(&v->spot_blobs);
     v->assembling++;
@@ -277,13 +282,28 @@ static void use_blob(vob_system *v, received *b)
     tile_done(v);
 }
 
-/* With a pace, a tile of `rays` takes a thread at least rays / (pace /
- * threads) seconds from t0 (each thread keeps its share of the rate). */
-static void keep_pace(const vob_system *v, uint64_t rays, uint64_t t0)
+/* With a pace, when a tile of `rays` begun at t0 may be done: rays /
+ * (pace / threads) seconds on (each thread keeps its share of the rate). */
+static uint64_t paced_until(const vob_system *v, uint64_t rays, uint64_t t0)
 {
-    if (!(v->pace > 0)) return;
-    double want = (double)rays / (v->pace / v->thread_count), took = (double)(core_time_ns() - t0) * 1e-9;
-    if (want > took) core_sleep_ms((unsigned)((want - took) * 1e3 + 0.5));
+    return t0 + (uint64_t)((double)rays / (v->pace / v->thread_count) * 1e9);
+}
+
+/* cnd_timedwait until the core_time_ns() instant `until` (lock held). */
+static void wait_until(vob_system *v, uint64_t until)
+{
+    uint64_t now = core_time_ns();
+    if (until <= now) return;
+    struct timespec ts;
+    timespec_get(&ts, TIME_UTC);
+    uint64_t left = until - now;
+    ts.tv_sec += (time_t)(left / 1000000000);
+    ts.tv_nsec += (long)(left % 1000000000);
+    if (ts.tv_nsec >= 1000000000) {
+        ts.tv_sec++;
+        ts.tv_nsec -= 1000000000;
+    }
+    cnd_timedwait(&v->cnd, &v->mtx, &ts);
 }
 
 /* The spot thread: spot-checked blobs only, at a low priority. */
@@ -311,12 +331,27 @@ static int worker(void *arg)
 {
     vob_system *v = arg;
     ray_thread_init();
+    // Paced, a traced tile is held until its time, the thread reading
+    // blobs meanwhile (a pace slows tracing, not the meshing of others' tiles).
+    uint32_t held = UINT32_MAX;
+    uint64_t held_until = 0;
     mtx_lock(&v->mtx);
     while (!v->stop) {
         if (v->active && v->blobs) {
             received *b = v->blobs;
             v->blobs = b->next;
             use_blob(v, b);
+            continue;
+        }
+        if (held != UINT32_MAX) {
+            if (core_time_ns() < held_until) {
+                wait_until(v, held_until);
+                continue;
+            }
+            v->state[held] = TILE_DONE;
+            v->local_tiles++;
+            held = UINT32_MAX;
+            tile_done(v);
             continue;
         }
         // remote_only: local threads trace while no worker can (none
@@ -332,8 +367,12 @@ static int worker(void *arg)
             uint64_t t0 = core_time_ns();
             vob_trace_tile(&v->ctx, &req, idx, tile);
             vob_mesh_tile(&v->ctx, &req, tile);
-            keep_pace(v, tile->rays, t0);
             mtx_lock(&v->mtx);
+            if (v->pace > 0) {
+                held = idx;
+                held_until = paced_until(v, tile->rays, t0);
+                continue;
+            }
             v->state[idx] = TILE_DONE;
             v->local_tiles++;
             tile_done(v);
@@ -362,6 +401,7 @@ static int worker(void *arg)
             v->tiles = core_malloc((v->tile_count ? v->tile_count : 1) * sizeof *v->tiles);
             v->state = core_calloc(v->tile_count ? v->tile_count : 1, 1);
             v->source = core_calloc(v->tile_count ? v->tile_count : 1, sizeof *v->source);
+            v->holders = core_calloc(v->tile_count ? v->tile_count : 1, 1);
             v->bad_sources = 0;
             v->next_tile = v->tiles_done = 0;
             v->free_tiles = v->tile_count;
@@ -376,8 +416,20 @@ static int worker(void *arg)
         }
         cnd_wait(&v->cnd, &v->mtx);
     }
+    if (held != UINT32_MAX) vob_tile_release(&v->tiles[held]); // stopped while it waited for its time
     mtx_unlock(&v->mtx);
     return 0;
+}
+
+/* Tile idx of the current request, as a worker is to trace it (lock held). */
+static void remote_tile(const vob_system *v, uint32_t idx, vob_remote_tile *out)
+{
+    out->req = v->cur;
+    out->index = idx;
+    out->pose_time = v->pose.time;
+    out->pose_version = v->pose.version;
+    out->mover_count = v->pose.mover_count;
+    memcpy(out->matrices, v->pose.matrix, sizeof(float) * 16 * v->pose.mover_count);
 }
 
 bool vob_system_take_tile(vob_system *v, uint32_t source, vob_remote_tile *out)
@@ -387,13 +439,23 @@ bool vob_system_take_tile(vob_system *v, uint32_t source, vob_remote_tile *out)
     if (got) {
         uint32_t idx = v->next_tile++;
         v->state[idx] = TILE_REMOTE;
+        v->holders[idx] = 1;
         v->free_tiles--;
-        out->req = v->cur;
-        out->index = idx;
-        out->pose_time = v->pose.time;
-        out->pose_version = v->pose.version;
-        out->mover_count = v->pose.mover_count;
-        memcpy(out->matrices, v->pose.matrix, sizeof(float) * 16 * v->pose.mover_count);
+        remote_tile(v, idx, out);
+    }
+    mtx_unlock(&v->mtx);
+    return got;
+}
+
+bool vob_system_hedge_tile(vob_system *v, uint64_t request, uint32_t index, uint32_t source, vob_remote_tile *out)
+{
+    mtx_lock(&v->mtx);
+    bool got = v->active && v->cur.id == request && index < v->tile_count && v->state[index] == TILE_REMOTE &&
+               v->holders[index] == 1 && !(v->bad_sources & source_bit(source));
+    if (got) {
+        v->holders[index] = 2;
+        v->hedged++;
+        remote_tile(v, index, out);
     }
     mtx_unlock(&v->mtx);
     return got;
@@ -435,7 +497,9 @@ void vob_system_put_tile(vob_system *v, uint64_t request, uint32_t index, const 
 void vob_system_return_tile(vob_system *v, uint64_t request, uint32_t index)
 {
     mtx_lock(&v->mtx);
-    if (v->active && v->cur.id == request && index < v->tile_count && v->state[index] == TILE_REMOTE) {
+    // A hedged tile stays out while its other holder has it.
+    if (v->active && v->cur.id == request && index < v->tile_count && v->state[index] == TILE_REMOTE &&
+        --v->holders[index] == 0) {
         free_tile(v, index);
         cnd_broadcast(&v->cnd);
     }
@@ -470,7 +534,8 @@ void vob_system_set_mismatch_listener(vob_system *v, void (*fn)(void *user, uint
 static vob_system_counts counts(const vob_system *v) // lock held
 {
     return (vob_system_counts){ .local_tiles = v->local_tiles, .refused_blobs = v->refused_blobs,
-                                .spot_checks = v->spot_checked, .spot_check_failures = v->spot_failed };
+                                .spot_checks = v->spot_checked, .spot_check_failures = v->spot_failed,
+                                .hedged = v->hedged };
 }
 
 vob_system_counts vob_system_get_counts(vob_system *v)
@@ -545,6 +610,7 @@ void vob_system_destroy(vob_system *v)
     core_free(v->tiles);
     core_free(v->state);
     core_free(v->source);
+    core_free(v->holders);
     free_blobs(&v->blobs);
     free_blobs(&v->spot_blobs);
     core_free(v->threads);

@@ -23,6 +23,24 @@
 
 typedef struct net_client net_client;
 
+/* How tiles are handed to workers. */
+typedef enum net_scheduler {
+    /* Mirage: each worker keeps a credit window of tiles in flight, its
+     * threads plus what it traces during one round trip (its measured
+     * throughput and ping), and a worker with room left takes a straggler's
+     * tile (out past 1.5 x that worker's median response time) a second
+     * time, the first result winning. */
+    NET_SCHEDULER_MIRAGE,
+    /* The paper's (PAPER.md §2): a worker is given a task of M_i tiles by
+     * formula (2) from every worker's performance index T_i (formula (1),
+     * its mean response time per ray), the next task once the last is
+     * back; the first task is one tile. */
+    NET_SCHEDULER_PAPER,
+} net_scheduler;
+/* "mirage" or "paper" into *out: true, or false for another name. */
+bool net_scheduler_parse(const char *name, net_scheduler *out);
+const char *net_scheduler_name(net_scheduler s);
+
 typedef struct net_client_desc {
     const char *workers;          /* "HOST:PORT,HOST:PORT,..." */
     const char *key_file;
@@ -30,6 +48,7 @@ typedef struct net_client_desc {
     vob_system *system;
     uint32_t ping_ms;             /* ping every ready worker this often (0: 250) */
     uint32_t timeout_ms;          /* a worker heard nothing from this long is let go (0: 1000) */
+    net_scheduler scheduler;      /* NET_SCHEDULER_MIRAGE (0) */
 } net_client_desc;
 
 /* Parses the list, reads the key and the level's files, starts the loop
@@ -55,6 +74,10 @@ typedef struct net_worker_stats {
     uint32_t in_flight;           /* tiles sent to it and not yet answered, now */
     uint32_t queued;              /* tiles waiting there (for every engine), at its last pong */
     double rtt_ms;                /* ping to pong, the last one (0: none yet) */
+    uint64_t hedged;              /* stragglers' tiles it was given a second time (mirage) */
+    double busy_rate;             /* rays per second while it had tiles in flight */
+    double t_per_ray_us;          /* the paper's performance index T_i, in us per ray (paper) */
+    uint32_t window;              /* its tiles in flight, at most, now */
 } net_worker_stats;
 /* Up to max workers' stats into out; returns how many workers there are.
  * Any thread (it may wait for the network thread's copy, briefly). */

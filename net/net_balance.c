@@ -35,6 +35,24 @@ uint32_t net_credit_window(uint32_t threads, double rays_per_s, double rtt_s, do
     return w > max ? max : (uint32_t)w;
 }
 
+void net_rate_busy(net_rate *r, bool busy, uint64_t now_ns)
+{
+    if (busy && !r->busy_since_ns) r->busy_since_ns = now_ns ? now_ns : 1;
+    if (!busy && r->busy_since_ns) {
+        if (now_ns > r->busy_since_ns) r->busy_s += (double)(now_ns - r->busy_since_ns) * 1e-9;
+        r->busy_since_ns = 0;
+    }
+}
+
+void net_rate_rays(net_rate *r, uint64_t rays) { r->rays += rays; }
+
+double net_rate_get(const net_rate *r, uint64_t now_ns)
+{
+    double s = r->busy_s;
+    if (r->busy_since_ns && now_ns > r->busy_since_ns) s += (double)(now_ns - r->busy_since_ns) * 1e-9;
+    return s > 0 && r->rays ? (double)r->rays / s : 0;
+}
+
 void net_times_add(net_times *t, double seconds)
 {
     t->v[t->next] = seconds;

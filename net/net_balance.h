@@ -39,6 +39,20 @@ uint32_t net_paper_tasks(const net_perf_index *nodes, uint32_t count, uint32_t i
  * yet (rays_per_s or tile_rays 0): 2 · threads, within the same bounds. */
 uint32_t net_credit_window(uint32_t threads, double rays_per_s, double rtt_s, double tile_rays, uint32_t max);
 
+/* A worker's throughput while it has work: rays over the time during which
+ * it had tiles in flight (idle time, waiting for tiles, does not count). */
+typedef struct net_rate {
+    uint64_t busy_since_ns;       /* 0: idle */
+    double busy_s;
+    uint64_t rays;
+} net_rate;
+
+/* Its tiles in flight went from none to some (busy) or back (idle) at now_ns. */
+void net_rate_busy(net_rate *r, bool busy, uint64_t now_ns);
+void net_rate_rays(net_rate *r, uint64_t rays);
+/* Rays per second while busy, up to now_ns; 0 while nothing is measured. */
+double net_rate_get(const net_rate *r, uint64_t now_ns);
+
 /* A worker's last tiles' response times (sent -> result), for their median. */
 #define NET_TIMES 31
 #define NET_TIMES_MIN 4           /* results before there is a median to judge by */

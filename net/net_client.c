@@ -12,6 +12,7 @@
 #include "core.h"
 #include "net.h"
 #include "net_auth.h"
+#include "net_balance.h"
 #include "net_conn.h"
 #include "net_kernel.h"
 #include "net_pack.h"
@@ -25,8 +26,10 @@
 /* The rules of net_sched (silence, deadlines, bad results, spot checks,
  * back-off) are its defaults but for the timeout (net_client_desc). */
 #define CHECK_MS 50                /* how often silence and deadlines are looked at */
+#define HEDGE_MS 5                 /* how often workers with room look for stragglers (mirage) */
 #define MAX_WORKERS 64
-#define WINDOW_PER_THREAD 2        /* tiles in flight per worker thread */
+#define WINDOW_PER_THREAD 2        /* tiles in flight per worker thread until its rate is measured */
+#define WINDOW_MAX 256             /* tiles in flight at one worker, at most (its queue's bound) */
 #define SEND_AHEAD (1u << 20)      /* level bytes queued on a socket, at most */
 
 typedef enum wstate { W_IDLE, W_RESOLVING, W_CONNECTING, W_HELLO, W_AUTH, W_LEVEL, W_READY, W_RETRY, W_GIVEN_UP } wstate;
@@ -54,6 +57,12 @@ typedef struct worker {
     uint64_t level_bytes, setup_bytes;
     bool logged_retry;
     double rtt_ms;                 /* the last ping's round trip */
+    net_rate rate;                 /* its throughput while busy */
+    net_times times;               /* its last tiles' response times */
+    double tile_rays;              /* rays per tile, a running mean */
+    uint64_t hedged;               /* stragglers' tiles it took a second time */
+    net_perf_index perf;           /* the paper's T_i */
+    uint64_t task_sent_ns, task_rays; /* the paper's task out now */
     uint32_t queued;               /* its queue, at the last pong */
     atomic_bool mismatch;          /* a spot check failed (set by a system thread) */
 } worker;
@@ -62,7 +71,7 @@ struct net_client {
     net_client_desc d;
     uv_loop_t loop;
     uv_async_t wake, stop;
-    uv_timer_t ping, check;
+    uv_timer_t ping, check, hedge;
     uv_check_t pump;
     thrd_t thread;
     uint8_t key[NET_KEY_BYTES];
@@ -115,6 +124,10 @@ static void publish_stats(net_client *c, uint32_t ready, uint32_t settled)
         s->in_flight = w->sched.count;
         s->queued = w->queued;
         s->rtt_ms = w->rtt_ms;
+        s->hedged = w->hedged;
+        s->busy_rate = net_rate_get(&w->rate, core_time_ns());
+        s->t_per_ray_us = w->perf.t_per_ray * 1e6;
+        s->window = w->sched.window;
     }
     c->ready = ready;
     c->settled = settled;
@@ -155,7 +168,11 @@ static void schedule_retry(worker *w)
 static void return_tile(void *system, const net_flight *f) { vob_system_return_tile(system, f->request, f->tile); }
 
 /* Every tile in flight at w goes back to the system. */
-static void give_back(worker *w) { net_sched_lose(&w->sched, return_tile, w->client->d.system); }
+static void give_back(worker *w)
+{
+    net_sched_lose(&w->sched, return_tile, w->client->d.system);
+    net_rate_busy(&w->rate, false, core_time_ns());
+}
 
 static void on_conn_closed(net_conn *nc)
 {
@@ -205,36 +222,91 @@ static void send_level_chunks(worker *w)
     if (w->sent >= c->pack.size) w->sending = false;
 }
 
+/* Sends tile t to w; false (the tile given back) when its connection
+ * cannot take it. */
+static bool send_tile(worker *w, const vob_remote_tile *t)
+{
+    net_client *c = w->client;
+    if (t->req.id > w->epoch) {
+        // A newer view: whatever of older ones still waits there goes.
+        if (w->epoch) {
+            uint8_t cb[8];
+            net_writer cw = { cb, cb + sizeof cb, false };
+            net_cancel_write(&cw, &(net_cancel){ .epoch = t->req.id });
+            net_conn_send(&w->net, NET_CANCEL, 0, cb, sizeof cb);
+        }
+        w->epoch = t->req.id;
+    }
+    net_tile_request m = { .attempt = (uint32_t)++c->attempt, .epoch = t->req.id, .tile = t->index,
+                           .deadline_ms = w->sched.rules.deadline_ms, .req = t->req, .pose_time = t->pose_time,
+                           .pose_version = t->pose_version, .mover_count = t->mover_count };
+    memcpy(m.scene, c->pack.hash, NET_HASH_BYTES);
+    net_writer wr;
+    uint8_t *f = net_conn_begin(&w->net, 512 + 64 * (size_t)t->mover_count, &wr);
+    net_tile_request_write(&wr, &m, t->matrices);
+    if (net_conn_finish(&w->net, f, &wr, NET_TILE_REQUEST, t->req.id)) {
+        vob_system_return_tile(c->d.system, t->req.id, t->index);
+        return false;
+    }
+    uint64_t now = core_time_ns();
+    net_sched_sent(&w->sched, &(net_flight){ t->req.id, t->index, m.attempt, now, t->req });
+    net_rate_busy(&w->rate, true, now);
+    return true;
+}
+
+static uint32_t source_of(const worker *w) { return (uint32_t)(w - w->client->workers) + 1; }
+
+/* The paper's M_i for w: formula (2) over every worker's index. */
+static uint32_t paper_task(worker *w)
+{
+    net_client *c = w->client;
+    net_perf_index all[MAX_WORKERS];
+    for (uint32_t i = 0; i < c->worker_count; i++) all[i] = c->workers[i].perf;
+    return net_paper_tasks(all, c->worker_count, source_of(w) - 1);
+}
+
+/* Mirage: a straggler's tile at another worker (out past 1.5 x that
+ * worker's median), taken a second time for w, which has room. False when
+ * there is none to take (not a straggler, hedged already, or w holds it). */
+static bool hedge(worker *w, vob_remote_tile *t)
+{
+    net_client *c = w->client;
+    uint64_t now = core_time_ns();
+    for (uint32_t i = 0; i < c->worker_count; i++) {
+        worker *o = &c->workers[i];
+        if (o == w || o->state != W_READY) continue;
+        for (uint32_t k = 0; k < o->sched.count; k++) {
+            const net_flight *f = &o->sched.flight[k];
+            if (net_straggler(&o->times, (double)(now - f->sent_ns) * 1e-9) &&
+                net_sched_find(&w->sched, f->request, f->tile, 0) < 0 &&
+                vob_system_hedge_tile(c->d.system, f->request, f->tile, source_of(w), t))
+                return true;
+        }
+    }
+    return false;
+}
+
 static void feed(worker *w)
 {
     net_client *c = w->client;
     if (w->state != W_READY || w->net.closing) return;
     vob_remote_tile t = { .matrices = c->matrices };
-    uint32_t source = (uint32_t)(w - c->workers) + 1;
-    while (net_sched_has_room(&w->sched) && vob_system_take_tile(c->d.system, source, &t)) {
-        if (t.req.id > w->epoch) {
-            // A newer view: whatever of older ones still waits there goes.
-            if (w->epoch) {
-                uint8_t cb[8];
-                net_writer cw = { cb, cb + sizeof cb, false };
-                net_cancel_write(&cw, &(net_cancel){ .epoch = t.req.id });
-                net_conn_send(&w->net, NET_CANCEL, 0, cb, sizeof cb);
-            }
-            w->epoch = t.req.id;
-        }
-        net_tile_request m = { .attempt = (uint32_t)++c->attempt, .epoch = t.req.id, .tile = t.index,
-                               .deadline_ms = w->sched.rules.deadline_ms, .req = t.req, .pose_time = t.pose_time,
-                               .pose_version = t.pose_version, .mover_count = t.mover_count };
-        memcpy(m.scene, c->pack.hash, NET_HASH_BYTES);
-        net_writer wr;
-        uint8_t *f = net_conn_begin(&w->net, 512 + 64 * (size_t)t.mover_count, &wr);
-        net_tile_request_write(&wr, &m, c->matrices);
-        if (net_conn_finish(&w->net, f, &wr, NET_TILE_REQUEST, t.req.id)) {
-            vob_system_return_tile(c->d.system, t.req.id, t.index);
-            return;
-        }
-        net_sched_sent(&w->sched, &(net_flight){ t.req.id, t.index, m.attempt, core_time_ns(), t.req });
+    if (c->d.scheduler == NET_SCHEDULER_PAPER) {
+        if (w->sched.count) return; // its task is not back yet
+        net_sched_set_window(&w->sched, CORE_MIN(paper_task(w), (uint32_t)WINDOW_MAX));
+        w->task_sent_ns = core_time_ns();
+        w->task_rays = 0;
+    } else {
+        net_sched_set_window(&w->sched, net_credit_window(w->threads, net_rate_get(&w->rate, core_time_ns()),
+                                                          w->rtt_ms * 1e-3, w->tile_rays, WINDOW_MAX));
     }
+    while (net_sched_has_room(&w->sched) && vob_system_take_tile(c->d.system, source_of(w), &t))
+        if (!send_tile(w, &t)) return;
+    if (c->d.scheduler == NET_SCHEDULER_MIRAGE)
+        while (net_sched_has_room(&w->sched) && hedge(w, &t)) {
+            if (!send_tile(w, &t)) return;
+            w->hedged++;
+        }
 }
 
 static void on_result(worker *w, uint64_t id, const uint8_t *p, size_t n)
@@ -262,8 +334,16 @@ static void on_result(worker *w, uint64_t id, const uint8_t *p, size_t n)
         return;
     }
     vob_tile_release(&check);
+    uint64_t now = core_time_ns();
+    net_times_add(&w->times, (double)(now - w->sched.flight[i].sent_ns) * 1e-9);
     bool spot = net_sched_answered(&w->sched, (uint32_t)i);
     w->rays += m.rays;
+    net_rate_rays(&w->rate, m.rays);
+    if (!w->sched.count) net_rate_busy(&w->rate, false, now);
+    w->tile_rays = w->tile_rays > 0 ? 0.9 * w->tile_rays + 0.1 * (double)m.rays : (double)m.rays;
+    w->task_rays += m.rays;
+    if (c->d.scheduler == NET_SCHEDULER_PAPER && !w->sched.count)
+        net_perf_index_add(&w->perf, w->task_rays, (double)(now - w->task_sent_ns) * 1e-9); // formula (1)
     // Counted and published before the system has it: a frame that ends
     // with this tile reads stats that hold it.
     publish_stats(c, c->ready, c->settled);
@@ -535,6 +615,14 @@ static void on_check(uv_timer_t *t)
     }
 }
 
+/* Every HEDGE_MS (mirage): a worker with room looks for stragglers. */
+static void on_hedge(uv_timer_t *t)
+{
+    net_client *c = t->data;
+    for (uint32_t i = 0; i < c->worker_count; i++)
+        if (net_sched_has_room(&c->workers[i].sched)) feed(&c->workers[i]);
+}
+
 static void on_closed_handle(uv_handle_t *h) { (void)h; }
 
 static void on_stop(uv_async_t *a)
@@ -553,8 +641,19 @@ static void on_stop(uv_async_t *a)
     uv_close((uv_handle_t *)&c->stop, on_closed_handle);
     uv_close((uv_handle_t *)&c->ping, on_closed_handle);
     uv_close((uv_handle_t *)&c->check, on_closed_handle);
+    uv_close((uv_handle_t *)&c->hedge, on_closed_handle);
     uv_close((uv_handle_t *)&c->pump, on_closed_handle);
 }
+
+bool net_scheduler_parse(const char *name, net_scheduler *out)
+{
+    if (!strcmp(name, "mirage")) *out = NET_SCHEDULER_MIRAGE;
+    else if (!strcmp(name, "paper")) *out = NET_SCHEDULER_PAPER;
+    else return false;
+    return true;
+}
+
+const char *net_scheduler_name(net_scheduler s) { return s == NET_SCHEDULER_PAPER ? "paper" : "mirage"; }
 
 static void wake_client(void *user) { uv_async_send(&((net_client *)user)->wake); }
 
@@ -650,6 +749,9 @@ int net_client_start(const net_client_desc *d, net_client **out, char *err, size
     uv_timer_init(&c->loop, &c->check);
     c->check.data = c;
     uv_timer_start(&c->check, on_check, CHECK_MS, CHECK_MS);
+    uv_timer_init(&c->loop, &c->hedge);
+    c->hedge.data = c;
+    if (c->d.scheduler == NET_SCHEDULER_MIRAGE) uv_timer_start(&c->hedge, on_hedge, HEDGE_MS, HEDGE_MS);
     uv_check_init(&c->loop, &c->pump);
     c->pump.data = c;
     uv_check_start(&c->pump, on_pump);

@@ -27,7 +27,7 @@ void net_sched_free(net_sched *s)
 {
     core_free(s->flight);
     s->flight = NULL;
-    s->count = s->window = 0;
+    s->count = s->window = s->cap = 0;
 }
 
 void net_sched_connected(net_sched *s, uint64_t now_ns)
@@ -40,19 +40,27 @@ void net_sched_connected(net_sched *s, uint64_t now_ns)
 void net_sched_ready(net_sched *s, uint32_t window)
 {
     CORE_ASSERT(s->count == 0); // a new connection's flight starts empty
-    if (window > s->window) s->flight = core_realloc(s->flight, window * sizeof *s->flight);
-    s->window = window;
+    net_sched_set_window(s, window);
     s->backoff_ms = 0;
     s->faulty = false;
 }
 
 void net_sched_heard(net_sched *s, uint64_t now_ns) { s->heard_ns = now_ns; }
 
+void net_sched_set_window(net_sched *s, uint32_t window)
+{
+    if (window > s->cap) {
+        s->flight = core_realloc(s->flight, window * sizeof *s->flight);
+        s->cap = window;
+    }
+    s->window = window;
+}
+
 bool net_sched_has_room(const net_sched *s) { return s->count < s->window; }
 
 void net_sched_sent(net_sched *s, const net_flight *f)
 {
-    CORE_ASSERT(s->count < s->window);
+    CORE_ASSERT(s->count < s->window && s->count < s->cap);
     s->flight[s->count++] = *f;
 }
 

@@ -51,7 +51,7 @@ typedef enum net_sched_verdict {
 typedef struct net_sched {
     net_sched_rules rules;        /* resolved: no zero left */
     net_flight *flight;
-    uint32_t count, window;       /* in flight, and at most */
+    uint32_t count, window, cap;  /* in flight, at most (the credit window), room in flight */
     uint64_t heard_ns;            /* the last frame from it */
     uint32_t backoff_ms;          /* the next retry's wait; 0 once it was ready */
     bool faulty;                  /* dropped for bad results or a spot check: the longer back-off */
@@ -71,6 +71,9 @@ void net_sched_ready(net_sched *s, uint32_t window);
 /* A frame came from it. */
 void net_sched_heard(net_sched *s, uint64_t now_ns);
 
+/* The tiles it may have in flight from now on (a window smaller than the
+ * tiles out lets them drain). */
+void net_sched_set_window(net_sched *s, uint32_t window);
 bool net_sched_has_room(const net_sched *s);
 /* A tile sent (has_room must be true). */
 void net_sched_sent(net_sched *s, const net_flight *f);

@@ -57,6 +57,25 @@ T_TEST(the_credit_window_hides_one_round_trip_and_no_more)
     T_ASSERT_EQ(net_credit_window(2, 1e5, NAN, 81, 64), 4);
 }
 
+T_TEST(throughput_counts_busy_time_only)
+{
+    const uint64_t ms = 1000000;
+    net_rate r = { 0 };
+    T_ASSERT_EQ(net_rate_get(&r, 5 * ms), 0);
+    net_rate_busy(&r, true, 100 * ms);
+    net_rate_busy(&r, true, 120 * ms); // busy already: no change
+    net_rate_rays(&r, 1000);
+    net_rate_busy(&r, false, 200 * ms); // 100 ms busy, 1000 rays
+    T_ASSERT_NEAR(net_rate_get(&r, 200 * ms), 10000, 1e-6);
+    // Idle for a second: the rate stays.
+    T_ASSERT_NEAR(net_rate_get(&r, 1200 * ms), 10000, 1e-6);
+    net_rate_busy(&r, true, 1200 * ms);
+    net_rate_rays(&r, 1000);
+    // Busy again, 100 ms in: 2000 rays in 200 ms.
+    T_ASSERT_NEAR(net_rate_get(&r, 1300 * ms), 10000, 1e-6);
+    T_ASSERT_NEAR(net_rate_get(&r, 1400 * ms), 2000.0 / 0.3, 1e-6);
+}
+
 T_TEST(a_straggler_is_out_past_one_and_a_half_medians)
 {
     net_times t = { 0 };

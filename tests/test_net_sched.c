@@ -77,6 +77,26 @@ T_TEST(silence_does_not_count_while_a_level_is_being_sent)
     net_sched_free(&s);
 }
 
+T_TEST(a_smaller_window_lets_the_tiles_out_drain)
+{
+    net_sched s;
+    net_sched_init(&s, NULL);
+    ready(&s, 0, 2);
+    net_sched_set_window(&s, 6);
+    for (uint32_t i = 0; i < 6; i++) net_sched_sent(&s, &(net_flight){ .request = 1, .tile = i, .attempt = i + 1 });
+    T_ASSERT(!net_sched_has_room(&s));
+    net_sched_set_window(&s, 3);
+    for (uint32_t left = 6; left > 3; left--) {
+        T_ASSERT(!net_sched_has_room(&s));
+        net_sched_answered(&s, 0);
+    }
+    T_ASSERT(!net_sched_has_room(&s));
+    net_sched_answered(&s, 0);
+    T_ASSERT(net_sched_has_room(&s));
+    T_ASSERT_EQ(s.cap, 6);
+    net_sched_free(&s);
+}
+
 T_TEST(a_worker_that_answers_twice_is_counted_once)
 {
     net_sched s;

@@ -28,7 +28,8 @@
 static const char k_help[] =
     "usage: mirage-bench-cluster [--path LEVEL:CAMERA] [--steps N] [--size WxH] [--shading lit|unlit]\n"
     "                            [--rounds N] [--warmup N] [--threads N] [--pace RAYS_PER_S]\n"
-    "                            [--workers HOST:PORT,... --key-file FILE] [--json FILE]\n"
+    "                            [--workers HOST:PORT,... --key-file FILE] [--scheduler mirage|paper]\n"
+    "                            [--json FILE]\n"
     "Defaults: funhouse:tour, 30 steps, 640x360, unlit, 3 rounds after 1 warm-up round, 1 local thread,\n"
     "unpaced.\n"
     "--threads 0 (with --workers): local threads only while no worker is connected.\n";
@@ -58,6 +59,7 @@ int main(int argc, char **argv)
     int rounds = 3, warmup = 1;
     double pace = 0;
     bool lit = false;
+    net_scheduler scheduler = NET_SCHEDULER_MIRAGE;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
@@ -78,6 +80,9 @@ int main(int argc, char **argv)
         else if (!strcmp(a, "--workers")) workers = v;
         else if (!strcmp(a, "--key-file")) key_file = v;
         else if (!strcmp(a, "--json")) json = v;
+        else if (!strcmp(a, "--scheduler")) {
+            if (!net_scheduler_parse(v, &scheduler)) return usage("--scheduler: mirage or paper");
+        }
         else return usage("an unknown option");
     }
     if (steps < 1 || steps > 10000 || rounds < 1 || rounds > 100 || warmup < 0 || warmup > 10 || threads > 64 ||
@@ -121,7 +126,8 @@ int main(int argc, char **argv)
     }
     uint32_t ready = 0;
     if (workers) {
-        net_client_desc cd = { .workers = workers, .key_file = key_file, .scene = L.s, .system = sys };
+        net_client_desc cd = { .workers = workers, .key_file = key_file, .scene = L.s, .system = sys,
+                               .scheduler = scheduler };
         if (net_client_start(&cd, &client, err, sizeof err)) {
             fprintf(stderr, "mirage-bench-cluster %s\n", err);
             goto done;
@@ -152,6 +158,7 @@ int main(int argc, char **argv)
            sec_med, rounds, (double)rays / (sec_med > 0 ? sec_med : 1) * 1e-6, lat_med, lat_p90,
            assemble_ms / rounds, (unsigned long long)local, (unsigned long long)remote);
     cJSON_AddStringToObject(doc, "path", path_arg);
+    cJSON_AddStringToObject(doc, "scheduler", net_scheduler_name(scheduler));
     core_json_count(doc, "steps", steps);
     core_json_count(doc, "width", width);
     core_json_count(doc, "height", height);
@@ -180,6 +187,9 @@ int main(int argc, char **argv)
         core_json_count(o, "bytes_in", (after.w[i].bytes_in - before.w[i].bytes_in) / (uint64_t)rounds);
         core_json_count(o, "bytes_out", (after.w[i].bytes_out - before.w[i].bytes_out) / (uint64_t)rounds);
         core_json_real(o, "rtt_ms", after.w[i].rtt_ms, 3);
+        core_json_count(o, "hedged", after.w[i].hedged - before.w[i].hedged);
+        core_json_real(o, "busy_rate", after.w[i].busy_rate, 1);
+        core_json_real(o, "t_per_ray_us", after.w[i].t_per_ray_us, 3);
         cJSON_AddItemToArray(ws, o);
     }
     rc = json && core_json_write(json, doc) != CORE_OK ? 1 : 0;

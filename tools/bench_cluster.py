@@ -60,13 +60,14 @@ class Worker:
         self.log.close()
 
 
-def run(build, tmp, key, path, steps, count, base, rounds):
+def run(build, tmp, key, path, steps, count, base, rounds, scheduler):
     """One row: `count` workers (the first one local), their rates, the figures."""
     rates = [r * base for r in RATIOS[:count]]
     workers = [Worker(build, tmp, key, i, rates[i]) for i in range(1, count)]
     out = os.path.join(tmp, "row.json")
     args = [os.path.join(build, "tools", "mirage-bench-cluster"), "--path", path, "--steps", str(steps),
-            "--rounds", str(rounds), "--threads", "1", "--pace", str(rates[0]), "--json", out]
+            "--rounds", str(rounds), "--threads", "1", "--pace", str(rates[0]), "--scheduler", scheduler,
+            "--json", out]
     if workers:
         args += ["--workers", ",".join(w.address for w in workers), "--key-file", key]
     else:
@@ -85,6 +86,24 @@ def run(build, tmp, key, path, steps, count, base, rounds):
     return st
 
 
+def table(a, tmp, key, path, scheduler, counts):
+    """One path's rows for one scheduler, printed as they come."""
+    rows = []
+    print("\n%s, --scheduler %s, %d steps, %d rounds (median)" % (path, scheduler, a.steps, a.rounds))
+    print("%7s %10s %10s %9s %10s %10s %8s %9s %7s" % ("workers", "rates", "rays", "time_s", "speed-up",
+                                                        "efficiency", "serial", "local", "hedged"))
+    for count in counts:
+        st = run(a.build, tmp, key, path, a.steps, count, a.base, a.rounds, scheduler)
+        st["speedup"] = rows[0]["seconds"] / st["seconds"] if rows and st["seconds"] > 0 else 1.0
+        rows.append(st)
+        total = st["local"]["tiles"] + sum(w["tiles"] for w in st["workers"])
+        print("%7d %10.0f %10d %9.2f %9.2fx %9.1f%% %6.0fms %8.0f%% %7d" % (
+            count, sum(st["rates"]), st["rays"], st["seconds"], st["speedup"], 100 * st["efficiency"],
+            st["assemble_ms"], 100.0 * st["local"]["tiles"] / total if total else 0,
+            sum(w["hedged"] for w in st["workers"])), flush=True)
+    return {"path": path, "scheduler": scheduler, "rows": rows}
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--json")
@@ -94,6 +113,7 @@ def main():
     ap.add_argument("--base", type=float, default=12000, help="rays per second of the slowest worker")
     ap.add_argument("--steps", type=int, default=12)
     ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--schedulers", default="mirage,paper")
     a = ap.parse_args()
     counts = [int(c) for c in a.counts.split(",")]
     if any(c < 1 or c > len(RATIOS) for c in counts):
@@ -106,19 +126,8 @@ def main():
     print("Table 1 on Mirage: every virtual object along a path, workers paced %s x %.0f rays/s "
           "(worker 1 is the engine's local thread)" % (":".join(str(r) for r in RATIOS), a.base))
     for path in a.paths.split(","):
-        rows = []
-        print("\n%s, %d steps, %d rounds (median)" % (path, a.steps, a.rounds))
-        print("%7s %10s %10s %9s %10s %10s %8s %9s" % ("workers", "rates", "rays", "time_s", "speed-up",
-                                                        "efficiency", "serial", "local"))
-        for count in counts:
-            st = run(a.build, tmp, key, path, a.steps, count, a.base, a.rounds)
-            st["speedup"] = rows[0]["seconds"] / st["seconds"] if rows and st["seconds"] > 0 else 1.0
-            rows.append(st)
-            total = st["local"]["tiles"] + sum(w["tiles"] for w in st["workers"])
-            print("%7d %10.0f %10d %9.2f %9.2fx %9.1f%% %6.0fms %8.0f%%" % (
-                count, sum(st["rates"]), st["rays"], st["seconds"], st["speedup"], 100 * st["efficiency"],
-                st["assemble_ms"], 100.0 * st["local"]["tiles"] / total if total else 0), flush=True)
-        doc["paths"].append({"path": path, "rows": rows})
+        for scheduler in a.schedulers.split(","):
+            doc["paths"].append(table(a, tmp, key, path, scheduler, counts))
     if a.json:
         os.makedirs(os.path.dirname(os.path.abspath(a.json)), exist_ok=True)
         with open(a.json, "w") as f:

@@ -224,16 +224,20 @@ static void send_level_chunks(worker *w)
 
 /* Sends tile t to w; false (the tile given back) when its connection
  * cannot take it. */
+static uint32_t source_of(const worker *w) { return (uint32_t)(w - w->client->workers) + 1; }
 static bool send_tile(worker *w, const vob_remote_tile *t)
 {
     net_client *c = w->client;
     if (t->req.id > w->epoch) {
-        // A newer view: whatever of older ones still waits there goes.
+        // A newer view: whatever of older ones still waits there goes,
+        // unanswered (only the request being traced hands out tiles, so
+        // the older ones are over: their tiles were done elsewhere).
         if (w->epoch) {
             uint8_t cb[8];
             net_writer cw = { cb, cb + sizeof cb, false };
             net_cancel_write(&cw, &(net_cancel){ .epoch = t->req.id });
             net_conn_send(&w->net, NET_CANCEL, 0, cb, sizeof cb);
+            net_sched_cancel_older(&w->sched, t->req.id);
         }
         w->epoch = t->req.id;
     }
@@ -254,7 +258,6 @@ static bool send_tile(worker *w, const vob_remote_tile *t)
     return true;
 }
 
-static uint32_t source_of(const worker *w) { return (uint32_t)(w - w->client->workers) + 1; }
 
 /* The paper's M_i for w: formula (2) over every worker's index. */
 static uint32_t paper_task(worker *w)
@@ -286,6 +289,36 @@ static bool hedge(worker *w, vob_remote_tile *t)
     return false;
 }
 
+/* Tiles per second w traces (0: not measured yet). */
+static double tiles_per_s(const worker *w, uint64_t now)
+{
+    return w->tile_rays > 0 ? net_rate_get(&w->rate, now) / w->tile_rays : 0;
+}
+
+/* Mirage's tail rule: w takes one more of the request's `free` tiles only
+ * if it would have it done by the time the whole cluster is through the
+ * rest, or before any other worker could (so that at a request's end the
+ * last tiles go to the fastest, not to whoever asks first). */
+static bool may_take(const worker *w, uint32_t free)
+{
+    const net_client *c = w->client;
+    uint64_t now = core_time_ns();
+    double mine = tiles_per_s(w, now);
+    if (mine <= 0) return true; // not measured yet
+    double eta = (w->sched.count + 1) / mine, sum = 0, best = eta;
+    uint32_t out = 0;
+    for (uint32_t i = 0; i < c->worker_count; i++) {
+        const worker *o = &c->workers[i];
+        double mu = o->state == W_READY ? tiles_per_s(o, now) : 0;
+        if (mu <= 0) continue;
+        sum += mu;
+        out += o->sched.count;
+        best = CORE_MIN(best, (o->sched.count + 1) / mu);
+    }
+    double horizon = sum > 0 ? (free + out) / sum : 0;
+    return eta <= CORE_MAX(horizon, best);
+}
+
 static void feed(worker *w)
 {
     net_client *c = w->client;
@@ -300,7 +333,9 @@ static void feed(worker *w)
         net_sched_set_window(&w->sched, net_credit_window(w->threads, net_rate_get(&w->rate, core_time_ns()),
                                                           w->rtt_ms * 1e-3, w->tile_rays, WINDOW_MAX));
     }
-    while (net_sched_has_room(&w->sched) && vob_system_take_tile(c->d.system, source_of(w), &t))
+    bool mirage = c->d.scheduler == NET_SCHEDULER_MIRAGE;
+    while (net_sched_has_room(&w->sched) && (!mirage || may_take(w, vob_system_free_tiles(c->d.system))) &&
+           vob_system_take_tile(c->d.system, source_of(w), &t))
         if (!send_tile(w, &t)) return;
     if (c->d.scheduler == NET_SCHEDULER_MIRAGE)
         while (net_sched_has_room(&w->sched) && hedge(w, &t)) {

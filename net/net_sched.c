@@ -127,6 +127,19 @@ net_sched_verdict net_sched_check(const net_sched *s, uint64_t now_ns, bool send
     return NET_SCHED_OK;
 }
 
+uint32_t net_sched_cancel_older(net_sched *s, uint64_t request)
+{
+    uint32_t n = 0;
+    for (uint32_t i = 0; i < s->count;)
+        if (s->flight[i].request < request) {
+            leave(s, i);
+            n++;
+        } else {
+            i++;
+        }
+    return n;
+}
+
 uint32_t net_sched_lose(net_sched *s, void (*give)(void *user, const net_flight *f), void *user)
 {
     uint32_t n = s->count;

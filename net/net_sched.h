@@ -99,6 +99,11 @@ void net_sched_mismatch(net_sched *s);
  * While a level is being sent to it (sending), its pongs may wait behind
  * the level's chunks: silence does not count then. */
 net_sched_verdict net_sched_check(const net_sched *s, uint64_t now_ns, bool sending, uint32_t *late);
+/* A cancel went to the worker for every request older than `request`
+ * (those are over: their tiles were done elsewhere): their tiles still
+ * waiting there are dropped unanswered, so they leave the flight. Returns
+ * how many. */
+uint32_t net_sched_cancel_older(net_sched *s, uint64_t request);
 /* The connection is gone: every tile in flight leaves it, each handed to
  * give (NULL: none) and counted re-issued; their count returned. */
 uint32_t net_sched_lose(net_sched *s, void (*give)(void *user, const net_flight *f), void *user);

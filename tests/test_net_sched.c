@@ -97,6 +97,22 @@ T_TEST(a_smaller_window_lets_the_tiles_out_drain)
     net_sched_free(&s);
 }
 
+T_TEST(a_cancel_takes_the_older_requests_tiles_out_of_the_flight)
+{
+    net_sched s;
+    net_sched_init(&s, NULL);
+    ready(&s, 0, 6);
+    const uint64_t req[] = { 3, 4, 3, 5, 4, 3 };
+    for (uint32_t i = 0; i < 6; i++) net_sched_sent(&s, &(net_flight){ .request = req[i], .tile = i, .attempt = i + 1 });
+    T_ASSERT_EQ(net_sched_cancel_older(&s, 5), 5);
+    T_ASSERT_EQ(s.count, 1);
+    T_ASSERT_EQ(s.flight[0].request, 5);
+    T_ASSERT_EQ(s.reissued, 0); // nothing to trace again: those requests are over
+    // Their answers, should one that was being traced come, match nothing.
+    T_ASSERT_EQ(net_sched_find(&s, 4, 1, 2), -1);
+    net_sched_free(&s);
+}
+
 T_TEST(a_worker_that_answers_twice_is_counted_once)
 {
     net_sched s;

@@ -409,6 +409,9 @@ void vob_system_set_mismatch_listener(vob_system *v, void (*fn)(void *user, uint
  * `request` is still out at one worker only. The first blob put wins; the
  * other is ignored. */
 bool vob_system_hedge_tile(vob_system *v, uint64_t request, uint32_t index, uint32_t source, vob_remote_tile *out);
+/* Tiles of the request being traced not yet claimed by anyone (0 when
+ * none is being traced or its tiles may not be handed out). */
+uint32_t vob_system_free_tiles(vob_system *v);
 /* Gives a claimed tile back untraced: the system's threads trace it (a
  * hedged tile once neither holder has it). */
 void vob_system_return_tile(vob_system *v, uint64_t request, uint32_t index);

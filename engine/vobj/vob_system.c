@@ -494,6 +494,14 @@ void vob_system_put_tile(vob_system *v, uint64_t request, uint32_t index, const 
     mtx_unlock(&v->mtx);
 }
 
+uint32_t vob_system_free_tiles(vob_system *v)
+{
+    mtx_lock(&v->mtx);
+    uint32_t n = v->active && v->shareable ? v->free_tiles : 0;
+    mtx_unlock(&v->mtx);
+    return n;
+}
+
 void vob_system_return_tile(vob_system *v, uint64_t request, uint32_t index)
 {
     mtx_lock(&v->mtx);

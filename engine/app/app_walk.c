@@ -44,9 +44,9 @@ static const char k_walk_help[] =
     "Walk through LEVEL in first person (default: the level named in levels/default).\n"
     "\n"
     "Controls: W A S D move, mouse looks, Shift runs, Esc frees the mouse (again: quit),\n"
-    "click to capture the mouse again, F1 overlay (fps, frame time, portals, depth),\n"
-    "F12 screenshot (PNG), M toggles mirrors (vobj/flat), U toggles unlit, H toggles\n"
-    "shadows, [ ] depth.\n"
+    "click to capture the mouse again, F1 overlay (fps, frame time, portals, depth,\n"
+    "workers), F12 screenshot (PNG), M toggles mirrors (vobj/flat), U toggles unlit,\n"
+    "H toggles shadows, [ ] depth.\n"
     "\n"
     "  --size WxH           window size (default 1280x720)\n"
     "  --fullscreen         desktop fullscreen\n"
@@ -689,38 +689,79 @@ static bool walk_step(walk *w)
     return true;
 }
 
-#define OVERLAY_LINES 7
+#define OVERLAY_BASE_LINES 7
+#define OVERLAY_WORKERS_SHOWN 8 /* --workers: one line each, then one for the rest */
+#define OVERLAY_LINES (OVERLAY_BASE_LINES + OVERLAY_WORKERS_SHOWN + 2)
+#define OVERLAY_LINE_CHARS 160
+_Static_assert(OVERLAY_LINES <= RDR_OVERLAY_MAX_LINES, "the overlay's lines must fit rdr_overlay");
+
+/* With --workers: a line with how many are ready and the share of tiles
+ * traced here against theirs (counted over the run), then one per worker
+ * (the first OVERLAY_WORKERS_SHOWN, then one line for the rest). Returns
+ * the lines written. */
+static int overlay_workers(const walk *w, char (*lines)[OVERLAY_LINE_CHARS])
+{
+    net_worker_stats st[64]; // the client's most (16 KB, copied only while F1 has the overlay on)
+    uint32_t n = CORE_MIN(net_client_stats(w->cluster, st, 64), 64u), ready = 0, rest_ready = 0;
+    uint64_t remote = 0;
+    int k = 1;
+    for (uint32_t i = 0; i < n; i++) {
+        const net_worker_stats *ws = &st[i];
+        bool up = !strcmp(ws->state, "ready");
+        ready += up;
+        remote += ws->tiles;
+        if (i >= OVERLAY_WORKERS_SHOWN) {
+            rest_ready += up;
+            continue;
+        }
+        char rtt[32] = "rtt -";
+        if (ws->rtt_ms > 0) snprintf(rtt, sizeof rtt, "rtt %.1f ms", ws->rtt_ms);
+        snprintf(lines[k++], OVERLAY_LINE_CHARS, "  %s %s: %.0f rays/s, %u in flight, %s, %llu bad, %llu tiles",
+                 ws->address, ws->state, ws->perf_index, ws->in_flight, rtt, (unsigned long long)ws->bad_results,
+                 (unsigned long long)ws->tiles);
+    }
+    if (n > OVERLAY_WORKERS_SHOWN)
+        snprintf(lines[k++], OVERLAY_LINE_CHARS, "  and %u more (%u ready)", n - OVERLAY_WORKERS_SHOWN, rest_ready);
+    uint64_t local = vob_system_get_counts(w->vsys).local_tiles, all_tiles = local + remote;
+    snprintf(lines[0], OVERLAY_LINE_CHARS, "workers: %u of %u ready; tiles %.0f%% here (%llu), %.0f%% on workers (%llu)",
+             ready, n, all_tiles ? 100.0 * (double)local / (double)all_tiles : 0.0, (unsigned long long)local,
+             all_tiles ? 100.0 * (double)remote / (double)all_tiles : 0.0, (unsigned long long)remote);
+    return k;
+}
 
 /* The F1 overlay's lines, from the last frame's counts. */
-static void walk_overlay(const walk *w, char lines[OVERLAY_LINES][160], rdr_overlay *ov)
+static void walk_overlay(const walk *w, char lines[OVERLAY_LINES][OVERLAY_LINE_CHARS], rdr_overlay *ov)
 {
     const rdr_stats *st = &w->st;
     const rdr_settings *set = &w->o.set;
-    snprintf(lines[0], 160, "%.1f fps   %.2f ms/frame   %ld frames waited (%.0f ms)", w->fps_smooth,
+    const int c = OVERLAY_LINE_CHARS;
+    snprintf(lines[0], c, "%.1f fps   %.2f ms/frame   %ld frames waited (%.0f ms)", w->fps_smooth,
              w->fps_smooth > 0 ? 1000.0 / w->fps_smooth : 0.0, w->frames_waited, w->wait_ms);
-    snprintf(lines[1], 160, "portals %u drawn (%u views), depth %u of %d%s; pixels: planar %u, curved %u, glass %u",
+    snprintf(lines[1], c, "portals %u drawn (%u views), depth %u of %d%s; pixels: planar %u, curved %u, glass %u",
              st->portals_visible, st->portal_nodes, st->depth_reached, set->depth, st->truncated ? ", cut" : "",
              st->portal_pixels_planar, st->portal_pixels_curved, st->portal_pixels_glass);
-    snprintf(lines[2], 160, "%s, %s, %llu triangles, textures trilinear x%.0f anisotropic",
+    snprintf(lines[2], c, "%s, %s, %llu triangles, textures trilinear x%.0f anisotropic",
              set->method == RDR_METHOD_FLAT ? "flat" : "vobj", set->shading == RDR_SHADING_UNLIT ? "unlit" : "lit",
              (unsigned long long)st->triangles_drawn, (double)st->anisotropy);
-    snprintf(lines[3], 160, "at %.2f %.2f %.2f  yaw %.0f", (double)w->player.feet[0], (double)w->player.feet[1],
+    snprintf(lines[3], c, "at %.2f %.2f %.2f  yaw %.0f", (double)w->player.feet[0], (double)w->player.feet[1],
              (double)w->player.feet[2], (double)w->player.yaw_deg);
-    snprintf(lines[4], 160, "virtual objects: %u windows%s, %u hidden, regeneration latency %u frames %.0f ms",
+    snprintf(lines[4], c, "virtual objects: %u windows%s, %u hidden, regeneration latency %u frames %.0f ms",
              st->vobj_windows, st->vobj_missing ? " (some pending)" : "", st->vobj_hidden, st->latency_frames,
              st->latency_ms);
-    snprintf(lines[5], 160, "  meshes: %u layers %llu vertices %llu triangles %.1f MB; landed %u: %llu casts %llu paths",
+    snprintf(lines[5], c, "  meshes: %u layers %llu vertices %llu triangles %.1f MB; landed %u: %llu casts %llu paths",
              st->vobj_layers, (unsigned long long)st->vobj_vertices, (unsigned long long)st->vobj_triangles,
              (double)st->vobj_bytes / 1e6, st->results, (unsigned long long)st->rays, (unsigned long long)st->paths);
     app_shadow_stats ss = { 0 };
     app_shadows_stats(w->shadows, &ss);
-    if (!set->shadows) snprintf(lines[6], 160, "shadows off");
-    else if (!ss.classifications) snprintf(lines[6], 160, "shadows: classifying...");
+    if (!set->shadows) snprintf(lines[6], c, "shadows off");
+    else if (!ss.classifications) snprintf(lines[6], c, "shadows: classifying...");
     else
-        snprintf(lines[6], 160, "shadows: %u pieces; last update %u triangles in %.0f ms%s", ss.triangles,
+        snprintf(lines[6], c, "shadows: %u pieces; last update %u triangles in %.0f ms%s", ss.triangles,
                  ss.reclassified, ss.total_ms, ss.pose_version != w->pose.version ? " (movers moved: updating)" : "");
-    *ov = (rdr_overlay){ .count = OVERLAY_LINES };
-    for (int i = 0; i < OVERLAY_LINES; i++) ov->lines[i] = lines[i];
+    int count = OVERLAY_BASE_LINES;
+    if (w->cluster) count += overlay_workers(w, lines + OVERLAY_BASE_LINES);
+    *ov = (rdr_overlay){ .count = (uint32_t)count };
+    for (int i = 0; i < count; i++) ov->lines[i] = lines[i];
 }
 
 /* Draws and presents one frame and keeps its counts; a window with no area
@@ -728,7 +769,7 @@ static void walk_overlay(const walk *w, char lines[OVERLAY_LINES][160], rdr_over
  * failure. */
 static bool walk_frame(walk *w)
 {
-    char lines[OVERLAY_LINES][160];
+    char lines[OVERLAY_LINES][OVERLAY_LINE_CHARS];
     rdr_overlay ov = { .count = 0 };
     w->timed = false;
     int err = rdr_window_prepare(w->rw); // a pending resize first: the screenshot takes its size

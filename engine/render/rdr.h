@@ -178,8 +178,10 @@ void rdr_window_size(const rdr_window *win, uint32_t *width, uint32_t *height);
  * window, or one asked for 0 x 0: no swapchain exists until it has one). */
 int rdr_window_prepare(rdr_window *win);
 
+#define RDR_OVERLAY_MAX_LINES 24
+
 typedef struct rdr_overlay {
-    const char *lines[16];
+    const char *lines[RDR_OVERLAY_MAX_LINES];
     uint32_t count;
 } rdr_overlay;
 

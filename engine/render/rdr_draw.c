@@ -336,6 +336,7 @@ static void update_curved(rdr_world *w, const scn_pose *pose)
 static void record_overlay(rec *r, const rdr_overlay *ov)
 {
     if (!ov || ov->count == 0) return;
+    CORE_ASSERT(ov->count <= RDR_OVERLAY_MAX_LINES);
     // stb_easy_font writes quads (x, y, z, rgba); we expand them to triangles.
     static char quads[64 * 1024];
     float *dst = r->slot->overlay.mapped;

@@ -684,7 +684,9 @@ const rdr_pipes *rdr__pipes(rdr_world *w, VkFormat format, bool unlit)
 }
 
 /* ---- per-frame slots ------------------------------------------------------------------- */
-#define OVERLAY_BYTES (256 * 1024)
+// RDR_OVERLAY_MAX_LINES lines of 160 characters at about 3.4 quads each
+// (stb_easy_font on the walk's overlay), 6 vertices of 12 bytes a quad.
+#define OVERLAY_BYTES (1024 * 1024)
 
 int rdr__slot_init(rdr_world *w, rdr_slot *s, bool exact_textures)
 {

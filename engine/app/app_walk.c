@@ -501,6 +501,9 @@ typedef struct walk {
     double *lat_ms, *lat_frames;  /* per landed result, for medians */
     size_t lat_cap[2];
     uint64_t upload_max, vobj_rays, vobj_paths;
+    uint64_t landed_ns;       /* when the last frame that landed results drew */
+    double gap_max_ms;        /* the longest time between two such frames */
+    double gap_max_at_s;      /* when it ended, seconds since the window opened */
 } walk;
 
 /* Options, script, level and the first view. Returns -1 to go on, else an exit status. */
@@ -799,6 +802,17 @@ static bool walk_frame(walk *w)
     w->vobj_rays += st->rays;
     w->vobj_paths += st->paths;
     if (st->results) {
+        // The longest wait between two frames that landed results: a tile
+        // lost with a worker holds its request (and those behind it) up.
+        uint64_t now = core_time_ns();
+        if (w->landed) {
+            double gap = (double)(now - w->landed_ns) * 1e-6;
+            if (gap > w->gap_max_ms) {
+                w->gap_max_ms = gap;
+                w->gap_max_at_s = (double)(now - w->t_begin) * 1e-9;
+            }
+        }
+        w->landed_ns = now;
         w->landed++;
         w->latency_sum_ms += st->latency_ms;
         w->latency_sum_frames += st->latency_frames;
@@ -866,6 +880,8 @@ static bool walk_write_stats(walk *w)
     core_json_count(j, "regen_results", (uint64_t)w->landed);
     core_json_real(j, "regen_latency_ms", w->landed ? w->latency_sum_ms / (double)w->landed : 0.0, 3);
     core_json_real(j, "regen_latency_max_ms", w->latency_max_ms, 3);
+    core_json_real(j, "vobj_gap_max_ms", w->gap_max_ms, 3);
+    core_json_real(j, "vobj_gap_max_at_s", w->gap_max_at_s, 3);
     core_json_real(j, "regen_latency_frames", w->landed ? w->latency_sum_frames / (double)w->landed : 0.0, 3);
     if (w->landed) {
         qsort(w->lat_ms, (size_t)w->landed, sizeof *w->lat_ms, cmp_double);

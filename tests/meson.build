@@ -135,6 +135,18 @@ test('net', python3, args: [files('test_net.py')], protocol: 'tap', suite: 'net'
 # workers, every frame identical to local rendering.
 test('net_faults', python3, args: [files('test_net_faults.py')], protocol: 'tap', suite: 'net', env: net_env,
   timeout: 300, depends: [mirage_worker_exe, mirage_exe])
+# The walkthrough with workers: a scripted funhouse walk in which no frame
+# waits while workers join, die, hang and come back, and the F1 overlay's
+# worker lines, on a display of Xvfb's (without xvfb-run: a skip, in CI a
+# failure).
+net_walk_args = [files('test_net_walk.py')]
+net_walk_cmd = python3
+if xvfb_run.found()
+  net_walk_args = ['-a', '-s', '-screen 0 1400x900x24', python3.full_path()] + net_walk_args
+  net_walk_cmd = xvfb_run
+endif
+test('net_walk', net_walk_cmd, args: net_walk_args, protocol: 'tap', suite: 'net', env: net_env, timeout: 300,
+  is_parallel: false, depends: [mirage_worker_exe, mirage_exe])
 test('systemd-unit', sh, args: unit_args, protocol: 'tap', suite: 'net', env: test_env)
 
 # The worker daemon against hostile peers (a wrong key, another version,

@@ -132,7 +132,8 @@ endif
 test('net', python3, args: [files('test_net.py')], protocol: 'tap', suite: 'net', env: net_env, timeout: 600,
   depends: [mirage_worker_exe, mirage_exe])
 # The client under faults: killed, stopped, garbage, mute, late and all-gone
-# workers, every frame identical to local rendering.
+# workers, and behind a proxy of the test's one cut off and one reset
+# mid-result, every frame identical to local rendering.
 test('net_faults', python3, args: [files('test_net_faults.py')], protocol: 'tap', suite: 'net', env: net_env,
   timeout: 300, depends: [mirage_worker_exe, mirage_exe])
 # The walkthrough with workers: a scripted funhouse walk in which no frame

@@ -11,13 +11,20 @@ whose results are garbage (dropped after three); one whose results are
 well-formed and wrong (found by a spot check); one whose answers stop
 after the handshake; a listed worker started a second after the engine;
 every worker killed (local threads finish); a --frames run with a worker
-killed between frames. Detection times are printed as TAP diagnostics.
+killed between frames; behind a TCP proxy of the test's, a worker cut off
+(nothing forwarded either way, the sockets left open: a pulled cable, found
+by silence within about a second) and one cut off partway through a tile
+result by a connection reset (found at once, its tiles re-issued, the
+daemon alive). Detection times are printed as TAP diagnostics.
 
 Environment (tests/meson.build): MIRAGE_BIN, MIRAGE_WORKER_BIN, MIRAGE_SOURCE.
 """
 import json
 import os
+import select
 import signal
+import socket
+import struct
 import subprocess
 import sys
 import tempfile
@@ -32,6 +39,7 @@ LEVEL, CAMERA, SIZE = "funhouse", "concave", "320x180"
 PACE = "3000"            # rays per second a worker traces: 40 tiles take a few seconds
 TIMEOUT_S = 300
 ENGINES = []             # every engine started, killed after its case if still running
+PROXIES = []             # every proxy started, stopped after its case
 
 
 class Engine:
@@ -69,6 +77,95 @@ class Engine:
         return time.time() - self.t0
 
 
+class Proxy:
+    """A TCP proxy on 127.0.0.1 between the engine and a worker, on a thread
+    of its own. cut(): from then on nothing is forwarded either way, on any
+    connection old or new, and every socket stays open (a pulled cable).
+    reset_after(n): once more than n bytes have come from the worker, the
+    next large chunk from it (a piece of a tile result: the frames are
+    encrypted, so it is cut by size) is forwarded in part, then the engine's
+    socket is closed with SO_LINGER {1, 0} (the engine sees an RST: its log
+    says "connection reset by peer", or "closed by the peer N bytes into a
+    frame" when a write of its own met the reset first) and the worker's
+    normally; later connections are forwarded whole."""
+
+    def __init__(self, worker_port):
+        self.worker_port = worker_port
+        self.listener = socket.socket()
+        self.listener.bind(("127.0.0.1", 0))
+        self.listener.listen(16)
+        self.port = self.listener.getsockname()[1]
+        self.pairs = {}          # socket -> (its peer, True for the worker's side)
+        self.held = []           # sockets accepted after the cut, never read
+        self.cut_at = self.reset_at = self.reset_limit = None
+        self.from_worker = 0
+        self.done = False
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+        PROXIES.append(self)
+
+    def address(self):
+        return "127.0.0.1:%d" % self.port
+
+    def cut(self):
+        self.cut_at = time.time()
+
+    def reset_after(self, n):
+        self.reset_limit = n
+
+    def stop(self):
+        self.done = True
+        self.thread.join(timeout=5)
+        for s in list(self.pairs) + self.held + [self.listener]:
+            s.close()
+        self.pairs.clear()
+
+    def _drop(self, s):
+        peer, _ = self.pairs.pop(s, (None, None))
+        self.pairs.pop(peer, None)
+        for x in (s, peer):
+            if x:
+                x.close()
+
+    def _run(self):
+        while not self.done:
+            watch = [self.listener] + ([] if self.cut_at else list(self.pairs))
+            ready, _, _ = select.select(watch, [], [], 0.02)
+            for s in ready:
+                if s is self.listener:
+                    engine, _ = self.listener.accept()
+                    if self.cut_at:
+                        self.held.append(engine)
+                        continue
+                    worker = socket.create_connection(("127.0.0.1", self.worker_port))
+                    self.pairs[engine] = (worker, False)
+                    self.pairs[worker] = (engine, True)
+                    continue
+                if s not in self.pairs or self.cut_at:
+                    continue
+                peer, from_worker = self.pairs[s]
+                try:
+                    data = s.recv(1 << 16)
+                except OSError:
+                    data = b""
+                if not data:
+                    self._drop(s)
+                    continue
+                if (from_worker and self.reset_limit is not None and self.reset_at is None and
+                        self.from_worker > self.reset_limit and len(data) >= 1024):
+                    peer.sendall(data[:len(data) // 2])
+                    peer.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+                    self.reset_at = time.time()
+                    self._drop(s)
+                    continue
+                if from_worker:
+                    self.from_worker += len(data)
+                try:
+                    peer.sendall(data)
+                except OSError:
+                    self._drop(s)
+
+
 def same(path, want, what):
     check(open(path, "rb").read() == want, "%s differs from local rendering" % what)
 
@@ -87,7 +184,7 @@ def main():
                    cwd=tmp, env=env(), check=True, capture_output=True)
     for i in range(3):
         frames_want.append(open(os.path.join(tmp, "lf_%02d.png" % i), "rb").read())
-    cases = [kill_one, stop_one, garbage, wrong, mute, late_start, kill_all, frames_kill]
+    cases = [kill_one, stop_one, garbage, wrong, mute, late_start, kill_all, frames_kill, cut_off, reset_mid_result]
     print("1..%d" % len(cases))
     serial = [0]
     started = []
@@ -118,6 +215,8 @@ def main():
             not_ok(number, name, "%s: %s" % (type(e).__name__, e))
         finally:
             # Whatever the case left running (a failed case leaves workers).
+            while PROXIES:
+                PROXIES.pop().stop()
             while ENGINES:
                 p = ENGINES.pop()
                 if p.poll() is None:
@@ -287,6 +386,62 @@ def frames_kill(tmp, key, want, frames_want, workers):
         same(pattern % i, frames_want[i], "frame %d" % i)
     check(ws[1].stop() == 0, "the surviving worker did not exit 0 on SIGTERM")
     return ""
+
+
+def cut_off(tmp, key, want, frames_want, workers):
+    """a worker cut off behind a proxy (nothing forwarded either way, sockets open): found within about a second, the frame identical"""
+    ws = workers(2)
+    proxy = Proxy(ws[0].port)
+    out = os.path.join(tmp, "cut.png")
+    e = Engine(tmp, out, ",".join((proxy.address(), ws[1].address())), key, ["--stats", out + ".json"])
+    check(e.wait_line([proxy.address(), "ready"]) is not None, "the worker behind the proxy never became ready")
+    time.sleep(0.8)
+    proxy.cut()
+    t_seen = e.wait_line([proxy.address(), "nothing heard"])
+    took = e.finish()
+    same(out, want, "the frame")
+    check(t_seen is not None, "the engine did not notice the cut")
+    # The client's 1 s of silence (pings every 250 ms); room for a loaded machine.
+    check(t_seen - proxy.cut_at < 2.5, "found %.0f ms after the cut" % ((t_seen - proxy.cut_at) * 1e3))
+    st = stats(out)
+    mine = {w["address"]: w for w in st["workers"]}
+    check(mine[ws[1].address()]["tiles"] > 0, "the other worker did no tile: %r" % st["workers"])
+    for w in ws:
+        check(w.proc.poll() is None, "a worker exited: %s" % open(w.log).read())
+        check(w.stop() == 0, "a worker did not exit 0 on SIGTERM")
+    return "detected %.0f ms after the cut, %d re-issued, frame in %.1f s" % (
+        (t_seen - proxy.cut_at) * 1e3, mine[proxy.address()]["reissued"], took)
+
+
+def reset_mid_result(tmp, key, want, frames_want, workers):
+    """a worker cut off partway through a tile result by a connection reset: found at once, its tiles re-issued, the frame identical, the daemon alive"""
+    ws = workers(2)
+    proxy = Proxy(ws[0].port)
+    proxy.reset_after(64 * 1024)
+    out = os.path.join(tmp, "reset.png")
+    e = Engine(tmp, out, ",".join((proxy.address(), ws[1].address())), key, ["--stats", out + ".json"])
+    check(e.wait_line([proxy.address(), "ready"]) is not None, "the worker behind the proxy never became ready")
+    end = time.time() + 60
+    while proxy.reset_at is None and time.time() < end and e.proc.poll() is None:
+        time.sleep(0.01)
+    check(proxy.reset_at is not None, "64 KiB never came from the worker (%d bytes)" % proxy.from_worker)
+    t_seen = e.wait_line([proxy.address(), "disconnected"])
+    took = e.finish()
+    same(out, want, "the frame")
+    check(t_seen is not None, "the engine did not notice the reset")
+    check(t_seen - proxy.reset_at < 0.5, "found %.0f ms after the reset" % ((t_seen - proxy.reset_at) * 1e3))
+    line = [l for t, l in e.lines if proxy.address() in l and "disconnected" in l][0]
+    st = stats(out)
+    mine = {w["address"]: w for w in st["workers"]}
+    check(mine[proxy.address()]["reissued"] > 0, "no tile was re-issued: %r" % mine[proxy.address()])
+    for w in ws:
+        check(w.proc.poll() is None, "a worker exited: %s" % open(w.log).read())
+        check(w.stop() == 0, "a worker did not exit 0 on SIGTERM")
+    back = [t for t, l in e.lines if t > t_seen and proxy.address() in l and "ready" in l]
+    return "detected %.1f ms after the reset (%s), %d re-issued, %s, frame in %.1f s" % (
+        (t_seen - proxy.reset_at) * 1e3, line.split("disconnected: ")[-1], mine[proxy.address()]["reissued"],
+        "ready again %.0f ms later" % ((back[0] - t_seen) * 1e3) if back else "not back before the frame was done",
+        took)
 
 
 if __name__ == "__main__":

@@ -212,10 +212,11 @@ def faults(tmp, key, script, frames, base):
         check(w.stop() == 0, "a worker did not exit 0 on SIGTERM")
     return ("%d frames; joined: ready %.0f ms after it started; kill -9 seen in %.0f ms, %d re-issued; SIGSTOP seen in "
             "%.0f ms, %d re-issued; back ready %.0f ms (restarted) and %.0f ms (SIGCONT) later; longest gap between "
-            "landed results %.0f ms (at %.1f s), without faults %.0f ms" % (
+            "landed results %.0f ms, ending at %.1f s (kill -9 at %.1f s, SIGSTOP at %.1f s of the walk's process), "
+            "without faults %.0f ms" % (
                 st["frames"], (t_c_ready - t_c) * 1e3, (t_kill_seen - t_kill) * 1e3, re_a, stop_ms, re_b,
                 (t_a_back - t_a2) * 1e3, (t_b_back - t_cont) * 1e3, st["vobj_gap_max_ms"], st["vobj_gap_max_at_s"],
-                base.get("gap", float("nan"))))
+                t_kill - walk.t0, t_stop - walk.t0, base.get("gap", float("nan"))))
 
 
 def text_lines(path):

@@ -472,6 +472,9 @@ typedef struct walk {
     ray_world *rays;          /* the player's collisions */
     vob_system *vsys;
     net_client *cluster;          /* --workers */
+    net_worker_stats *cluster_st; /* the overlay's copy of the workers' stats (64), the last one got */
+    uint32_t cluster_n;
+    uint64_t cluster_local;       /* tiles traced here, at that copy */
     int exit_status;              /* walk_open's, when not APP_EXIT_FAIL */
     app_shadows *shadows;
     app_player player;
@@ -700,12 +703,19 @@ _Static_assert(OVERLAY_LINES <= RDR_OVERLAY_MAX_LINES, "the overlay's lines must
 
 /* With --workers: a line with how many are ready and the share of tiles
  * traced here against theirs (counted over the run), then one per worker
- * (the first OVERLAY_WORKERS_SHOWN, then one line for the rest). Returns
- * the lines written. */
-static int overlay_workers(const walk *w, char (*lines)[OVERLAY_LINE_CHARS])
+ * (the first OVERLAY_WORKERS_SHOWN, then one line for the rest). The counts
+ * are taken without waiting (a frame never waits on the network thread or
+ * a worker thread): when their locks are held this instant, the last copy
+ * is shown. Returns the lines written. */
+static int overlay_workers(walk *w, char (*lines)[OVERLAY_LINE_CHARS])
 {
-    net_worker_stats st[64]; // the client's most (16 KB, copied only while F1 has the overlay on)
-    uint32_t n = CORE_MIN(net_client_stats(w->cluster, st, 64), 64u), ready = 0, rest_ready = 0;
+    if (!w->cluster_st) w->cluster_st = core_calloc(64, sizeof *w->cluster_st);
+    uint32_t got;
+    if (net_client_stats_try(w->cluster, w->cluster_st, 64, &got)) w->cluster_n = CORE_MIN(got, 64u);
+    vob_system_counts counts;
+    if (vob_system_try_counts(w->vsys, &counts)) w->cluster_local = counts.local_tiles;
+    const net_worker_stats *st = w->cluster_st;
+    uint32_t n = w->cluster_n, ready = 0, rest_ready = 0;
     uint64_t remote = 0;
     int k = 1;
     for (uint32_t i = 0; i < n; i++) {
@@ -725,7 +735,7 @@ static int overlay_workers(const walk *w, char (*lines)[OVERLAY_LINE_CHARS])
     }
     if (n > OVERLAY_WORKERS_SHOWN)
         snprintf(lines[k++], OVERLAY_LINE_CHARS, "  and %u more (%u ready)", n - OVERLAY_WORKERS_SHOWN, rest_ready);
-    uint64_t local = vob_system_get_counts(w->vsys).local_tiles, all_tiles = local + remote;
+    uint64_t local = w->cluster_local, all_tiles = local + remote;
     snprintf(lines[0], OVERLAY_LINE_CHARS, "workers: %u of %u ready; tiles %.0f%% here (%llu), %.0f%% on workers (%llu)",
              ready, n, all_tiles ? 100.0 * (double)local / (double)all_tiles : 0.0, (unsigned long long)local,
              all_tiles ? 100.0 * (double)remote / (double)all_tiles : 0.0, (unsigned long long)remote);
@@ -733,7 +743,7 @@ static int overlay_workers(const walk *w, char (*lines)[OVERLAY_LINE_CHARS])
 }
 
 /* The F1 overlay's lines, from the last frame's counts. */
-static void walk_overlay(const walk *w, char lines[OVERLAY_LINES][OVERLAY_LINE_CHARS], rdr_overlay *ov)
+static void walk_overlay(walk *w, char lines[OVERLAY_LINES][OVERLAY_LINE_CHARS], rdr_overlay *ov)
 {
     const rdr_stats *st = &w->st;
     const rdr_settings *set = &w->o.set;
@@ -919,6 +929,7 @@ static void walk_close(walk *w)
     rdr_window_destroy(w->rw);
     rdr_world_destroy(w->world);
     net_client_stop(w->cluster);
+    core_free(w->cluster_st);
     vob_system_destroy(w->vsys);
 }
 

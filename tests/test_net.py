@@ -233,24 +233,25 @@ def engines_at_once(tmp, key, local, number):
 def speeds(tmp, key, local, number):
     """Workers of different speeds and latencies: every frame identical, whoever traced what."""
     number += 1
-    name = "4 workers at different speeds (--pace 2000, 6000, 20000, none; --delay-ms 20 on one), --frames 2: " \
-           "every frame identical to local rendering, every worker did tiles"
+    name = "4 workers at different speeds (--pace 2000, 6000, 20000, none; --delay-ms 20 on one), --frames 2, " \
+           "--scheduler mirage and paper: every frame identical to local rendering, every worker did tiles"
     ws = []
     try:
         extra = [["--pace", "2000"], ["--pace", "6000", "--delay-ms", "20"], ["--pace", "20000"], []]
         ws = [Worker(tmp, key, 910 + i, x) for i, x in enumerate(extra)]
         level, cam, sh = next(iter(local))
         want = []
-        for mode in ("local", "net"):
+        for mode in ("local", "mirage", "paper"):
             pattern = os.path.join(tmp, "speeds-%s-%%d.png" % mode)
             more = ["--threads", "1"] if mode == "local" else \
-                ["--workers", ",".join(w.address() for w in ws), "--key-file", key, "--threads", "0"]
+                ["--workers", ",".join(w.address() for w in ws), "--key-file", key, "--threads", "0",
+                 "--scheduler", mode]
             st = render(tmp, level, cam, sh, pattern, ["--frames", "2", "--fps", "4"] + more)
             frames = [open(pattern % i, "rb").read() for i in range(2)]
             if mode == "local":
                 want = frames
                 continue
-            check(frames == want, "the frames differ from local rendering")
+            check(frames == want, "--scheduler %s: the frames differ from local rendering" % mode)
             tiles = [x["tiles"] for x in st["workers"]]
             check(all(t > 0 for t in tiles), "a worker did no tile: %r" % tiles)
         for w in ws:

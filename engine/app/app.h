@@ -70,15 +70,22 @@ typedef struct app_vobj_desc {
 vob_system *app_vobj_start(rdr_world *w, const scn_scene *s, const app_vobj_desc *d);
 
 /* ---- worker PCs (app_cluster.c) -------------------------------------------------
- * --workers HOST:PORT,... and --key-file FILE: starts the cluster client
+ * --workers HOST:PORT,..., --key-file FILE and --scheduler mirage|paper:
+ * starts the cluster client
  * feeding v (*out stays NULL without --workers). Returns an APP_EXIT_*
  * status, with one line on stderr when it is not 0. Stop the client
  * (net_client_stop) before the system. */
 typedef struct net_client net_client;
 typedef struct cJSON cJSON;
+typedef struct app_cluster_opts {
+    const char *workers, *key_file, *scheduler; /* as given (NULL: not given) */
+} app_cluster_opts;
+/* Whether option `a` is --workers, --key-file or --scheduler; its value v into o. */
+bool app_cluster_is_option(const char *a);
+void app_cluster_set(app_cluster_opts *o, const char *a, const char *v);
 /* The options' combinations (a usage error said in one line: false). */
-bool app_cluster_check(const char *workers, const char *key_file, bool threads_zero);
-int app_cluster_start(vob_system *v, const scn_scene *s, const char *workers, const char *key_file, net_client **out);
+bool app_cluster_check(const app_cluster_opts *o, bool threads_zero);
+int app_cluster_start(vob_system *v, const scn_scene *s, const app_cluster_opts *o, net_client **out);
 /* "local_tiles" and (with a client) "workers" into a --stats document. */
 void app_cluster_json(cJSON *j, net_client *c, vob_system *v);
 

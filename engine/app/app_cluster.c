@@ -1,35 +1,60 @@
 /* app_cluster: --workers and --key-file on mirage render and walk. */
 #include <stdio.h>
+#include <string.h>
 
 #include "app.h"
 #include "core.h"
 #include "core_json.h"
 #include "net.h"
 
-bool app_cluster_check(const char *workers, const char *key_file, bool threads_zero)
+static const char **option_field(app_cluster_opts *o, const char *a)
 {
-    if (workers && !key_file) {
+    return !strcmp(a, "--workers") ? &o->workers : !strcmp(a, "--key-file") ? &o->key_file
+           : !strcmp(a, "--scheduler") ? &o->scheduler : NULL;
+}
+
+bool app_cluster_is_option(const char *a) { return option_field(&(app_cluster_opts){ 0 }, a) != NULL; }
+
+void app_cluster_set(app_cluster_opts *o, const char *a, const char *v)
+{
+    const char **to = option_field(o, a);
+    if (to) *to = v;
+}
+
+bool app_cluster_check(const app_cluster_opts *o, bool threads_zero)
+{
+    if (o->workers && !o->key_file) {
         fprintf(stderr, "mirage --workers: --key-file FILE is required (the workers' pre-shared key)\n");
         return false;
     }
-    if (key_file && !workers) {
+    if (o->key_file && !o->workers) {
         fprintf(stderr, "mirage --key-file: only with --workers\n");
         return false;
     }
-    if (threads_zero && !workers) {
+    if (o->scheduler && !o->workers) {
+        fprintf(stderr, "mirage --scheduler: only with --workers\n");
+        return false;
+    }
+    net_scheduler sch;
+    if (o->scheduler && !net_scheduler_parse(o->scheduler, &sch)) {
+        fprintf(stderr, "mirage --scheduler: \"%s\" is neither mirage nor paper\n", o->scheduler);
+        return false;
+    }
+    if (threads_zero && !o->workers) {
         fprintf(stderr, "mirage --threads: 0 only with --workers (local threads while no worker is connected)\n");
         return false;
     }
     return true;
 }
 
-int app_cluster_start(vob_system *v, const scn_scene *s, const char *workers, const char *key_file, net_client **out)
+int app_cluster_start(vob_system *v, const scn_scene *s, const app_cluster_opts *o, net_client **out)
 {
     *out = NULL;
-    if (!workers) return APP_EXIT_OK;
+    if (!o->workers) return APP_EXIT_OK;
+    net_client_desc d = { .workers = o->workers, .key_file = o->key_file, .scene = s, .system = v };
+    if (o->scheduler) net_scheduler_parse(o->scheduler, &d.scheduler); // checked by app_cluster_check
     char err[512];
-    int rc = net_client_start(&(net_client_desc){ .workers = workers, .key_file = key_file, .scene = s, .system = v },
-                              out, err, sizeof err);
+    int rc = net_client_start(&d, out, err, sizeof err);
     if (rc) {
         fprintf(stderr, rc == CORE_EUSAGE ? "mirage %s\n" : "%s\n", err);
         return rc == CORE_EUSAGE ? APP_EXIT_USAGE : APP_EXIT_FAIL;

@@ -53,6 +53,7 @@ static const char k_render_help[] =
     "  --workers HOST:PORT,... also trace virtual-object tiles on these mirage-worker daemons\n"
     "                          (render waits up to 5 s for them to be ready)\n"
     "  --key-file FILE         the workers' pre-shared key (64 hex digits, mode 0600)\n"
+    "  --scheduler mirage|paper how tiles go to workers (default mirage; paper: PAPER.md §2)\n"
     "  --anisotropy N          anisotropic texture filtering, 1..16 (default: the device's most;\n"
     "                          1 is cheaper on a CPU rasteriser such as lavapipe)\n"
     "  --validation            enable the Vulkan validation layer (also MIRAGE_VALIDATION=1)\n"
@@ -60,7 +61,7 @@ static const char k_render_help[] =
 
 typedef struct render_opts {
     const char *level, *out, *camera, *stats;
-    const char *workers, *key_file;
+    app_cluster_opts cluster;
     float eye[3], at[3], up[3];
     bool has_eye, has_at, has_up;
     double fov;
@@ -149,10 +150,8 @@ static int parse(int argc, char **argv, render_opts *o)
             NEXT(); o->stats = v;
         } else if (!strcmp(a, "--validation")) {
             o->validation = true;
-        } else if (!strcmp(a, "--workers")) {
-            NEXT(); o->workers = v;
-        } else if (!strcmp(a, "--key-file")) {
-            NEXT(); o->key_file = v;
+        } else if (app_cluster_is_option(a)) {
+            NEXT(); app_cluster_set(&o->cluster, a, v);
         } else if (a[0] == '-' && a[1] != '\0') {
             fprintf(stderr, "mirage render: unknown option %s (see mirage render --help)\n", a);
             return APP_EXIT_USAGE;
@@ -172,8 +171,8 @@ static int parse(int argc, char **argv, render_opts *o)
         fprintf(stderr, "mirage render: no -o OUT.png given\n");
         return APP_EXIT_USAGE;
     }
-    if (!app_cluster_check(o->workers, o->key_file, o->threads_given && o->threads == 0)) return APP_EXIT_USAGE;
-    if (o->workers && (o->raytrace || o->set.method != RDR_METHOD_VOBJ)) {
+    if (!app_cluster_check(&o->cluster, o->threads_given && o->threads == 0)) return APP_EXIT_USAGE;
+    if (o->cluster.workers && (o->raytrace || o->set.method != RDR_METHOD_VOBJ)) {
         fprintf(stderr, "mirage --workers: only with --method vobj (workers trace virtual objects)\n");
         return APP_EXIT_USAGE;
     }
@@ -362,7 +361,7 @@ int app_render_main(int argc, char **argv)
                                                 .tolerance = (float)(o.tolerance * o.aa),
                                                 .sync = true, .remote_only = o.threads_given && o.threads == 0 });
         if (!vsys) goto done;
-        int crc = app_cluster_start(vsys, s, o.workers, o.key_file, &cluster);
+        int crc = app_cluster_start(vsys, s, &o.cluster, &cluster);
         if (crc) {
             rc = crc;
             goto done;

@@ -63,6 +63,7 @@ static const char k_walk_help[] =
     "                       --workers, 0 = local threads only while no worker is connected)\n"
     "  --workers HOST:PORT,...  also trace virtual-object tiles on these mirage-worker daemons\n"
     "  --key-file FILE      the workers' pre-shared key (64 hex digits, mode 0600)\n"
+    "  --scheduler mirage|paper  how tiles go to workers (default mirage; paper: PAPER.md §2)\n"
     "  --tolerance PX       screen error a virtual object's cell may show (default 0:\n"
     "                       the fixed lattice)\n"
     "  --anisotropy N       anisotropic texture filtering, 1..16 (default: the device's most;\n"
@@ -103,7 +104,7 @@ typedef struct walk_opts {
     bool fullscreen, vsync, validation, depth_given, shadows, freeze_vobj;
     long frames, threads, anisotropy;
     bool threads_given;
-    const char *workers, *key_file;
+    app_cluster_opts cluster;
     double tolerance;
     double fov;
     rdr_settings set;
@@ -163,10 +164,8 @@ static int parse(int argc, char **argv, walk_opts *o)
         } else if (!strcmp(a, "--threads")) {
             NEXT(); if (!app_parse_int(a, v, 0, 64, &o->threads)) return APP_EXIT_USAGE;
             o->threads_given = true;
-        } else if (!strcmp(a, "--workers")) {
-            NEXT(); o->workers = v;
-        } else if (!strcmp(a, "--key-file")) {
-            NEXT(); o->key_file = v;
+        } else if (app_cluster_is_option(a)) {
+            NEXT(); app_cluster_set(&o->cluster, a, v);
         } else if (!strcmp(a, "--anisotropy")) {
             NEXT(); if (!app_parse_int(a, v, 1, 16, &o->anisotropy)) return APP_EXIT_USAGE;
         } else if (!strcmp(a, "--tolerance")) {
@@ -200,7 +199,7 @@ static int parse(int argc, char **argv, walk_opts *o)
         fprintf(stderr, "mirage --script: needs --frames N\n");
         return APP_EXIT_USAGE;
     }
-    if (!app_cluster_check(o->workers, o->key_file, o->threads_given && o->threads == 0)) return APP_EXIT_USAGE;
+    if (!app_cluster_check(&o->cluster, o->threads_given && o->threads == 0)) return APP_EXIT_USAGE;
     return -1;
 }
 
@@ -581,7 +580,7 @@ static bool walk_open(walk *w)
         return false;
     // The workers connect in the background: frames go on with local
     // threads (or none, with --threads 0) until they are ready.
-    if ((w->exit_status = app_cluster_start(w->vsys, w->s, w->o.workers, w->o.key_file, &w->cluster))) return false;
+    if ((w->exit_status = app_cluster_start(w->vsys, w->s, &w->o.cluster, &w->cluster))) return false;
     int dw, dh;
     SDL_Vulkan_GetDrawableSize(w->win, &dw, &dh);
     if (rdr_window_create(w->sys, make_surface, w->win, (uint32_t)dw, (uint32_t)dh, w->o.vsync, &w->rw)) return false;

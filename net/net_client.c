@@ -222,6 +222,23 @@ static void send_level_chunks(worker *w)
     if (w->sent >= c->pack.size) w->sending = false;
 }
 
+/* Rays per tile, the cluster's running mean (a guess for a tile whose cost
+ * is not known). */
+static double mean_tile_rays(const net_client *c)
+{
+    double sum = 0;
+    uint32_t n = 0;
+    for (uint32_t i = 0; i < c->worker_count; i++)
+        if (c->workers[i].tile_rays > 0) {
+            sum += c->workers[i].tile_rays;
+            n++;
+        }
+    return n ? sum / n : 0;
+}
+
+/* The rays a tile is expected to take: its cost, else the mean. */
+static double expected_rays(const net_client *c, uint32_t cost) { return cost ? (double)cost : mean_tile_rays(c); }
+
 /* Sends tile t to w; false (the tile given back) when its connection
  * cannot take it. */
 static uint32_t source_of(const worker *w) { return (uint32_t)(w - w->client->workers) + 1; }
@@ -253,7 +270,8 @@ static bool send_tile(worker *w, const vob_remote_tile *t)
         return false;
     }
     uint64_t now = core_time_ns();
-    net_sched_sent(&w->sched, &(net_flight){ t->req.id, t->index, m.attempt, now, t->req });
+    net_sched_sent(&w->sched, &(net_flight){ t->req.id, t->index, m.attempt, now, t->req,
+                                             expected_rays(c, t->cost) });
     net_rate_busy(&w->rate, true, now);
     return true;
 }
@@ -268,19 +286,32 @@ static uint32_t paper_task(worker *w)
     return net_paper_tasks(all, c->worker_count, source_of(w) - 1);
 }
 
+/* The rays w has in flight, expected. */
+static double backlog(const worker *w)
+{
+    double b = 0;
+    for (uint32_t k = 0; k < w->sched.count; k++) b += w->sched.flight[k].cost;
+    return b;
+}
+
 /* Mirage: a straggler's tile at another worker (out past 1.5 x that
- * worker's median), taken a second time for w, which has room. False when
- * there is none to take (not a straggler, hedged already, or w holds it). */
+ * worker's median response), taken a second time for w, which has a thread
+ * idle, when w would be through it before the other is through its own
+ * work. False when there is none to take. */
 static bool hedge(worker *w, vob_remote_tile *t)
 {
     net_client *c = w->client;
     uint64_t now = core_time_ns();
+    double rate = net_rate_get(&w->rate, now), mine = backlog(w);
+    if (w->sched.count >= w->threads || rate <= 0) return false;
     for (uint32_t i = 0; i < c->worker_count; i++) {
         worker *o = &c->workers[i];
-        if (o == w || o->state != W_READY) continue;
+        double orate = net_rate_get(&o->rate, now);
+        if (o == w || o->state != W_READY || orate <= 0) continue;
+        double theirs = backlog(o) / orate;
         for (uint32_t k = 0; k < o->sched.count; k++) {
             const net_flight *f = &o->sched.flight[k];
-            if (net_straggler(&o->times, (double)(now - f->sent_ns) * 1e-9) &&
+            if (net_straggler(&o->times, (double)(now - f->sent_ns) * 1e-9) && (mine + f->cost) / rate < theirs &&
                 net_sched_find(&w->sched, f->request, f->tile, 0) < 0 &&
                 vob_system_hedge_tile(c->d.system, f->request, f->tile, source_of(w), t))
                 return true;
@@ -289,34 +320,29 @@ static bool hedge(worker *w, vob_remote_tile *t)
     return false;
 }
 
-/* Tiles per second w traces (0: not measured yet). */
-static double tiles_per_s(const worker *w, uint64_t now)
-{
-    return w->tile_rays > 0 ? net_rate_get(&w->rate, now) / w->tile_rays : 0;
-}
-
-/* Mirage's tail rule: w takes one more of the request's `free` tiles only
- * if it would have it done by the time the whole cluster is through the
- * rest, or before any other worker could (so that at a request's end the
- * last tiles go to the fastest, not to whoever asks first). */
-static bool may_take(const worker *w, uint32_t free)
+/* Mirage's tail rule: w takes the request's next free tile (expected to
+ * take `next` rays, `left` for every free tile) only if it would be through
+ * its own work and that tile by the time the cluster is through all the
+ * work there is, or before any other worker could be through that tile (so
+ * that at a request's end the last tiles go to the fastest, not to whoever
+ * asks first). */
+static bool may_take(const worker *w, double next, double left)
 {
     const net_client *c = w->client;
     uint64_t now = core_time_ns();
-    double mine = tiles_per_s(w, now);
-    if (mine <= 0) return true; // not measured yet
-    double eta = (w->sched.count + 1) / mine, sum = 0, best = eta;
-    uint32_t out = 0;
+    double rate = net_rate_get(&w->rate, now);
+    if (rate <= 0) return true; // not measured yet
+    double eta = (backlog(w) + next) / rate, best = eta, sum = 0, out = 0;
     for (uint32_t i = 0; i < c->worker_count; i++) {
         const worker *o = &c->workers[i];
-        double mu = o->state == W_READY ? tiles_per_s(o, now) : 0;
-        if (mu <= 0) continue;
-        sum += mu;
-        out += o->sched.count;
-        best = CORE_MIN(best, (o->sched.count + 1) / mu);
+        double r = o->state == W_READY ? net_rate_get(&o->rate, now) : 0;
+        if (r <= 0) continue;
+        double b = backlog(o);
+        sum += r;
+        out += b;
+        best = CORE_MIN(best, (b + next) / r);
     }
-    double horizon = sum > 0 ? (free + out) / sum : 0;
-    return eta <= CORE_MAX(horizon, best);
+    return eta <= CORE_MAX(sum > 0 ? (left + out) / sum : 0, best);
 }
 
 static void feed(worker *w)
@@ -334,9 +360,15 @@ static void feed(worker *w)
                                                           w->rtt_ms * 1e-3, w->tile_rays, WINDOW_MAX));
     }
     bool mirage = c->d.scheduler == NET_SCHEDULER_MIRAGE;
-    while (net_sched_has_room(&w->sched) && (!mirage || may_take(w, vob_system_free_tiles(c->d.system))) &&
-           vob_system_take_tile(c->d.system, source_of(w), &t))
-        if (!send_tile(w, &t)) return;
+    while (net_sched_has_room(&w->sched)) {
+        if (mirage) {
+            uint64_t cost;
+            uint32_t next, free = vob_system_free_tiles(c->d.system, &cost, &next);
+            double mean = mean_tile_rays(c);
+            if (!free || !may_take(w, next ? next : mean, cost ? (double)cost : free * mean)) break;
+        }
+        if (!vob_system_take_tile(c->d.system, source_of(w), &t) || !send_tile(w, &t)) return;
+    }
     if (c->d.scheduler == NET_SCHEDULER_MIRAGE)
         while (net_sched_has_room(&w->sched) && hedge(w, &t)) {
             if (!send_tile(w, &t)) return;

@@ -40,6 +40,7 @@ typedef struct net_flight {
     uint32_t tile, attempt;
     uint64_t sent_ns;
     vob_request req;              /* what its result must answer */
+    double cost;                  /* the rays it is expected to take */
 } net_flight;
 
 typedef enum net_sched_verdict {

@@ -386,6 +386,8 @@ typedef struct vob_remote_tile {
     uint64_t pose_version;
     uint32_t mover_count;
     float *matrices;              /* mover_count * 16, the caller's (vob_system_take_tile fills it) */
+    uint32_t cost;                /* rays the tile under it took the last time its window was traced
+                                     (0: not known) */
 } vob_remote_tile;
 /* Claims the next unclaimed tile of the request being traced for worker
  * `source` into *out (out->matrices must hold the scene's movers): true,
@@ -410,8 +412,10 @@ void vob_system_set_mismatch_listener(vob_system *v, void (*fn)(void *user, uint
  * other is ignored. */
 bool vob_system_hedge_tile(vob_system *v, uint64_t request, uint32_t index, uint32_t source, vob_remote_tile *out);
 /* Tiles of the request being traced not yet claimed by anyone (0 when
- * none is being traced or its tiles may not be handed out). */
-uint32_t vob_system_free_tiles(vob_system *v);
+ * none is being traced or its tiles may not be handed out); *cost gets
+ * their costs' sum and *next the next one's (as vob_remote_tile.cost; 0
+ * not known). Tiles are handed out dearest first by those costs. */
+uint32_t vob_system_free_tiles(vob_system *v, uint64_t *cost, uint32_t *next);
 /* Gives a claimed tile back untraced: the system's threads trace it (a
  * hedged tile once neither holder has it). */
 void vob_system_return_tile(vob_system *v, uint64_t request, uint32_t index);

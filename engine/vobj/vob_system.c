@@ -15,7 +15,9 @@
  * vob_system_drain (sync mode) and vob_system_lost_total may block the
  * caller, and they count it (core_lock).
  */
+#include <math.h>
 #include <stdatomic.h>
+#include <stdlib.h>
 #include <string.h>
 #include <sys/resource.h>
 #include <sys/syscall.h>
@@ -37,6 +39,19 @@ typedef struct received {
     struct received *next;
     uint8_t bytes[];
 } received;
+
+/* What a window's tiles cost the last time it was traced: the rays each
+ * tile of its grid took. The next request of the window hands its tiles
+ * out dearest first by it (a view moves a little between requests), so
+ * that the request does not end waiting on one dear tile taken last. */
+#define COST_MAPS 32
+typedef struct cost_map {
+    uint64_t window, used;        /* used: the last request that took it up (0: the slot is empty) */
+    uint32_t layer;
+    int32_t x0, y0;
+    uint32_t spacing, tx, ty;     /* the grid measured: its origin, spacing and tiles across and down */
+    uint32_t *rays;               /* tx * ty */
+} cost_map;
 
 typedef struct pending {
     vob_request req;
@@ -68,7 +83,9 @@ struct vob_system {
     uint32_t *source;             /* per tile: the worker whose blob it is (0: traced here) */
     uint8_t *holders;             /* per TILE_REMOTE tile: the workers that hold it (2: hedged) */
     uint64_t bad_sources;         /* bit s - 1: source s failed a spot check in this request */
-    uint32_t tile_count, next_tile, tiles_done, free_tiles;
+    uint32_t tile_count, next_tile, tiles_done, free_tiles; /* next_tile: a place in order */
+    uint32_t *order, *rank;       /* the tiles, dearest first (by the window's cost map); each tile's place */
+    uint32_t *cost;               /* per tile: its predicted rays (the cost map's; 0: none) */
     uint64_t started_ns;
     uint32_t assembling;
     bool shareable;               /* its tiles may be handed out (vob_system_take_tile) */
@@ -92,6 +109,8 @@ struct vob_system {
     thrd_t *threads;
     uint32_t thread_count;
     thrd_t spot_thread;
+    cost_map costs[COST_MAPS];
+    uint64_t cost_clock;
 };
 
 /* Hands a result over, or (queue full) frees it and notes its request lost.
@@ -113,11 +132,98 @@ static void deliver(vob_system *v, vob_result *res)
     mtx_unlock(&v->mtx);
 }
 
-/* The next free tile from the hint on, or tile_count. */
+/* The place in order of the next free tile from the hint on, or tile_count. */
 static uint32_t next_free(vob_system *v)
 {
-    while (v->next_tile < v->tile_count && v->state[v->next_tile] != TILE_FREE) v->next_tile++;
+    while (v->next_tile < v->tile_count && v->state[v->order[v->next_tile]] != TILE_FREE) v->next_tile++;
     return v->next_tile;
+}
+
+/* Claims the next free tile (next_free found one). */
+static uint32_t claim(vob_system *v, uint8_t state)
+{
+    uint32_t idx = v->order[v->next_tile++];
+    v->state[idx] = state;
+    v->free_tiles--;
+    return idx;
+}
+
+static cost_map *find_costs(vob_system *v, const vob_request *r)
+{
+    for (int i = 0; i < COST_MAPS; i++)
+        if (v->costs[i].used && v->costs[i].window == r->window && v->costs[i].layer == (uint32_t)r->layer)
+            return &v->costs[i];
+    return NULL;
+}
+
+static void tile_grid(const vob_request *r, uint32_t *tx, uint32_t *ty)
+{
+    uint32_t nx, ny;
+    vob_grid_size(r, &nx, &ny);
+    *tx = (nx - 1 + VOB_TILE - 1) / VOB_TILE;
+    *ty = (ny - 1 + VOB_TILE - 1) / VOB_TILE;
+}
+
+/* The finished request's tiles' rays into its window's cost map (lock held). */
+static void note_costs(vob_system *v, const vob_request *r, const vob_tile *tiles, uint32_t n)
+{
+    cost_map *m = find_costs(v, r);
+    if (!m) { // the slot used longest ago
+        m = &v->costs[0];
+        for (int i = 1; i < COST_MAPS; i++)
+            if (v->costs[i].used < m->used) m = &v->costs[i];
+    }
+    m->window = r->window;
+    m->layer = (uint32_t)r->layer;
+    m->used = ++v->cost_clock;
+    m->x0 = r->x0;
+    m->y0 = r->y0;
+    m->spacing = r->spacing;
+    tile_grid(r, &m->tx, &m->ty);
+    CORE_ASSERT(m->tx * m->ty == n);
+    m->rays = core_realloc(m->rays, n * sizeof *m->rays);
+    for (uint32_t i = 0; i < n; i++) m->rays[i] = (uint32_t)CORE_MIN(tiles[i].rays, (uint64_t)UINT32_MAX);
+}
+
+typedef struct tile_cost {
+    uint32_t cost, index;
+} tile_cost;
+
+static int dearest_first(const void *a, const void *b)
+{
+    const tile_cost *x = a, *y = b;
+    if (x->cost != y->cost) return x->cost > y->cost ? -1 : 1;
+    return (x->index > y->index) - (x->index < y->index);
+}
+
+/* order and rank for the request just taken up: its tiles dearest first by
+ * the cost of the measured tile under each one's centre (in index order
+ * without a map, and for ties). Lock held. */
+static void order_tiles(vob_system *v)
+{
+    uint32_t n = v->tile_count;
+    v->order = core_malloc(n * sizeof *v->order);
+    v->rank = core_malloc(n * sizeof *v->rank);
+    v->cost = core_calloc(n, sizeof *v->cost);
+    for (uint32_t i = 0; i < n; i++) v->order[i] = i;
+    const cost_map *m = find_costs(v, &v->cur);
+    if (m) {
+        tile_cost *tc = core_malloc(n * sizeof *tc);
+        uint32_t tx, ty;
+        tile_grid(&v->cur, &tx, &ty);
+        double cell = (double)v->cur.spacing * VOB_TILE, mcell = (double)m->spacing * VOB_TILE;
+        for (uint32_t i = 0; i < n; i++) {
+            double px = v->cur.x0 + ((i % tx) + 0.5) * cell, py = v->cur.y0 + ((i / tx) + 0.5) * cell;
+            double mx = CORE_CLAMP(floor((px - m->x0) / mcell), 0.0, (double)m->tx - 1);
+            double my = CORE_CLAMP(floor((py - m->y0) / mcell), 0.0, (double)m->ty - 1);
+            tc[i] = (tile_cost){ m->rays[(uint32_t)my * m->tx + (uint32_t)mx], i };
+            v->cost[i] = tc[i].cost;
+        }
+        qsort(tc, n, sizeof *tc, dearest_first);
+        for (uint32_t i = 0; i < n; i++) v->order[i] = tc[i].index;
+        core_free(tc);
+    }
+    for (uint32_t k = 0; k < n; k++) v->rank[v->order[k]] = k;
 }
 
 /* Tile i is to be traced again, here or elsewhere (lock held). */
@@ -127,7 +233,7 @@ static void free_tile(vob_system *v, uint32_t i)
     v->source[i] = 0;
     v->holders[i] = 0;
     v->free_tiles++;
-    if (i < v->next_tile) v->next_tile = i;
+    if (v->rank[i] < v->next_tile) v->next_tile = v->rank[i];
 }
 
 /* The client's wake-up, called with the lock held (it only signals its
@@ -164,6 +270,13 @@ static void tile_done(vob_system *v)
     v->source = NULL;
     core_free(v->holders);
     v->holders = NULL;
+    core_free(v->order);
+    v->order = NULL;
+    core_free(v->rank);
+    v->rank = NULL;
+    core_free(v->cost);
+    v->cost = NULL;
+    note_costs(v, &req, tiles, n);
     free_blobs(&v->blobs); // of tiles traced here meanwhile
     free_blobs(&v->spot_blobs);
     v->assembling++;
@@ -358,9 +471,7 @@ static int worker(void *arg)
         // connected, or one failed a spot check in this request).
         bool may_trace = !(v->remote_only && v->remote_workers > 0 && v->shareable && !v->bad_sources);
         if (v->active && may_trace && next_free(v) < v->tile_count) {
-            uint32_t idx = v->next_tile++;
-            v->state[idx] = TILE_LOCAL;
-            v->free_tiles--;
+            uint32_t idx = claim(v, TILE_LOCAL);
             vob_request req = v->cur;
             vob_tile *tile = &v->tiles[idx];
             mtx_unlock(&v->mtx);
@@ -402,6 +513,7 @@ static int worker(void *arg)
             v->state = core_calloc(v->tile_count ? v->tile_count : 1, 1);
             v->source = core_calloc(v->tile_count ? v->tile_count : 1, sizeof *v->source);
             v->holders = core_calloc(v->tile_count ? v->tile_count : 1, 1);
+            order_tiles(v);
             v->bad_sources = 0;
             v->next_tile = v->tiles_done = 0;
             v->free_tiles = v->tile_count;
@@ -426,6 +538,7 @@ static void remote_tile(const vob_system *v, uint32_t idx, vob_remote_tile *out)
 {
     out->req = v->cur;
     out->index = idx;
+    out->cost = v->cost[idx];
     out->pose_time = v->pose.time;
     out->pose_version = v->pose.version;
     out->mover_count = v->pose.mover_count;
@@ -437,10 +550,8 @@ bool vob_system_take_tile(vob_system *v, uint32_t source, vob_remote_tile *out)
     mtx_lock(&v->mtx);
     bool got = v->active && v->shareable && !(v->bad_sources & source_bit(source)) && next_free(v) < v->tile_count;
     if (got) {
-        uint32_t idx = v->next_tile++;
-        v->state[idx] = TILE_REMOTE;
+        uint32_t idx = claim(v, TILE_REMOTE);
         v->holders[idx] = 1;
-        v->free_tiles--;
         remote_tile(v, idx, out);
     }
     mtx_unlock(&v->mtx);
@@ -494,10 +605,20 @@ void vob_system_put_tile(vob_system *v, uint64_t request, uint32_t index, const 
     mtx_unlock(&v->mtx);
 }
 
-uint32_t vob_system_free_tiles(vob_system *v)
+uint32_t vob_system_free_tiles(vob_system *v, uint64_t *cost, uint32_t *next)
 {
     mtx_lock(&v->mtx);
-    uint32_t n = v->active && v->shareable ? v->free_tiles : 0;
+    uint32_t n = 0;
+    *cost = 0;
+    *next = 0;
+    if (v->active && v->shareable && next_free(v) < v->tile_count) {
+        *next = v->cost[v->order[v->next_tile]];
+        for (uint32_t k = v->next_tile; k < v->tile_count; k++)
+            if (v->state[v->order[k]] == TILE_FREE) {
+                n++;
+                *cost += v->cost[v->order[k]];
+            }
+    }
     mtx_unlock(&v->mtx);
     return n;
 }
@@ -619,6 +740,10 @@ void vob_system_destroy(vob_system *v)
     core_free(v->state);
     core_free(v->source);
     core_free(v->holders);
+    core_free(v->order);
+    core_free(v->rank);
+    core_free(v->cost);
+    for (int i = 0; i < COST_MAPS; i++) core_free(v->costs[i].rays);
     free_blobs(&v->blobs);
     free_blobs(&v->spot_blobs);
     core_free(v->threads);

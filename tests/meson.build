@@ -33,6 +33,11 @@ test_trace = executable('test_trace', 'test_trace.c', dependencies: [trace_dep])
 test('trace', test_trace, protocol: 'tap', suite: 'embree', env: test_env, timeout: 120)
 test_vobj = executable('test_vobj', 'test_vobj.c', dependencies: [vobj_dep, level_dep])
 test('vobj', test_vobj, protocol: 'tap', suite: 'embree', env: test_env, timeout: 120)
+# The worker system's tile protocol against a cluster client on a thread of
+# its own (claims, blobs, give-backs, repeats, spot checks, remote_only), CPU
+# only: what the TSan tree (build-tsan/) runs it for.
+test_vob_system = executable('test_vob_system', 'test_vob_system.c', dependencies: [vobj_dep, level_dep])
+test('vob_system', test_vob_system, protocol: 'tap', suite: 'embree', env: test_env, timeout: 120)
 test_optics = executable('test_optics', 'test_optics.c', dependencies: [vobj_dep, level_dep])
 test('optics', test_optics, protocol: 'tap', suite: 'embree', env: test_env, timeout: 120)
 test_shadow = executable('test_shadow', 'test_shadow.c', dependencies: [shadow_dep])

@@ -5,8 +5,11 @@
 #                                     (no display: the spawn view goes to mirage-spawn.png)
 #   ./dev.sh test [ARGS]              install, build (plain and ASan/UBSan), run every test
 #                                     in both builds (ARGS go to both `meson test` runs), then
-#                                     the fuzz step (build-fuzz/, tests/fuzz/README.md), print
-#                                     "N passed, N failed, N skipped"; with CI=true a skip fails
+#                                     the ThreadSanitizer tree (build-tsan/, gcc: the net suite,
+#                                     the core unit test and vob_system, TSAN_TESTS; ARGS go
+#                                     there too), then the fuzz step (build-fuzz/,
+#                                     tests/fuzz/README.md), print "N passed, N failed,
+#                                     N skipped"; with CI=true a skip fails
 #   ./dev.sh bench                    build, run the benchmarks, write bench/*.json (and charts)
 #   ./dev.sh charts                   bench/*.json (accuracy.json too) -> bench/*.png
 #   ./dev.sh truth [LEVEL,...]        Mitsuba 3's unlit references of the levels' cameras
@@ -62,6 +65,13 @@ PLAIN_OPTS="-Dbuildtype=debugoptimized -Db_sanitize=none -Db_lundef=true"
 ASAN_OPTS="-Dbuildtype=debugoptimized -Db_sanitize=address,undefined -Db_lundef=false"
 # The libFuzzer tree, build-fuzz/, with CC=clang CXX=clang++ (fuzz_step).
 FUZZ_OPTS="$ASAN_OPTS -Dfuzz=true"
+# The ThreadSanitizer tree, build-tsan/ (gcc; TSan and ASan cannot share a tree).
+TSAN_OPTS="-Dbuildtype=debugoptimized -Db_sanitize=thread -Db_lundef=false"
+# What it runs (meson test names): the tests with threads of Mirage's own
+# that share data (the queues, the worker system's tile protocol, the
+# cluster client and the worker daemon), not the GPU, window or accuracy
+# suites, whose threads are lavapipe's.
+TSAN_TESTS="core vob_system net net_faults net_worker systemd-unit"
 
 in_ci() { case "${CI:-}" in "" | 0) return 1 ;; *) return 0 ;; esac }
 
@@ -264,6 +274,25 @@ fuzz_crash() { # target, log
     log "$1: ${what:-failed}: input ${input:-none written} (log $2; to keep it as a regression input, copy it to tests/fuzz/regress/$1/)"
 }
 
+# The ThreadSanitizer tree: built whole (the programs the net tests spawn
+# and most of the rest; a minute), then TSAN_TESTS under `meson test --setup
+# tsan` (tests/meson.build: the first report fails the test), one at a time:
+# in parallel, four sanitized workers loading a level and a second test's
+# besides outlast the engine's wait for its workers on two cores. ARGS
+# narrow them (--suite net); when they leave none, nothing is counted.
+tsan_step() { # meson test ARGS
+    # shellcheck disable=SC2086
+    build build-tsan $TSAN_OPTS
+    log "tests (ThreadSanitizer build: $TSAN_TESTS)"
+    rc=0
+    # shellcheck disable=SC2086
+    meson test -C build-tsan --setup tsan --num-processes 1 --print-errorlogs "$@" $TSAN_TESTS || rc=1
+    if [ -f build-tsan/meson-logs/testlog-tsan.json ] || [ "$rc" -ne 0 ]; then
+        add_results build-tsan/meson-logs/testlog-tsan.json build-tsan
+    fi
+    return $rc
+}
+
 # Charts (PNG) from the benchmarks' and the accuracy suite's JSON in bench/, drawn by
 # tools/chart.py with the venv's matplotlib.
 charts() {
@@ -296,13 +325,15 @@ test)
     build build-asan $ASAN_OPTS
     status=0 passed=0 failed=0 skipped=0 skipped_names=""
     # Stale logs must not be counted as this run's.
-    rm -f build/meson-logs/testlog.json build-asan/meson-logs/testlog-sanitize.json
+    rm -f build/meson-logs/testlog.json build-asan/meson-logs/testlog-sanitize.json \
+        build-tsan/meson-logs/testlog-tsan.json
     log "tests (debugoptimized build)"
     meson test -C build --print-errorlogs "$@" || status=1
     add_results build/meson-logs/testlog.json build
     log "tests (ASan/UBSan build)"
     meson test -C build-asan --setup sanitize --print-errorlogs "$@" || status=1
     add_results build-asan/meson-logs/testlog-sanitize.json build-asan
+    tsan_step "$@" || status=1
     fuzz_step
     [ -z "$skipped_names" ] || log "skipped: $skipped_names"
     echo "$passed passed, $failed failed, $skipped skipped"

@@ -116,6 +116,16 @@ add_test_setup('sanitize',
   },
   timeout_multiplier: 4)
 
+# meson test --setup tsan (in a -Db_sanitize=thread build; ./dev.sh test's
+# build-tsan/ runs the net suite, the core unit test and vob_system in it).
+# The first report fails the test. tests/tsan.supp ignores what lavapipe and
+# the validation layer (uninstrumented, synchronising by futexes the
+# sanitizer cannot see) do inside themselves, nothing of Mirage's.
+add_test_setup('tsan',
+  env: { 'TSAN_OPTIONS': 'halt_on_error=1:second_deadlock_stack=1:suppressions='
+                         + meson.current_source_dir() / 'tsan.supp' + ':print_suppressions=0' },
+  timeout_multiplier: 4)
+
 test('readme-suites', python3, args: [files('check_suites.py'), meson.project_build_root()], protocol: 'tap',
   suite: 'unit', env: test_env)
 test('layers', sh, args: [files('check_layers.sh')], protocol: 'tap', suite: 'unit', env: test_env)

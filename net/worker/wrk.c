@@ -2,6 +2,7 @@
 #include <errno.h>
 #include <limits.h>
 #include <math.h>
+#include <pthread.h>
 #include <signal.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -243,10 +244,31 @@ static void trace_job(wrk *w, job *j, level_world *lw)
     }
 }
 
+/* SIGTERM and SIGINT are the loop thread's: every other thread blocks them
+ * (the tracing threads, the libuv pool thread that loads a level, and
+ * Embree's threads, which inherit the mask of the thread that starts them:
+ * the loop thread blocks them too while it traces the test tile, the first
+ * Embree device it makes), so that the kernel always delivers them where
+ * libuv's handler answers at once. Under ThreadSanitizer a signal that
+ * lands on a thread waiting inside an uninstrumented library (a TBB worker
+ * asleep in a futex of its own) is only handled when that thread next calls
+ * an intercepted function: a SIGTERM went unanswered for 20 s and more
+ * (tests/test_net_faults.py's SIGSTOP case, build-tsan/). Returns the mask
+ * it replaced (old may be NULL). */
+static void leave_signals_to_the_loop(sigset_t *old)
+{
+    sigset_t set;
+    sigemptyset(&set);
+    sigaddset(&set, SIGTERM);
+    sigaddset(&set, SIGINT);
+    pthread_sigmask(SIG_BLOCK, &set, old);
+}
+
 static int pool_thread(void *arg)
 {
     wrk *w = arg;
     ray_thread_init();
+    leave_signals_to_the_loop(NULL);
     mtx_lock(&w->mtx);
     while (!w->pool_stop) {
         level_world *lw = NULL;
@@ -358,6 +380,7 @@ static void load_level(uv_work_t *req)
     load_work *lw = req->data;
     level *lv = lw->lv;
     char json[PATH_MAX] = "", err[512];
+    leave_signals_to_the_loop(NULL);
     if (lw->pack) {
         uint8_t h[NET_HASH_BYTES];
         net_pack_hash(lw->pack, lv->bytes, h);
@@ -595,7 +618,11 @@ static const net_kernel *kernel_at(wrk *w, int isa)
 {
     if (!(w->kernel_mask & (1u << isa))) {
         char err[256];
-        if (net_kernel_local(ray_isa_name(isa), &w->kernels[isa], err, sizeof err)) {
+        sigset_t old;
+        leave_signals_to_the_loop(&old); // for the Embree threads it may start; a signal meanwhile waits
+        int rc = net_kernel_local(ray_isa_name(isa), &w->kernels[isa], err, sizeof err);
+        pthread_sigmask(SIG_SETMASK, &old, NULL);
+        if (rc) {
             say("the test tile at %s cannot be traced: %s", ray_isa_name(isa), err);
             return NULL;
         }

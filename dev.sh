@@ -277,8 +277,8 @@ fuzz_crash() { # target, log
 # The ThreadSanitizer tree: built whole (the programs the net tests spawn
 # and most of the rest; a minute), then TSAN_TESTS under `meson test --setup
 # tsan` (tests/meson.build: the first report fails the test), one at a time:
-# in parallel, four sanitized workers loading a level and a second test's
-# besides outlast the engine's wait for its workers on two cores. ARGS
+# sanitized workers load a level ten times slower, and four of them beside
+# a second test's on two cores are not ready for the frame in time. ARGS
 # narrow them (--suite net); when they leave none, nothing is counted.
 tsan_step() { # meson test ARGS
     # shellcheck disable=SC2086

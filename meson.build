@@ -18,6 +18,9 @@ add_project_arguments(cxx.get_supported_arguments('-Wno-unused-parameter'), lang
 if get_option('b_sanitize') != 'none'
   add_project_arguments('-DMIRAGE_SANITIZE=1', language: ['c', 'cpp'])
 endif
+if get_option('b_sanitize').contains('thread')
+  add_project_arguments('-DMIRAGE_TSAN=1', language: ['c', 'cpp'])
+endif
 # The libFuzzer tree (meson_options.txt): coverage instrumentation for every
 # library, so that the fuzzer sees the paths it takes in them; tests/fuzz adds
 # libFuzzer itself (-fsanitize=fuzzer) to its targets.

@@ -368,7 +368,14 @@ int app_render_main(int argc, char **argv)
         }
         // Before the first frame: the workers' handshakes and the level's
         // transfer (the frames themselves never wait on the network).
+        // Under ThreadSanitizer a worker loads a level about ten times
+        // slower: four at once on two cores took 4 to 7 s (build-tsan/'s
+        // net test, whose every worker must do tiles).
+#if MIRAGE_TSAN
+        if (cluster) net_client_wait(cluster, 20000);
+#else
         if (cluster) net_client_wait(cluster, 5000);
+#endif
         if (o.set.shadows) {
             shadows = app_shadows_start(world, s, (uint32_t)(o.threads > 0 ? o.threads : core_cpu_count()), false);
             if (!shadows) goto done;

@@ -231,6 +231,13 @@ void core_sleep_ms(unsigned ms)
     }
 }
 
+void core_sleep_until_ns(uint64_t t)
+{
+    struct timespec ts = { .tv_sec = (time_t)(t / 1000000000ull), .tv_nsec = (long)(t % 1000000000ull) };
+    while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL) == EINTR) {
+    }
+}
+
 void core_thread_background(void)
 {
 #ifdef __linux__

@@ -109,6 +109,8 @@ uint64_t core_time_ns(void); /* monotonic */
 uint32_t core_cpu_count(void); /* processors online, at least 1 */
 double core_time_s(void);
 void core_sleep_ms(unsigned ms);
+/* Sleeps until the core_time_ns() instant t (at once when it has passed). */
+void core_sleep_until_ns(uint64_t t);
 /* Marks the calling thread as background work (the walkthrough's shadow
  * updates): the scheduler gives it the CPU time frames leave. On Linux the thread alone
  * gets nice 19; elsewhere, and where the system refuses, nothing changes. */

@@ -396,10 +396,14 @@ static void use_blob(vob_system *v, received *b)
 }
 
 /* With a pace, when a tile of `rays` begun at t0 may be done: rays /
- * (pace / threads) seconds on (each thread keeps its share of the rate). */
-static uint64_t paced_until(const vob_system *v, uint64_t rays, uint64_t t0)
+ * (pace / threads) seconds on, each thread keeping its share of the rate on
+ * a clock of its own (*paced) that runs on from its last tile's end while
+ * it has been busy since (a late wake-up is made up by the next tile). */
+static uint64_t paced_until(const vob_system *v, uint64_t rays, uint64_t t0, uint64_t *paced)
 {
-    return t0 + (uint64_t)((double)rays / (v->pace / v->thread_count) * 1e9);
+    uint64_t start = t0 < *paced + 2000000 ? *paced : t0; // busy on, or idle in between (no credit)
+    *paced = start + (uint64_t)((double)rays / (v->pace / v->thread_count) * 1e9);
+    return *paced;
 }
 
 /* cnd_timedwait until the core_time_ns() instant `until` (lock held). */
@@ -447,7 +451,7 @@ static int worker(void *arg)
     // Paced, a traced tile is held until its time, the thread reading
     // blobs meanwhile (a pace slows tracing, not the meshing of others' tiles).
     uint32_t held = UINT32_MAX;
-    uint64_t held_until = 0;
+    uint64_t held_until = 0, paced = 0;
     mtx_lock(&v->mtx);
     while (!v->stop) {
         if (v->active && v->blobs) {
@@ -481,7 +485,7 @@ static int worker(void *arg)
             mtx_lock(&v->mtx);
             if (v->pace > 0) {
                 held = idx;
-                held_until = paced_until(v, tile->rays, t0);
+                held_until = paced_until(v, tile->rays, t0, &paced);
                 continue;
             }
             v->state[idx] = TILE_DONE;

@@ -210,7 +210,18 @@ static job *take_job(wrk *w, level_world **out_world)
     return NULL;
 }
 
-static void trace_job(wrk *w, job *j, level_world *lw)
+/* With --pace, the instant `rays` begun at t0 may be done: each thread
+ * keeps its share of the rate on a clock of its own (*paced), which runs on
+ * from the last tile's end while the thread has been busy since, so that a
+ * sleep's overshoot is made up by the next tile rather than lost. */
+static uint64_t pace_until(const wrk *w, uint64_t rays, uint64_t t0, uint64_t *paced)
+{
+    uint64_t start = t0 < *paced + 2000000 ? *paced : t0; // busy on, or idle in between (no credit)
+    *paced = start + (uint64_t)((double)rays / (w->d->pace / w->thread_count) * 1e9);
+    return *paced;
+}
+
+static void trace_job(wrk *w, job *j, level_world *lw, uint64_t *paced)
 {
     level *lv = j->lv;
     vob_ctx c = { .scene = lv->scene, .rays = lw->rays, .pose = &lw->pose, .tri_portal = lv->tri_portal };
@@ -235,13 +246,7 @@ static void trace_job(wrk *w, job *j, level_world *lw)
     }
     j->rays = t.rays;
     vob_tile_release(&t);
-    if (w->d->pace > 0) {
-        // Each thread keeps its share of the rate: the tile takes at least
-        // rays / (pace / threads) seconds.
-        double want = (double)j->rays / (w->d->pace / w->thread_count);
-        double took = (double)(core_time_ns() - t0) * 1e-9;
-        if (want > took) core_sleep_ms((unsigned)((want - took) * 1e3 + 0.5));
-    }
+    if (w->d->pace > 0) core_sleep_until_ns(pace_until(w, j->rays, t0, paced));
 }
 
 /* SIGTERM and SIGINT are the loop thread's: every other thread blocks them
@@ -269,6 +274,7 @@ static int pool_thread(void *arg)
     wrk *w = arg;
     ray_thread_init();
     leave_signals_to_the_loop(NULL);
+    uint64_t paced = 0; // --pace: this thread's clock (pace_until)
     mtx_lock(&w->mtx);
     while (!w->pool_stop) {
         level_world *lw = NULL;
@@ -278,7 +284,7 @@ static int pool_thread(void *arg)
             continue;
         }
         mtx_unlock(&w->mtx);
-        trace_job(w, j, lw);
+        trace_job(w, j, lw, &paced);
         mtx_lock(&w->mtx);
         lw->users--;
         w->rays_total += j->rays;

@@ -51,7 +51,7 @@ typedef struct worker {
     bool sending;
     net_sched sched;               /* tiles in flight, silence, bad results, back-off */
     uint64_t rays, bytes_in, bytes_out;
-    uint64_t epoch;                /* the newest view epoch (request id) sent */
+    uint64_t cancelled;            /* a cancel went for every request older than this */
     double ready_since, ready_time;
     double connected_at, authenticated_at, handshake_ms, level_ms;
     uint64_t level_bytes, setup_bytes;
@@ -239,24 +239,25 @@ static double mean_tile_rays(const net_client *c)
 /* The rays a tile is expected to take: its cost, else the mean. */
 static double expected_rays(const net_client *c, uint32_t cost) { return cost ? (double)cost : mean_tile_rays(c); }
 
+static uint32_t source_of(const worker *w) { return (uint32_t)(w - w->client->workers) + 1; }
+
 /* Sends tile t to w; false (the tile given back) when its connection
  * cannot take it. */
-static uint32_t source_of(const worker *w) { return (uint32_t)(w - w->client->workers) + 1; }
 static bool send_tile(worker *w, const vob_remote_tile *t)
 {
     net_client *c = w->client;
-    if (t->req.id > w->epoch) {
-        // A newer view: whatever of older ones still waits there goes,
-        // unanswered (only the request being traced hands out tiles, so
-        // the older ones are over: their tiles were done elsewhere).
-        if (w->epoch) {
+    if (t->oldest > w->cancelled) {
+        // Every request older than the oldest one still traced is over:
+        // whatever of theirs still waits there goes, unanswered (its tiles
+        // were done elsewhere).
+        if (w->cancelled) {
             uint8_t cb[8];
             net_writer cw = { cb, cb + sizeof cb, false };
-            net_cancel_write(&cw, &(net_cancel){ .epoch = t->req.id });
+            net_cancel_write(&cw, &(net_cancel){ .epoch = t->oldest });
             net_conn_send(&w->net, NET_CANCEL, 0, cb, sizeof cb);
-            net_sched_cancel_older(&w->sched, t->req.id);
+            net_sched_cancel_older(&w->sched, t->oldest);
         }
-        w->epoch = t->req.id;
+        w->cancelled = t->oldest;
     }
     net_tile_request m = { .attempt = (uint32_t)++c->attempt, .epoch = t->req.id, .tile = t->index,
                            .deadline_ms = w->sched.rules.deadline_ms, .req = t->req, .pose_time = t->pose_time,

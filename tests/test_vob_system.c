@@ -9,7 +9,9 @@
  * byte (vertices, indices, chunks) the request traced here alone, and the
  * counts must say every tile was traced exactly once where it should be.
  * Twenty requests a case, to give ThreadSanitizer (the build-tsan/ tree of
- * ./dev.sh test) interleavings. The funhouse's concave mirror from its
+ * ./dev.sh test) interleavings. Also: a second request handed out while
+ * the first one's tiles are all out, and a window traced before handing
+ * its dearest tile out first. The funhouse's concave mirror from its
  * `concave` camera is the request: a fold runs through it, so tiles refine. */
 #include <stdatomic.h>
 #include <stdio.h>
@@ -491,6 +493,79 @@ T_TEST(remote_only_threads_finish_a_request_the_client_left)
     T_ASSERT_EQ(stayed_local, 0);
     T_ASSERT(left_local >= c.returned);
     T_ASSERT(c.returned > 0);
+}
+
+/* Traces a claimed tile on this thread (the test's own world: the pose is
+ * the level's) and puts it back for source 1. */
+static void answer(vob_system *v, const vob_remote_tile *t)
+{
+    vob_tile tile;
+    vob_trace_tile(&g.vc, &t->req, t->index, &tile);
+    size_t n = vob_tile_blob_size(&tile);
+    uint8_t *blob = core_malloc(n);
+    vob_tile_write(&tile, blob);
+    vob_system_put_tile(v, t->req.id, t->index, blob, n, 1, false);
+    core_free(blob);
+    vob_tile_release(&tile);
+}
+
+T_TEST(the_next_request_is_handed_out_while_the_last_ones_tiles_are_out_and_dearest_first)
+{
+    setup();
+    vob_system *v = NULL;
+    char err[256];
+    // remote_only with a worker connected: the system's thread traces no
+    // tile, this thread is the worker.
+    T_ASSERT_EQ(vob_system_create(g.s, &(vob_system_desc){ .threads = 1, .remote_only = true }, &v, err, sizeof err),
+                CORE_OK);
+    vob_system_set_remote(v, 1);
+    float m[16 * 4];
+    for (int round = 0; round < 2; round++) {
+        vob_request a = g.req[0], b = g.req[1];
+        a.id = 10 * (uint64_t)round + 1, b.id = a.id + 1;
+        b.window = 2; // another window, as a step's requests are
+        T_ASSERT_EQ(vob_system_submit(v, &a, &g.pose, NULL, 0), CORE_OK);
+        T_ASSERT_EQ(vob_system_submit(v, &b, &g.pose, NULL, 0), CORE_OK);
+        uint32_t na = vob_tile_count(&a), nb = vob_tile_count(&b), got_a = 0, got_b = 0;
+        vob_remote_tile *t = core_calloc(na + nb, sizeof *t);
+        uint32_t max_cost = 0, first_cost = 0;
+        // Every tile of a, then (a's all out, none answered) b's are handed out too.
+        for (uint64_t end = core_time_ns() + 10000000000ull; got_a + got_b < na + nb && core_time_ns() < end;) {
+            vob_remote_tile *x = &t[got_a + got_b];
+            x->matrices = m;
+            if (!vob_system_take_tile(v, 1, x)) {
+                core_sleep_ms(1); // b is taken up by the system's thread
+                continue;
+            }
+            if (x->req.id == a.id) {
+                T_ASSERT_EQ(got_b, 0); // a's first: the oldest
+                if (got_a == 0) first_cost = x->cost;
+                max_cost = CORE_MAX(max_cost, x->cost);
+                got_a++;
+            } else {
+                T_ASSERT_EQ(x->req.id, b.id);
+                T_ASSERT_EQ(x->oldest, a.id); // a is still traced: nothing older to cancel
+                got_b++;
+            }
+        }
+        T_ASSERT_EQ(got_a, na);
+        T_ASSERT_EQ(got_b, nb);
+        if (round == 1) {
+            // a's window was traced before: its dearest tile first.
+            T_ASSERT(max_cost > 0);
+            T_ASSERT_EQ(first_cost, max_cost);
+        }
+        for (uint32_t i = 0; i < na + nb; i++) answer(v, &t[i]);
+        core_free(t);
+        vob_system_drain(v);
+        for (int k = 0; k < 2; k++) {
+            vob_result *res = vob_system_poll(v);
+            T_ASSERT(res != NULL);
+            T_ASSERT(same_mesh(res, res->request == a.id ? 0 : 1));
+            vob_result_free(res);
+        }
+    }
+    vob_system_destroy(v);
 }
 
 int main(int argc, char **argv) { return t_main(argc, argv); }

@@ -388,6 +388,7 @@ typedef struct vob_remote_tile {
     float *matrices;              /* mover_count * 16, the caller's (vob_system_take_tile fills it) */
     uint32_t cost;                /* rays the tile under it took the last time its window was traced
                                      (0: not known) */
+    uint64_t oldest;              /* the oldest request still traced: every older one is over */
 } vob_remote_tile;
 /* Claims the next unclaimed tile of the request being traced for worker
  * `source` into *out (out->matrices must hold the scene's movers): true,

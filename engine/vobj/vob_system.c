@@ -1,19 +1,24 @@
 /* vob_system: local worker threads -- workers that happen to be in-process.
  *
- * Requests wait in a FIFO. Workers take the oldest, pose the system's own ray
- * world for it (only while no tile of another pose is being traced), share
- * its tiles among themselves, and the one that finishes the last tile
- * assembles the mesh and pushes the result. The render thread only copies a
- * request in and pops results out: it never waits on a worker. A result that
- * finds the result queue full is freed and its request reported lost
- * (vob_system_lost), so that whoever asked can ask again. Tiles may also be
- * claimed by the cluster client (vob_system_take_tile) and come back as
- * blobs, which these threads read and mesh like their own; the blobs picked
- * for a spot check go to one low-priority thread of their own, which traces
- * the tile too and compares (whatever the thread count: a spot check never
- * takes a tracing thread from the frame's tiles). Only
- * vob_system_drain (sync mode) and vob_system_lost_total may block the
- * caller, and they count it (core_lock).
+ * Requests wait in a FIFO. Workers take the oldest up, pose the system's
+ * own ray world for it (only while no request of another pose is being
+ * traced), share its tiles among themselves, and the one that finishes the
+ * last tile assembles the mesh and pushes the result. Up to VOB_ACTIVE
+ * requests of one pose are traced at once: the next is taken up as soon as
+ * every tile of those before it is handed out, so that a request's last
+ * tiles, still out, leave no thread or worker idle. A request's tiles go
+ * out dearest first, by what the tiles of its window cost the last time.
+ * The render thread only copies a request in and pops results out: it
+ * never waits on a worker. A result that finds the result queue full is
+ * freed and its request reported lost (vob_system_lost), so that whoever
+ * asked can ask again. Tiles may also be claimed by the cluster client
+ * (vob_system_take_tile) and come back as blobs, which these threads read
+ * and mesh like their own; the blobs picked for a spot check go to one
+ * low-priority thread of their own, which traces the tile too and compares
+ * (whatever the thread count: a spot check never takes a tracing thread
+ * from the frame's tiles). Only vob_system_drain (sync mode) and
+ * vob_system_lost_total may block the caller, and they count it
+ * (core_lock).
  */
 #include <math.h>
 #include <stdatomic.h>
@@ -53,6 +58,22 @@ typedef struct cost_map {
     uint32_t *rays;               /* tx * ty */
 } cost_map;
 
+/* A request being traced: its tiles and where each one is. */
+#define VOB_ACTIVE 4              /* requests traced at once, at most (one pose) */
+typedef struct active {
+    vob_request req;
+    vob_tile *tiles;
+    uint8_t *state;               /* per tile: TILE_FREE, _LOCAL, _REMOTE, _BLOB, _DONE */
+    uint32_t *source;             /* per tile: the worker whose blob it is (0: traced here) */
+    uint8_t *holders;             /* per TILE_REMOTE tile: the workers that hold it (2: hedged) */
+    uint32_t *order, *rank;       /* the tiles, dearest first (by the window's cost map); each tile's place */
+    uint32_t *cost;               /* per tile: its predicted rays (the cost map's; 0: none) */
+    uint64_t bad_sources;         /* bit s - 1: source s failed a spot check in this request */
+    uint32_t tile_count, next_tile, tiles_done, free_tiles; /* next_tile: a place in order */
+    uint64_t started_ns;
+    bool shareable;               /* its tiles may be handed out (vob_system_take_tile) */
+} active;
+
 typedef struct pending {
     vob_request req;
     double time;
@@ -75,20 +96,10 @@ struct vob_system {
     pending *queue;
     uint32_t queue_cap, queue_head, queue_count;
 
-    /* the request being traced */
-    bool active;
-    vob_request cur;
-    vob_tile *tiles;
-    uint8_t *state;               /* per tile: TILE_FREE, _LOCAL, _REMOTE, _BLOB, _DONE */
-    uint32_t *source;             /* per tile: the worker whose blob it is (0: traced here) */
-    uint8_t *holders;             /* per TILE_REMOTE tile: the workers that hold it (2: hedged) */
-    uint64_t bad_sources;         /* bit s - 1: source s failed a spot check in this request */
-    uint32_t tile_count, next_tile, tiles_done, free_tiles; /* next_tile: a place in order */
-    uint32_t *order, *rank;       /* the tiles, dearest first (by the window's cost map); each tile's place */
-    uint32_t *cost;               /* per tile: its predicted rays (the cost map's; 0: none) */
-    uint64_t started_ns;
+    /* the requests being traced, oldest first */
+    active *act[VOB_ACTIVE];
+    uint32_t active_count;
     uint32_t assembling;
-    bool shareable;               /* its tiles may be handed out (vob_system_take_tile) */
 
     /* tiles traced elsewhere */
     received *blobs;              /* blobs waiting to be read, oldest first */
@@ -132,20 +143,30 @@ static void deliver(vob_system *v, vob_result *res)
     mtx_unlock(&v->mtx);
 }
 
-/* The place in order of the next free tile from the hint on, or tile_count. */
-static uint32_t next_free(vob_system *v)
+/* The place in a's order of its next free tile from the hint on, or tile_count. */
+static uint32_t next_free(active *a)
 {
-    while (v->next_tile < v->tile_count && v->state[v->order[v->next_tile]] != TILE_FREE) v->next_tile++;
-    return v->next_tile;
+    while (a->next_tile < a->tile_count && a->state[a->order[a->next_tile]] != TILE_FREE) a->next_tile++;
+    return a->next_tile;
 }
 
-/* Claims the next free tile (next_free found one). */
-static uint32_t claim(vob_system *v, uint8_t state)
+static bool has_free(active *a) { return next_free(a) < a->tile_count; }
+
+/* Claims a's next free tile (has_free found one). */
+static uint32_t claim(active *a, uint8_t state)
 {
-    uint32_t idx = v->order[v->next_tile++];
-    v->state[idx] = state;
-    v->free_tiles--;
+    uint32_t idx = a->order[a->next_tile++];
+    a->state[idx] = state;
+    a->free_tiles--;
     return idx;
+}
+
+/* The request being traced with this id, or NULL (finished, or never). */
+static active *find_active(vob_system *v, uint64_t id)
+{
+    for (uint32_t i = 0; i < v->active_count; i++)
+        if (v->act[i]->req.id == id) return v->act[i];
+    return NULL;
 }
 
 static cost_map *find_costs(vob_system *v, const vob_request *r)
@@ -196,44 +217,80 @@ static int dearest_first(const void *a, const void *b)
     return (x->index > y->index) - (x->index < y->index);
 }
 
-/* order and rank for the request just taken up: its tiles dearest first by
- * the cost of the measured tile under each one's centre (in index order
- * without a map, and for ties). Lock held. */
-static void order_tiles(vob_system *v)
+/* a's order and rank: its tiles dearest first by the cost of the measured
+ * tile under each one's centre (in index order without a map, and for
+ * ties). Lock held. */
+static void order_tiles(vob_system *v, active *a)
 {
-    uint32_t n = v->tile_count;
-    v->order = core_malloc(n * sizeof *v->order);
-    v->rank = core_malloc(n * sizeof *v->rank);
-    v->cost = core_calloc(n, sizeof *v->cost);
-    for (uint32_t i = 0; i < n; i++) v->order[i] = i;
-    const cost_map *m = find_costs(v, &v->cur);
+    uint32_t n = a->tile_count;
+    for (uint32_t i = 0; i < n; i++) a->order[i] = i;
+    const cost_map *m = find_costs(v, &a->req);
     if (m) {
         tile_cost *tc = core_malloc(n * sizeof *tc);
         uint32_t tx, ty;
-        tile_grid(&v->cur, &tx, &ty);
-        double cell = (double)v->cur.spacing * VOB_TILE, mcell = (double)m->spacing * VOB_TILE;
+        tile_grid(&a->req, &tx, &ty);
+        double cell = (double)a->req.spacing * VOB_TILE, mcell = (double)m->spacing * VOB_TILE;
         for (uint32_t i = 0; i < n; i++) {
-            double px = v->cur.x0 + ((i % tx) + 0.5) * cell, py = v->cur.y0 + ((i / tx) + 0.5) * cell;
+            double px = a->req.x0 + ((i % tx) + 0.5) * cell, py = a->req.y0 + ((i / tx) + 0.5) * cell;
             double mx = CORE_CLAMP(floor((px - m->x0) / mcell), 0.0, (double)m->tx - 1);
             double my = CORE_CLAMP(floor((py - m->y0) / mcell), 0.0, (double)m->ty - 1);
             tc[i] = (tile_cost){ m->rays[(uint32_t)my * m->tx + (uint32_t)mx], i };
-            v->cost[i] = tc[i].cost;
+            a->cost[i] = tc[i].cost;
         }
         qsort(tc, n, sizeof *tc, dearest_first);
-        for (uint32_t i = 0; i < n; i++) v->order[i] = tc[i].index;
+        for (uint32_t i = 0; i < n; i++) a->order[i] = tc[i].index;
         core_free(tc);
     }
-    for (uint32_t k = 0; k < n; k++) v->rank[v->order[k]] = k;
+    for (uint32_t k = 0; k < n; k++) a->rank[a->order[k]] = k;
+}
+
+/* A request taken up: its tiles, every one free, in order (lock held). */
+static active *active_new(vob_system *v, const vob_request *r)
+{
+    active *a = core_calloc(1, sizeof *a);
+    a->req = *r;
+    a->tile_count = vob_tile_count(r);
+    CORE_ASSERT(a->tile_count > 0); // vob_request_check: a window of a pixel at least
+    uint32_t n = a->tile_count;
+    a->tiles = core_malloc(n * sizeof *a->tiles);
+    a->state = core_calloc(n, 1);
+    a->source = core_calloc(n, sizeof *a->source);
+    a->holders = core_calloc(n, 1);
+    a->order = core_malloc(n * sizeof *a->order);
+    a->rank = core_malloc(n * sizeof *a->rank);
+    a->cost = core_calloc(n, sizeof *a->cost);
+    a->free_tiles = n;
+    a->started_ns = core_time_ns();
+    // Lights from the classification are this machine's alone.
+    a->shareable = !(r->lit && r->shadows && r->shadow_version);
+    order_tiles(v, a);
+    return a;
+}
+
+/* Frees a and its tiles (its traced ones released when `release`). */
+static void active_free(active *a, bool release)
+{
+    if (release)
+        for (uint32_t i = 0; i < a->tile_count; i++)
+            if (a->state[i] == TILE_DONE) vob_tile_release(&a->tiles[i]);
+    core_free(a->tiles);
+    core_free(a->state);
+    core_free(a->source);
+    core_free(a->holders);
+    core_free(a->order);
+    core_free(a->rank);
+    core_free(a->cost);
+    core_free(a);
 }
 
 /* Tile i is to be traced again, here or elsewhere (lock held). */
-static void free_tile(vob_system *v, uint32_t i)
+static void free_tile(active *a, uint32_t i)
 {
-    v->state[i] = TILE_FREE;
-    v->source[i] = 0;
-    v->holders[i] = 0;
-    v->free_tiles++;
-    if (v->rank[i] < v->next_tile) v->next_tile = v->rank[i];
+    a->state[i] = TILE_FREE;
+    a->source[i] = 0;
+    a->holders[i] = 0;
+    a->free_tiles++;
+    if (a->rank[i] < a->next_tile) a->next_tile = a->rank[i];
 }
 
 /* The client's wake-up, called with the lock held (it only signals its
@@ -253,39 +310,38 @@ static void free_blobs(received **list)
     *list = NULL;
 }
 
-/* A tile is done (lock held): the last one assembles the result, the lock
- * let go meanwhile. */
-static void tile_done(vob_system *v)
+/* Drops the blobs of request `id` from a list (of tiles traced here meanwhile). */
+static void drop_blobs(received **list, uint64_t id)
 {
-    if (++v->tiles_done < v->tile_count) return;
-    vob_tile *tiles = v->tiles;
-    uint32_t n = v->tile_count;
-    uint64_t started = v->started_ns;
-    vob_request req = v->cur;
-    v->active = false;
-    v->tiles = NULL;
-    core_free(v->state);
-    v->state = NULL;
-    core_free(v->source);
-    v->source = NULL;
-    core_free(v->holders);
-    v->holders = NULL;
-    core_free(v->order);
-    v->order = NULL;
-    core_free(v->rank);
-    v->rank = NULL;
-    core_free(v->cost);
-    v->cost = NULL;
-    note_costs(v, &req, tiles, n);
-    free_blobs(&v->blobs); // of tiles traced here meanwhile
-    free_blobs(&v->spot_blobs);
+    while (*list)
+        if ((*list)->request == id) {
+            received *b = *list;
+            *list = b->next;
+            core_free(b);
+        } else {
+            list = &(*list)->next;
+        }
+}
+
+/* A tile of a is done (lock held): the last one assembles the result, the
+ * lock let go meanwhile. */
+static void tile_done(vob_system *v, active *a)
+{
+    if (++a->tiles_done < a->tile_count) return;
+    uint32_t k = 0;
+    while (v->act[k] != a) k++;
+    memmove(&v->act[k], &v->act[k + 1], (v->active_count - k - 1) * sizeof *v->act);
+    v->active_count--;
+    note_costs(v, &a->req, a->tiles, a->tile_count);
+    drop_blobs(&v->blobs, a->req.id);
+    drop_blobs(&v->spot_blobs, a->req.id);
     v->assembling++;
+    cnd_broadcast(&v->cnd); // the next request may be taken up
     mtx_unlock(&v->mtx);
     uint64_t t1 = core_time_ns();
-    vob_result *res = vob_assemble(&v->ctx, &req, tiles, n);
-    res->trace_ms = (double)(t1 - started) * 1e-6;
-    for (uint32_t i = 0; i < n; i++) vob_tile_release(&tiles[i]);
-    core_free(tiles);
+    vob_result *res = vob_assemble(&v->ctx, &a->req, a->tiles, a->tile_count);
+    res->trace_ms = (double)(t1 - a->started_ns) * 1e-6;
+    active_free(a, true);
     deliver(v, res);
     mtx_lock(&v->mtx);
     v->assembling--;
@@ -304,21 +360,22 @@ static bool same_blob(const vob_tile *t, const uint8_t *blob, size_t len)
     return same;
 }
 
-/* A spot check failed (lock held): every other tile of that source in the
- * request is traced again here, and the mismatch listener hears of it. */
 static uint64_t source_bit(uint32_t source) { return source >= 1 && source <= 64 ? 1ull << (source - 1) : 0; }
 
-static void distrust(vob_system *v, uint32_t source, uint32_t except)
+/* A spot check of a tile of a failed (lock held): every other tile of that
+ * source in the request is traced again here, and the mismatch listener
+ * hears of it. */
+static void distrust(vob_system *v, active *a, uint32_t source, uint32_t except)
 {
-    v->bad_sources |= source_bit(source);
-    for (uint32_t i = 0; i < v->tile_count; i++) {
-        if (i == except || v->source[i] != source) continue;
-        if (v->state[i] == TILE_DONE) {
-            vob_tile_release(&v->tiles[i]);
-            v->tiles_done--;
+    a->bad_sources |= source_bit(source);
+    for (uint32_t i = 0; i < a->tile_count; i++) {
+        if (i == except || a->source[i] != source) continue;
+        if (a->state[i] == TILE_DONE) {
+            vob_tile_release(&a->tiles[i]);
+            a->tiles_done--;
         }
         // A blob of it still queued is dropped when its turn comes (state FREE).
-        if (v->state[i] == TILE_DONE || v->state[i] == TILE_BLOB) free_tile(v, i);
+        if (a->state[i] == TILE_DONE || a->state[i] == TILE_BLOB) free_tile(a, i);
     }
     v->spot_failed++;
     // Under the lock, as notify: the listener only flags and signals.
@@ -326,12 +383,13 @@ static void distrust(vob_system *v, uint32_t source, uint32_t except)
     cnd_broadcast(&v->cnd);
 }
 
-/* Reads and meshes a blob (lock not held); one that fails is traced here,
- * and a spot-checked one is traced here too and compared. Returns false
- * when the spot check failed (the tile holds the local trace then). */
-static bool take_blob(vob_system *v, const vob_request *req, received *b)
+/* Reads and meshes a blob into a (lock not held); one that fails is traced
+ * here, and a spot-checked one is traced here too and compared. Returns
+ * false when the spot check failed (the tile holds the local trace then). */
+static bool take_blob(vob_system *v, active *a, received *b)
 {
-    vob_tile *tile = &v->tiles[b->index];
+    const vob_request *req = &a->req;
+    vob_tile *tile = &a->tiles[b->index];
     char err[256];
     bool refused = vob_tile_read(v->scene, req, b->index, b->bytes, b->len, tile, err, sizeof err) != CORE_OK;
     bool same = true;
@@ -366,33 +424,33 @@ static bool take_blob(vob_system *v, const vob_request *req, received *b)
 static void use_blob(vob_system *v, received *b)
 {
     uint32_t idx = b->index, source = b->source;
-    if (b->request != v->cur.id) { // of a request finished meanwhile
+    active *a = find_active(v, b->request);
+    if (!a) { // of a request finished meanwhile
         core_free(b);
         return;
     }
-    if (v->state[idx] != TILE_BLOB || (v->bad_sources & source_bit(source))) {
-        if (v->state[idx] == TILE_BLOB) free_tile(v, idx);
+    if (a->state[idx] != TILE_BLOB || (a->bad_sources & source_bit(source))) {
+        if (a->state[idx] == TILE_BLOB) free_tile(a, idx);
         cnd_broadcast(&v->cnd);
         core_free(b);
         return;
     }
-    v->state[idx] = TILE_LOCAL; // being read: nobody else touches it
-    vob_request req = v->cur;
+    a->state[idx] = TILE_LOCAL; // being read: nobody else touches it (a lives on meanwhile)
     mtx_unlock(&v->mtx);
-    bool trusted = take_blob(v, &req, b);
+    bool trusted = take_blob(v, a, b);
     core_free(b);
     mtx_lock(&v->mtx);
-    if (trusted && (v->bad_sources & source_bit(source))) {
+    if (trusted && (a->bad_sources & source_bit(source))) {
         // Found faulty while this one was read: not to be trusted either.
-        vob_tile_release(&v->tiles[idx]);
-        free_tile(v, idx);
+        vob_tile_release(&a->tiles[idx]);
+        free_tile(a, idx);
         cnd_broadcast(&v->cnd);
         return;
     }
-    v->state[idx] = TILE_DONE;
-    v->source[idx] = trusted ? source : 0;
-    if (!trusted) distrust(v, source, idx);
-    tile_done(v);
+    a->state[idx] = TILE_DONE;
+    a->source[idx] = trusted ? source : 0;
+    if (!trusted) distrust(v, a, source, idx);
+    tile_done(v, a);
 }
 
 /* With a pace, when a tile of `rays` begun at t0 may be done: rays /
@@ -432,7 +490,7 @@ static int spot_worker(void *arg)
     ray_thread_init();
     mtx_lock(&v->mtx);
     while (!v->stop) {
-        if (v->active && v->spot_blobs) {
+        if (v->spot_blobs) {
             received *b = v->spot_blobs;
             v->spot_blobs = b->next;
             use_blob(v, b);
@@ -444,133 +502,171 @@ static int spot_worker(void *arg)
     return 0;
 }
 
+/* The oldest request being traced with a free tile this system's threads
+ * may trace, or NULL. remote_only: they trace while no worker can (none
+ * connected, or one failed a spot check in that request). */
+static active *local_work(vob_system *v)
+{
+    for (uint32_t i = 0; i < v->active_count; i++) {
+        active *a = v->act[i];
+        bool may = !(v->remote_only && v->remote_workers > 0 && a->shareable && !a->bad_sources);
+        if (may && has_free(a)) return a;
+    }
+    return NULL;
+}
+
+/* Whether the next queued request may be taken up now (lock held). With
+ * none being traced, once nothing of the last is in use (a new pose or
+ * classification may be set up). Beside others, only when every one of
+ * theirs is handed out already (the oldest first), there is room, and it
+ * needs neither: same pose, no classification waiting, so that workers
+ * start on it while the others' last tiles are out. */
+static bool may_take_up(vob_system *v)
+{
+    if (!v->queue_count || v->active_count == VOB_ACTIVE) return false;
+    if (!v->active_count) return v->assembling == 0;
+    for (uint32_t i = 0; i < v->active_count; i++)
+        if (has_free(v->act[i])) return false;
+    const pending *p = &v->queue[v->queue_head];
+    return p->version == v->pose.version && atomic_load(&v->incoming) == NULL;
+}
+
+/* Takes up the next queued request (may_take_up said so; lock held). */
+static void take_up(vob_system *v)
+{
+    if (!v->active_count) {
+        // Nothing of the previous request is in use: take up a new
+        // classification, pose the ray world for this one.
+        vob_shadow *sh = atomic_exchange(&v->incoming, NULL);
+        if (sh) {
+            vob_shadow_free(v->shadow);
+            v->shadow = sh;
+            v->ctx.shadow = sh;
+        }
+    }
+    pending *p = &v->queue[v->queue_head];
+    v->queue_head = (v->queue_head + 1) % v->queue_cap;
+    v->queue_count--;
+    if (p->version != v->pose.version) {
+        CORE_ASSERT(!v->active_count);
+        memcpy(v->pose.matrix, p->matrix, sizeof(float) * 16 * v->pose.mover_count);
+        v->pose.version = p->version;
+        v->pose.time = p->time;
+        ray_world_set_pose(v->rays, &v->pose);
+    }
+    active *a = active_new(v, &p->req);
+    v->act[v->active_count++] = a;
+    cnd_broadcast(&v->cnd);
+    if (a->shareable && v->remote_workers > 0) notify(v);
+}
+
 static int worker(void *arg)
 {
     vob_system *v = arg;
     ray_thread_init();
     // Paced, a traced tile is held until its time, the thread reading
     // blobs meanwhile (a pace slows tracing, not the meshing of others' tiles).
-    uint32_t held = UINT32_MAX;
+    active *held = NULL;
+    uint32_t held_tile = 0;
     uint64_t held_until = 0, paced = 0;
     mtx_lock(&v->mtx);
     while (!v->stop) {
-        if (v->active && v->blobs) {
+        if (v->blobs) {
             received *b = v->blobs;
             v->blobs = b->next;
             use_blob(v, b);
             continue;
         }
-        if (held != UINT32_MAX) {
+        if (held) {
             if (core_time_ns() < held_until) {
                 wait_until(v, held_until);
                 continue;
             }
-            v->state[held] = TILE_DONE;
+            active *a = held;
+            a->state[held_tile] = TILE_DONE;
             v->local_tiles++;
-            held = UINT32_MAX;
-            tile_done(v);
+            held = NULL;
+            tile_done(v, a);
             continue;
         }
-        // remote_only: local threads trace while no worker can (none
-        // connected, or one failed a spot check in this request).
-        bool may_trace = !(v->remote_only && v->remote_workers > 0 && v->shareable && !v->bad_sources);
-        if (v->active && may_trace && next_free(v) < v->tile_count) {
-            uint32_t idx = claim(v, TILE_LOCAL);
-            vob_request req = v->cur;
-            vob_tile *tile = &v->tiles[idx];
+        active *a = local_work(v);
+        if (a) {
+            uint32_t idx = claim(a, TILE_LOCAL);
+            vob_tile *tile = &a->tiles[idx];
             mtx_unlock(&v->mtx);
             uint64_t t0 = core_time_ns();
-            vob_trace_tile(&v->ctx, &req, idx, tile);
-            vob_mesh_tile(&v->ctx, &req, tile);
+            vob_trace_tile(&v->ctx, &a->req, idx, tile);
+            vob_mesh_tile(&v->ctx, &a->req, tile);
             mtx_lock(&v->mtx);
             if (v->pace > 0) {
-                held = idx;
+                held = a;
+                held_tile = idx;
                 held_until = paced_until(v, tile->rays, t0, &paced);
                 continue;
             }
-            v->state[idx] = TILE_DONE;
+            a->state[idx] = TILE_DONE;
             v->local_tiles++;
-            tile_done(v);
+            tile_done(v, a);
             continue;
         }
-        if (!v->active && v->queue_count > 0 && v->assembling == 0) {
-            // Nothing of the previous request is in use: take up a new
-            // classification, pose the ray world for this one.
-            vob_shadow *sh = atomic_exchange(&v->incoming, NULL);
-            if (sh) {
-                vob_shadow_free(v->shadow);
-                v->shadow = sh;
-                v->ctx.shadow = sh;
-            }
-            pending *p = &v->queue[v->queue_head];
-            v->queue_head = (v->queue_head + 1) % v->queue_cap;
-            v->queue_count--;
-            if (p->version != v->pose.version) {
-                memcpy(v->pose.matrix, p->matrix, sizeof(float) * 16 * v->pose.mover_count);
-                v->pose.version = p->version;
-                v->pose.time = p->time;
-                ray_world_set_pose(v->rays, &v->pose);
-            }
-            v->cur = p->req;
-            v->tile_count = vob_tile_count(&v->cur);
-            v->tiles = core_malloc((v->tile_count ? v->tile_count : 1) * sizeof *v->tiles);
-            v->state = core_calloc(v->tile_count ? v->tile_count : 1, 1);
-            v->source = core_calloc(v->tile_count ? v->tile_count : 1, sizeof *v->source);
-            v->holders = core_calloc(v->tile_count ? v->tile_count : 1, 1);
-            order_tiles(v);
-            v->bad_sources = 0;
-            v->next_tile = v->tiles_done = 0;
-            v->free_tiles = v->tile_count;
-            v->started_ns = core_time_ns();
-            v->active = true;
-            // Lights from the classification are this machine's alone.
-            v->shareable = !(v->cur.lit && v->cur.shadows && v->cur.shadow_version);
-            CORE_ASSERT(v->tile_count > 0); // vob_request_check: a window of a pixel at least
-            cnd_broadcast(&v->cnd);
-            if (v->shareable && v->remote_workers > 0) notify(v);
+        if (may_take_up(v)) {
+            take_up(v);
             continue;
         }
         cnd_wait(&v->cnd, &v->mtx);
     }
-    if (held != UINT32_MAX) vob_tile_release(&v->tiles[held]); // stopped while it waited for its time
+    if (held) vob_tile_release(&held->tiles[held_tile]); // stopped while it waited for its time
     mtx_unlock(&v->mtx);
     return 0;
 }
 
-/* Tile idx of the current request, as a worker is to trace it (lock held). */
-static void remote_tile(const vob_system *v, uint32_t idx, vob_remote_tile *out)
+/* Tile idx of a, as a worker is to trace it (lock held). */
+static void remote_tile(const vob_system *v, const active *a, uint32_t idx, vob_remote_tile *out)
 {
-    out->req = v->cur;
+    out->req = a->req;
     out->index = idx;
-    out->cost = v->cost[idx];
+    out->cost = a->cost[idx];
+    out->oldest = v->act[0]->req.id;
     out->pose_time = v->pose.time;
     out->pose_version = v->pose.version;
     out->mover_count = v->pose.mover_count;
     memcpy(out->matrices, v->pose.matrix, sizeof(float) * 16 * v->pose.mover_count);
 }
 
+/* The oldest request being traced whose next free tile `source` may take, or NULL. */
+static active *remote_work(vob_system *v, uint32_t source)
+{
+    for (uint32_t i = 0; i < v->active_count; i++) {
+        active *a = v->act[i];
+        if (a->shareable && !(a->bad_sources & source_bit(source)) && has_free(a)) return a;
+    }
+    return NULL;
+}
+
 bool vob_system_take_tile(vob_system *v, uint32_t source, vob_remote_tile *out)
 {
     mtx_lock(&v->mtx);
-    bool got = v->active && v->shareable && !(v->bad_sources & source_bit(source)) && next_free(v) < v->tile_count;
-    if (got) {
-        uint32_t idx = claim(v, TILE_REMOTE);
-        v->holders[idx] = 1;
-        remote_tile(v, idx, out);
+    active *a = remote_work(v, source);
+    if (a) {
+        uint32_t idx = claim(a, TILE_REMOTE);
+        a->holders[idx] = 1;
+        remote_tile(v, a, idx, out);
+        if (!a->free_tiles && v->queue_count) cnd_broadcast(&v->cnd); // the next may be taken up
     }
     mtx_unlock(&v->mtx);
-    return got;
+    return a != NULL;
 }
 
 bool vob_system_hedge_tile(vob_system *v, uint64_t request, uint32_t index, uint32_t source, vob_remote_tile *out)
 {
     mtx_lock(&v->mtx);
-    bool got = v->active && v->cur.id == request && index < v->tile_count && v->state[index] == TILE_REMOTE &&
-               v->holders[index] == 1 && !(v->bad_sources & source_bit(source));
+    active *a = find_active(v, request);
+    bool got = a && index < a->tile_count && a->state[index] == TILE_REMOTE && a->holders[index] == 1 &&
+               !(a->bad_sources & source_bit(source));
     if (got) {
-        v->holders[index] = 2;
+        a->holders[index] = 2;
         v->hedged++;
-        remote_tile(v, index, out);
+        remote_tile(v, a, index, out);
     }
     mtx_unlock(&v->mtx);
     return got;
@@ -588,20 +684,21 @@ void vob_system_put_tile(vob_system *v, uint64_t request, uint32_t index, const 
     b->next = NULL;
     memcpy(b->bytes, blob, len);
     mtx_lock(&v->mtx);
-    if (!v->active || v->cur.id != request || index >= v->tile_count || v->state[index] != TILE_REMOTE) {
+    active *a = find_active(v, request);
+    if (!a || index >= a->tile_count || a->state[index] != TILE_REMOTE) {
         mtx_unlock(&v->mtx);
         core_free(b);
         return;
     }
-    if (v->bad_sources & source_bit(source)) { // failed a spot check in this request: traced here
-        free_tile(v, index);
+    if (a->bad_sources & source_bit(source)) { // failed a spot check in this request: traced here
+        free_tile(a, index);
         cnd_broadcast(&v->cnd);
         mtx_unlock(&v->mtx);
         core_free(b);
         return;
     }
-    v->state[index] = TILE_BLOB;
-    v->source[index] = source;
+    a->state[index] = TILE_BLOB;
+    a->source[index] = source;
     received **p = spot ? &v->spot_blobs : &v->blobs;
     while (*p) p = &(*p)->next;
     *p = b;
@@ -613,14 +710,18 @@ uint32_t vob_system_free_tiles(vob_system *v, uint64_t *cost, uint32_t *next)
 {
     mtx_lock(&v->mtx);
     uint32_t n = 0;
+    bool first = true;
     *cost = 0;
     *next = 0;
-    if (v->active && v->shareable && next_free(v) < v->tile_count) {
-        *next = v->cost[v->order[v->next_tile]];
-        for (uint32_t k = v->next_tile; k < v->tile_count; k++)
-            if (v->state[v->order[k]] == TILE_FREE) {
+    for (uint32_t i = 0; i < v->active_count; i++) {
+        active *a = v->act[i];
+        if (!a->shareable || !has_free(a)) continue;
+        if (first) *next = a->cost[a->order[a->next_tile]];
+        first = false;
+        for (uint32_t k = a->next_tile; k < a->tile_count; k++)
+            if (a->state[a->order[k]] == TILE_FREE) {
                 n++;
-                *cost += v->cost[v->order[k]];
+                *cost += a->cost[a->order[k]];
             }
     }
     mtx_unlock(&v->mtx);
@@ -630,10 +731,10 @@ uint32_t vob_system_free_tiles(vob_system *v, uint64_t *cost, uint32_t *next)
 void vob_system_return_tile(vob_system *v, uint64_t request, uint32_t index)
 {
     mtx_lock(&v->mtx);
+    active *a = find_active(v, request);
     // A hedged tile stays out while its other holder has it.
-    if (v->active && v->cur.id == request && index < v->tile_count && v->state[index] == TILE_REMOTE &&
-        --v->holders[index] == 0) {
-        free_tile(v, index);
+    if (a && index < a->tile_count && a->state[index] == TILE_REMOTE && --a->holders[index] == 0) {
+        free_tile(a, index);
         cnd_broadcast(&v->cnd);
     }
     mtx_unlock(&v->mtx);
@@ -644,7 +745,9 @@ void vob_system_set_remote(vob_system *v, uint32_t workers)
     mtx_lock(&v->mtx);
     v->remote_workers = workers;
     cnd_broadcast(&v->cnd);
-    if (workers > 0 && v->active && v->shareable && v->free_tiles > 0) notify(v);
+    bool free = false;
+    for (uint32_t i = 0; i < v->active_count; i++) free |= v->act[i]->shareable && v->act[i]->free_tiles > 0;
+    if (workers > 0 && free) notify(v);
     mtx_unlock(&v->mtx);
 }
 
@@ -737,16 +840,7 @@ void vob_system_destroy(vob_system *v)
     core_free(v->lost);
     for (uint32_t i = 0; i < v->queue_cap; i++) core_free(v->queue[i].matrix);
     core_free(v->queue);
-    if (v->tiles)
-        for (uint32_t i = 0; i < v->tile_count; i++)
-            if (v->state[i] == TILE_DONE) vob_tile_release(&v->tiles[i]);
-    core_free(v->tiles);
-    core_free(v->state);
-    core_free(v->source);
-    core_free(v->holders);
-    core_free(v->order);
-    core_free(v->rank);
-    core_free(v->cost);
+    for (uint32_t i = 0; i < v->active_count; i++) active_free(v->act[i], true);
     for (int i = 0; i < COST_MAPS; i++) core_free(v->costs[i].rays);
     free_blobs(&v->blobs);
     free_blobs(&v->spot_blobs);
@@ -793,7 +887,7 @@ void vob_system_drain(vob_system *v)
     // The one place the render thread waits for regeneration (sync mode):
     // counted as a wait like any other (core_lock).
     core_lock(&v->mtx);
-    while (v->queue_count > 0 || v->active || v->assembling > 0) core_cnd_wait(&v->cnd, &v->mtx);
+    while (v->queue_count > 0 || v->active_count > 0 || v->assembling > 0) core_cnd_wait(&v->cnd, &v->mtx);
     mtx_unlock(&v->mtx);
 }
 

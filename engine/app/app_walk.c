@@ -726,10 +726,14 @@ static int overlay_workers(walk *w, char (*lines)[OVERLAY_LINE_CHARS])
             rest_ready += up;
             continue;
         }
-        char rtt[32] = "rtt -";
+        char rtt[32] = "rtt -", index[40] = "index -";
         if (ws->rtt_ms > 0) snprintf(rtt, sizeof rtt, "rtt %.1f ms", ws->rtt_ms);
-        snprintf(lines[k++], OVERLAY_LINE_CHARS, "  %s %s: %.0f rays/s, %u in flight, %s, %llu bad, %llu tiles",
-                 ws->address, ws->state, ws->perf_index, ws->in_flight, rtt, (unsigned long long)ws->bad_results,
+        // The performance index: the paper's T_i, else the time per ray while busy.
+        double t = ws->t_per_ray_us > 0 ? ws->t_per_ray_us : ws->busy_rate > 0 ? 1e6 / ws->busy_rate : 0;
+        if (t > 0) snprintf(index, sizeof index, "index %.1f us/ray", t);
+        snprintf(lines[k++], OVERLAY_LINE_CHARS,
+                 "  %s %s: %.0f rays/s, %s, %u in flight of %u, %s, %llu bad, %llu tiles", ws->address, ws->state,
+                 ws->perf_index, index, ws->in_flight, ws->window, rtt, (unsigned long long)ws->bad_results,
                  (unsigned long long)ws->tiles);
     }
     if (n > OVERLAY_WORKERS_SHOWN)

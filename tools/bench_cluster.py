@@ -17,8 +17,17 @@ have landed) and prints:
               traced at its rate from the first request to the last
   serial      the engine's assembly per round (its own serial part)
 
+Then, on the first path (unless --no-extra): the same 8 workers with every
+reply held back --delay-ms 0, 2, 10 and 50 (efficiency, request latency,
+bytes a tile: what the credit window hides); request latency (submit ->
+result, median and p90) with one local thread at 4 x base against it and 4
+workers at the same rate; and the bytes on the wire a tile and a step, with
+the share of a 1 Gbit/s link a walkthrough asking a step's requests every
+frame at 60 frames/s would need.
+
     python3 tools/bench_cluster.py [--json bench/cluster.json] [--build build]
         [--paths funhouse:tour,atrium:tour] [--counts 1,2,4,8] [--base 12000] [--steps 12]
+        [--schedulers mirage,paper] [--no-extra]
 
 Loopback on one machine: no LAN latency (the workers' --delay-ms adds one).
 It never fails on time.
@@ -40,13 +49,14 @@ RATIOS = [1, 1, 2, 2, 3, 3, 4, 4]
 
 
 class Worker:
-    def __init__(self, build, tmp, key, n, pace):
+    def __init__(self, build, tmp, key, n, pace, delay_ms=0):
         self.dir = tempfile.mkdtemp(dir=tmp, prefix="worker%d-" % n)
         ready = os.path.join(self.dir, "port")
         self.log = open(os.path.join(self.dir, "log"), "w")
         self.proc = subprocess.Popen([os.path.join(build, "net", "mirage-worker"), "--listen", "127.0.0.1:0",
                                       "--key-file", key, "--threads", "1", "--pace", str(pace),
-                                      "--ready-file", ready], cwd=self.dir, stderr=self.log)
+                                      "--delay-ms", str(delay_ms), "--ready-file", ready],
+                                     cwd=self.dir, stderr=self.log)
         for _ in range(200):
             if os.path.exists(ready) and open(ready).read().strip():
                 self.address = "127.0.0.1:%d" % int(open(ready).read())
@@ -60,10 +70,10 @@ class Worker:
         self.log.close()
 
 
-def run(build, tmp, key, path, steps, count, base, rounds, scheduler):
-    """One row: `count` workers (the first one local), their rates, the figures."""
-    rates = [r * base for r in RATIOS[:count]]
-    workers = [Worker(build, tmp, key, i, rates[i]) for i in range(1, count)]
+def run(build, tmp, key, path, steps, rates, rounds, scheduler, delay_ms=0):
+    """One row: a worker per rate (the first one the engine's local thread), the figures."""
+    count = len(rates)
+    workers = [Worker(build, tmp, key, i, rates[i], delay_ms) for i in range(1, count)]
     out = os.path.join(tmp, "row.json")
     args = [os.path.join(build, "tools", "mirage-bench-cluster"), "--path", path, "--steps", str(steps),
             "--rounds", str(rounds), "--threads", "1", "--pace", str(rates[0]), "--scheduler", scheduler,
@@ -82,7 +92,14 @@ def run(build, tmp, key, path, steps, count, base, rounds, scheduler):
             w.stop()
     st["count"] = count
     st["rates"] = rates
+    st["delay_ms"] = delay_ms
     st["efficiency"] = st["rays"] / sum(rates) / st["seconds"] if st["seconds"] > 0 else 0
+    tiles = sum(w["tiles"] for w in st["workers"])
+    wire = sum(w["bytes_in"] + w["bytes_out"] for w in st["workers"])
+    st["bytes_per_tile"] = wire / tiles if tiles else 0
+    st["bytes_per_step"] = wire / steps
+    # A walkthrough asks for one step's requests a frame: at 60 frames/s on 1 Gbit/s.
+    st["link_share_60fps_1gbit"] = st["bytes_per_step"] * 60 * 8 / 1e9
     return st
 
 
@@ -93,7 +110,7 @@ def table(a, tmp, key, path, scheduler, counts):
     print("%7s %10s %10s %9s %10s %10s %8s %9s %7s" % ("workers", "rates", "rays", "time_s", "speed-up",
                                                         "efficiency", "serial", "local", "hedged"))
     for count in counts:
-        st = run(a.build, tmp, key, path, a.steps, count, a.base, a.rounds, scheduler)
+        st = run(a.build, tmp, key, path, a.steps, [r * a.base for r in RATIOS[:count]], a.rounds, scheduler)
         st["speedup"] = rows[0]["seconds"] / st["seconds"] if rows and st["seconds"] > 0 else 1.0
         rows.append(st)
         total = st["local"]["tiles"] + sum(w["tiles"] for w in st["workers"])
@@ -102,6 +119,35 @@ def table(a, tmp, key, path, scheduler, counts):
             st["assemble_ms"], 100.0 * st["local"]["tiles"] / total if total else 0,
             sum(w["hedged"] for w in st["workers"])), flush=True)
     return {"path": path, "scheduler": scheduler, "rows": rows}
+
+
+def delays(a, tmp, key, path, scheduler):
+    """8 workers with --delay-ms on every one: what the credit window hides."""
+    rows = []
+    print("\n%s, --scheduler %s, 8 workers, each reply held back --delay-ms" % (path, scheduler))
+    print("%9s %9s %10s %10s %10s %12s" % ("delay_ms", "time_s", "efficiency", "median_ms", "p90_ms", "bytes/tile"))
+    for d in (0, 2, 10, 50):
+        st = run(a.build, tmp, key, path, a.steps, [r * a.base for r in RATIOS], a.rounds, scheduler, d)
+        rows.append(st)
+        print("%9d %9.2f %9.1f%% %10.1f %10.1f %12.0f" % (d, st["seconds"], 100 * st["efficiency"],
+                                                        st["latency_ms_median"], st["latency_ms_p90"],
+                                                        st["bytes_per_tile"]), flush=True)
+    return {"path": path, "scheduler": scheduler, "rows": rows}
+
+
+def latency(a, tmp, key, path, scheduler):
+    """Request latency: one local thread at rate r, then it and 4 workers at r."""
+    r = 4 * a.base
+    rows = []
+    print("\n%s, --scheduler %s: request latency (submit -> result), every worker at %.0f rays/s" % (
+        path, scheduler, r))
+    print("%9s %10s %10s %10s" % ("workers", "median_ms", "p90_ms", "ratio"))
+    for count in (1, 5):
+        st = run(a.build, tmp, key, path, a.steps, [r] * count, a.rounds, scheduler)
+        rows.append(st)
+        ratio = st["latency_ms_median"] / rows[0]["latency_ms_median"] if rows[0]["latency_ms_median"] else 0
+        print("%9d %10.1f %10.1f %9.2fx" % (count, st["latency_ms_median"], st["latency_ms_p90"], ratio), flush=True)
+    return {"path": path, "scheduler": scheduler, "rate": r, "rows": rows}
 
 
 def main():
@@ -114,6 +160,8 @@ def main():
     ap.add_argument("--steps", type=int, default=12)
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--schedulers", default="mirage,paper")
+    ap.add_argument("--no-extra", dest="extra", action="store_false",
+                    help="Table 1 alone (not the delay and latency tables)")
     a = ap.parse_args()
     counts = [int(c) for c in a.counts.split(",")]
     if any(c < 1 or c > len(RATIOS) for c in counts):
@@ -128,6 +176,14 @@ def main():
     for path in a.paths.split(","):
         for scheduler in a.schedulers.split(","):
             doc["paths"].append(table(a, tmp, key, path, scheduler, counts))
+    first = a.paths.split(",")[0]
+    if a.extra:
+        doc["delays"] = [delays(a, tmp, key, first, s) for s in a.schedulers.split(",")]
+        doc["latency"] = [latency(a, tmp, key, first, s) for s in a.schedulers.split(",")]
+        t1 = doc["paths"][0]["rows"][-1]
+        print("\nOn the wire (%s, %d workers): %.0f bytes a tile, %.0f a step; a walkthrough at 60 frames/s "
+              "would need %.1f %% of a 1 Gbit/s link" % (first, t1["count"], t1["bytes_per_tile"],
+                                                       t1["bytes_per_step"], 100 * t1["link_share_60fps_1gbit"]))
     if a.json:
         os.makedirs(os.path.dirname(os.path.abspath(a.json)), exist_ok=True)
         with open(a.json, "w") as f:

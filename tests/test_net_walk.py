@@ -15,9 +15,11 @@ does) and writes its --stats.
    ready), die (kill -9), hang (SIGSTOP, SIGCONT two seconds later) and come
    back (the killed one restarted on its port; the stopped one reconnects):
    still no frame waits, the workers did tiles, the killed and the stopped
-   one's tiles were re-issued, each came back ready, the walk exits 0 and
-   the workers alive at the end exit 0 on SIGTERM. The detection times and
-   the longest gap against the baseline are printed as TAP diagnostics.
+   one were noticed and each came back ready, the walk exits 0 and the
+   workers alive at the end exit 0 on SIGTERM. The detection times, the
+   tiles re-issued (whatever was in flight at the fault: maybe none, in a
+   walk) and the longest gap against the baseline are printed as TAP
+   diagnostics.
 3. The F1 overlay with ten workers listed (three running): its screenshot
    has 17 lines of text (7, the workers' line, 8 workers, "and 2 more").
 
@@ -159,7 +161,7 @@ def no_faults(tmp, key, script, frames, base):
 
 
 def faults(tmp, key, script, frames, base):
-    """a walk while workers join, die (kill -9), hang (SIGSTOP, SIGCONT) and come back: no frame waits, tiles re-issued"""
+    """a walk while workers join, die (kill -9), hang (SIGSTOP, SIGCONT) and come back: no frame waits, each noticed and back"""
     a, b = start_worker(tmp, key, 200), start_worker(tmp, key, 201)
     a_port, c_port = a.port, free_port()
     addr_a, addr_b, addr_c = a.address(), b.address(), "127.0.0.1:%d" % c_port
@@ -200,9 +202,11 @@ def faults(tmp, key, script, frames, base):
     check(st["frames_waited"] == 0, "%d frames waited (%.1f ms)" % (st["frames_waited"], st["wait_ms"]))
     mine = {x["address"]: x for x in st["workers"]}
     check(all(mine[x]["tiles"] > 0 for x in (addr_a, addr_b, addr_c)), "a worker did no tile: %r" % st["workers"])
+    # Printed, not asserted: a fault re-issues the tiles in flight, and in a
+    # walk a worker may be between tiles at that instant (the engine's frames
+    # set the pace of requests; under the sanitizers they come slowly).
+    # net_faults asserts re-issue where the workers are busy by construction.
     re_a, re_b = mine[addr_a]["reissued"], mine[addr_b]["reissued"]
-    check(re_b > 0, "the stopped worker's tiles were not re-issued: %r" % mine[addr_b])
-    check(re_a > 0, "the killed worker's tiles were not re-issued: %r" % mine[addr_a])
     # 1 s of silence (and up to 250 ms since the last pong) on a quiet
     # machine; the bound leaves room for a loaded one (the figure is printed).
     stop_ms = (t_stop_seen - t_stop) * 1e3

@@ -850,19 +850,7 @@ uint32_t net_client_wait(net_client *c, unsigned timeout_ms)
 {
     uint64_t end = core_time_ns() + (uint64_t)timeout_ms * 1000000;
     mtx_lock(&c->mtx);
-    while (c->settled < c->worker_count) {
-        uint64_t now = core_time_ns();
-        if (now >= end) break;
-        struct timespec ts;
-        timespec_get(&ts, TIME_UTC);
-        uint64_t left = end - now;
-        ts.tv_sec += (time_t)(left / 1000000000);
-        ts.tv_nsec += (long)(left % 1000000000);
-        if (ts.tv_nsec >= 1000000000) {
-            ts.tv_sec++;
-            ts.tv_nsec -= 1000000000;
-        }
-        cnd_timedwait(&c->cnd, &c->mtx, &ts);
+    while (c->settled < c->worker_count && core_cnd_wait_until(&c->cnd, &c->mtx, end) != thrd_timedout) {
     }
     uint32_t n = c->ready;
     mtx_unlock(&c->mtx);

@@ -272,6 +272,23 @@ void core_cnd_wait(cnd_t *c, mtx_t *m)
     core_wait_note(core_time_ns() - t0);
 }
 
+int core_cnd_wait_until(cnd_t *c, mtx_t *m, uint64_t until_ns)
+{
+    uint64_t now = core_time_ns();
+    if (until_ns <= now) return thrd_timedout;
+    // cnd_timedwait takes a TIME_UTC instant: the time left, from the wall clock's now.
+    struct timespec ts;
+    timespec_get(&ts, TIME_UTC);
+    uint64_t left = until_ns - now;
+    ts.tv_sec += (time_t)(left / 1000000000);
+    ts.tv_nsec += (long)(left % 1000000000);
+    if (ts.tv_nsec >= 1000000000) {
+        ts.tv_sec++;
+        ts.tv_nsec -= 1000000000;
+    }
+    return cnd_timedwait(c, m, &ts);
+}
+
 /* ---- progress bar ------------------------------------------------------------- */
 static void progress_draw(core_progress *p, bool final)
 {

@@ -138,6 +138,10 @@ void core_wait_note(uint64_t ns);
 void core_lock(mtx_t *m);
 /* cnd_wait(c, m) (m held) that counts a wait on the calling thread. */
 void core_cnd_wait(cnd_t *c, mtx_t *m);
+/* cnd_timedwait(c, m) (m held) until the core_time_ns() instant until_ns,
+ * not counted: thrd_success when signalled, thrd_timedout when the instant
+ * has passed (at once, if it had). */
+int core_cnd_wait_until(cnd_t *c, mtx_t *m, uint64_t until_ns);
 
 /* ---- progress bar -----------------------------------------------------------
  * Shown on stderr only when it is a terminal and the job has run for over a

@@ -79,19 +79,12 @@ bool core_queue_pop_nowait(core_queue *q, void **item)
 
 bool core_queue_pop_wait(core_queue *q, void **item, unsigned timeout_ms)
 {
-    struct timespec until;
-    timespec_get(&until, TIME_UTC);
-    until.tv_sec += timeout_ms / 1000;
-    until.tv_nsec += (long)(timeout_ms % 1000) * 1000000L;
-    if (until.tv_nsec >= 1000000000L) {
-        until.tv_sec++;
-        until.tv_nsec -= 1000000000L;
-    }
+    uint64_t until = core_time_ns() + (uint64_t)timeout_ms * 1000000;
     core_lock(&q->mtx);
     if (q->count == 0 && !q->closed && timeout_ms > 0) {
         uint64_t t0 = core_time_ns();
         while (q->count == 0 && !q->closed) {
-            if (cnd_timedwait(&q->cnd, &q->mtx, &until) != thrd_success) break;
+            if (core_cnd_wait_until(&q->cnd, &q->mtx, until) != thrd_success) break;
         }
         core_wait_note(core_time_ns() - t0);
     }

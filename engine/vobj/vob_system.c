@@ -70,6 +70,7 @@ typedef struct active {
     uint32_t *cost;               /* per tile: its predicted rays (the cost map's; 0: none) */
     uint64_t bad_sources;         /* bit s - 1: source s failed a spot check in this request */
     uint32_t tile_count, next_tile, tiles_done, free_tiles; /* next_tile: a place in order */
+    uint64_t free_cost;           /* the free tiles' costs, summed */
     uint64_t started_ns;
     bool shareable;               /* its tiles may be handed out (vob_system_take_tile) */
 } active;
@@ -158,6 +159,7 @@ static uint32_t claim(active *a, uint8_t state)
     uint32_t idx = a->order[a->next_tile++];
     a->state[idx] = state;
     a->free_tiles--;
+    a->free_cost -= a->cost[idx];
     return idx;
 }
 
@@ -241,7 +243,10 @@ static void order_tiles(vob_system *v, active *a)
         for (uint32_t i = 0; i < n; i++) a->order[i] = tc[i].index;
         core_free(tc);
     }
-    for (uint32_t k = 0; k < n; k++) a->rank[a->order[k]] = k;
+    for (uint32_t k = 0; k < n; k++) {
+        a->rank[a->order[k]] = k;
+        a->free_cost += a->cost[k];
+    }
 }
 
 /* A request taken up: its tiles, every one free, in order (lock held). */
@@ -290,6 +295,7 @@ static void free_tile(active *a, uint32_t i)
     a->source[i] = 0;
     a->holders[i] = 0;
     a->free_tiles++;
+    a->free_cost += a->cost[i];
     if (a->rank[i] < a->next_tile) a->next_tile = a->rank[i];
 }
 
@@ -453,6 +459,14 @@ static void use_blob(vob_system *v, received *b)
     tile_done(v, a);
 }
 
+/* use_blob on the oldest blob of a list (not empty; lock held). */
+static void use_next_blob(vob_system *v, received **list)
+{
+    received *b = *list;
+    *list = b->next;
+    use_blob(v, b);
+}
+
 /* With a pace, when a tile of `rays` begun at t0 may be done: rays /
  * (pace / threads) seconds on, each thread keeping its share of the rate on
  * a clock of its own (*paced) that runs on from its last tile's end while
@@ -462,23 +476,6 @@ static uint64_t paced_until(const vob_system *v, uint64_t rays, uint64_t t0, uin
     uint64_t start = t0 < *paced + 2000000 ? *paced : t0; // busy on, or idle in between (no credit)
     *paced = start + (uint64_t)((double)rays / (v->pace / v->thread_count) * 1e9);
     return *paced;
-}
-
-/* cnd_timedwait until the core_time_ns() instant `until` (lock held). */
-static void wait_until(vob_system *v, uint64_t until)
-{
-    uint64_t now = core_time_ns();
-    if (until <= now) return;
-    struct timespec ts;
-    timespec_get(&ts, TIME_UTC);
-    uint64_t left = until - now;
-    ts.tv_sec += (time_t)(left / 1000000000);
-    ts.tv_nsec += (long)(left % 1000000000);
-    if (ts.tv_nsec >= 1000000000) {
-        ts.tv_sec++;
-        ts.tv_nsec -= 1000000000;
-    }
-    cnd_timedwait(&v->cnd, &v->mtx, &ts);
 }
 
 /* The spot thread: spot-checked blobs only, at a low priority. */
@@ -491,9 +488,7 @@ static int spot_worker(void *arg)
     mtx_lock(&v->mtx);
     while (!v->stop) {
         if (v->spot_blobs) {
-            received *b = v->spot_blobs;
-            v->spot_blobs = b->next;
-            use_blob(v, b);
+            use_next_blob(v, &v->spot_blobs);
             continue;
         }
         cnd_wait(&v->cnd, &v->mtx);
@@ -572,14 +567,12 @@ static int worker(void *arg)
     mtx_lock(&v->mtx);
     while (!v->stop) {
         if (v->blobs) {
-            received *b = v->blobs;
-            v->blobs = b->next;
-            use_blob(v, b);
+            use_next_blob(v, &v->blobs);
             continue;
         }
         if (held) {
             if (core_time_ns() < held_until) {
-                wait_until(v, held_until);
+                core_cnd_wait_until(&v->cnd, &v->mtx, held_until);
                 continue;
             }
             active *a = held;
@@ -718,11 +711,8 @@ uint32_t vob_system_free_tiles(vob_system *v, uint64_t *cost, uint32_t *next)
         if (!a->shareable || !has_free(a)) continue;
         if (first) *next = a->cost[a->order[a->next_tile]];
         first = false;
-        for (uint32_t k = a->next_tile; k < a->tile_count; k++)
-            if (a->state[a->order[k]] == TILE_FREE) {
-                n++;
-                *cost += a->cost[a->order[k]];
-            }
+        n += a->free_tiles;
+        *cost += a->free_cost;
     }
     mtx_unlock(&v->mtx);
     return n;

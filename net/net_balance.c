@@ -35,11 +35,18 @@ uint32_t net_credit_window(uint32_t threads, double rays_per_s, double rtt_s, do
     return w > max ? max : (uint32_t)w;
 }
 
+/* The tracing in a busy spell from since_ns to now_ns (net_rate). */
+static double spell(const net_rate *r, uint64_t since_ns, uint64_t now_ns)
+{
+    double s = now_ns > since_ns ? (double)(now_ns - since_ns) * 1e-9 : 0;
+    return s - fmin(r->rtt_s > 0 ? r->rtt_s : 0, 0.9 * s);
+}
+
 void net_rate_busy(net_rate *r, bool busy, uint64_t now_ns)
 {
     if (busy && !r->busy_since_ns) r->busy_since_ns = now_ns ? now_ns : 1;
     if (!busy && r->busy_since_ns) {
-        if (now_ns > r->busy_since_ns) r->busy_s += (double)(now_ns - r->busy_since_ns) * 1e-9;
+        r->busy_s += spell(r, r->busy_since_ns, now_ns);
         r->busy_since_ns = 0;
     }
 }
@@ -49,7 +56,7 @@ void net_rate_rays(net_rate *r, uint64_t rays) { r->rays += rays; }
 double net_rate_get(const net_rate *r, uint64_t now_ns)
 {
     double s = r->busy_s;
-    if (r->busy_since_ns && now_ns > r->busy_since_ns) s += (double)(now_ns - r->busy_since_ns) * 1e-9;
+    if (r->busy_since_ns) s += spell(r, r->busy_since_ns, now_ns);
     return s > 0 && r->rays ? (double)r->rays / s : 0;
 }
 

@@ -40,11 +40,19 @@ uint32_t net_paper_tasks(const net_perf_index *nodes, uint32_t count, uint32_t i
 uint32_t net_credit_window(uint32_t threads, double rays_per_s, double rtt_s, double tile_rays, uint32_t max);
 
 /* A worker's throughput while it has work: rays over the time during which
- * it had tiles in flight (idle time, waiting for tiles, does not count). */
+ * it had tiles in flight (idle time, waiting for tiles, does not count),
+ * less one round trip a busy spell: its first tile reached the worker half
+ * a round trip after it was sent, and its last result left the worker half
+ * a round trip before it came, and neither half was tracing (at most 90 %
+ * of a spell is taken off: a round trip measured long does not make the
+ * worker look boundlessly fast). Without that, a worker whose window is too small
+ * to hide the round trip looks slower than it is, and the window sized
+ * from its rate stays too small. */
 typedef struct net_rate {
     uint64_t busy_since_ns;       /* 0: idle */
     double busy_s;
     uint64_t rays;
+    double rtt_s;                 /* the round trip, kept up to date by the caller */
 } net_rate;
 
 /* Its tiles in flight went from none to some (busy) or back (idle) at now_ns. */

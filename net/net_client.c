@@ -530,7 +530,10 @@ static void on_frame(net_conn *nc, const net_header *h, const uint8_t *p, size_t
             return;
         }
         uint64_t now = core_time_ns();
-        if (h->id && h->id <= now) w->rtt_ms = (double)(now - h->id) / 1e6;
+        if (h->id && h->id <= now) {
+            w->rtt_ms = (double)(now - h->id) / 1e6;
+            w->rate.rtt_s = w->rtt_ms * 1e-3;
+        }
         w->queued = m.queued;
         return;
     }

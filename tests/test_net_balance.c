@@ -76,6 +76,27 @@ T_TEST(throughput_counts_busy_time_only)
     T_ASSERT_NEAR(net_rate_get(&r, 1400 * ms), 2000.0 / 0.3, 1e-6);
 }
 
+T_TEST(throughput_leaves_out_a_round_trip_a_busy_spell)
+{
+    const uint64_t ms = 1000000;
+    // One tile at a time over a 50 ms round trip, each traced in 20 ms: a
+    // spell is 70 ms, 20 of them tracing.
+    net_rate r = { .rtt_s = 0.050 };
+    for (uint64_t t = 0; t < 10; t++) {
+        net_rate_busy(&r, true, (1 + 100 * t) * ms);
+        net_rate_rays(&r, 400);
+        net_rate_busy(&r, false, (71 + 100 * t) * ms);
+    }
+    T_ASSERT_NEAR(net_rate_get(&r, 2000 * ms), 400 / 0.020, 1e-6);
+    // So its credit window covers the round trip: 1 + 20000 * 0.05 / 400.
+    T_ASSERT_EQ(net_credit_window(1, net_rate_get(&r, 2000 * ms), r.rtt_s, 400, 64), 4);
+    // A spell shorter than the round trip counts a tenth of itself.
+    net_rate q = { .rtt_s = 0.050 };
+    net_rate_busy(&q, true, 1 * ms);
+    net_rate_rays(&q, 100);
+    T_ASSERT_NEAR(net_rate_get(&q, 41 * ms), 100 / 0.004, 1e-6);
+}
+
 T_TEST(a_straggler_is_out_past_one_and_a_half_medians)
 {
     net_times t = { 0 };

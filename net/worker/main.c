@@ -20,6 +20,7 @@ static const char usage[] =
     "  --cache-dir DIR        keep levels in DIR across runs (default: in memory only)\n"
     "  --max-conns N          connections at most (default 32)\n"
     "  --pace RAYS_PER_S      hold the tracing to this ray rate (tests, benchmarks)\n"
+    "                         (SIGUSR1 quarters it, SIGUSR2 restores it)\n"
     "  --delay-ms N           hold each reply back N ms (tests, benchmarks: a slow network)\n"
     "  --ready-file FILE      write the port listened on to FILE once listening (scripts, tests)\n"
     "  --new-key FILE         write a fresh random key to FILE (mode 0600) and exit\n"

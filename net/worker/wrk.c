@@ -5,6 +5,7 @@
 #include <pthread.h>
 #include <signal.h>
 #include <stdarg.h>
+#include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -118,10 +119,11 @@ struct job {
     uint64_t pose_version;
     float *matrices;
     /* the answer */
-    uint8_t *payload;             /* a TILE_RESULT's payload, or NULL with error set */
+    uint8_t *payload;             /* a TILE_RESULT's payload, or NULL with error set; a PONG's */
     size_t payload_len;
     char error[200];
     uint64_t rays, due_ns;
+    bool pong;                    /* not a tile: a PONG held back by --delay-ms with the results */
     job *next;
 };
 
@@ -139,7 +141,7 @@ typedef struct wrk {
     const wrk_desc *d;
     uv_loop_t loop;
     uv_tcp_t server;
-    uv_signal_t sigterm, sigint;
+    uv_signal_t sigterm, sigint, sigusr1, sigusr2;
     uv_async_t wake;
     uv_timer_t summary, delay;
     uint8_t key[NET_KEY_BYTES];
@@ -162,6 +164,7 @@ typedef struct wrk {
     thrd_t *threads;
     uint32_t thread_count;
     uint64_t rays_total, tiles_total;
+    atomic_uint pace_div;         /* --pace over this: 4 more at each SIGUSR1, 1 again at SIGUSR2 */
     /* the loop's own */
     job *delayed_head, *delayed_tail;
     uint64_t summary_tiles, summary_rays;
@@ -217,7 +220,8 @@ static job *take_job(wrk *w, level_world **out_world)
 static uint64_t pace_until(const wrk *w, uint64_t rays, uint64_t t0, uint64_t *paced)
 {
     uint64_t start = t0 < *paced + 2000000 ? *paced : t0; // busy on, or idle in between (no credit)
-    *paced = start + (uint64_t)((double)rays / (w->d->pace / w->thread_count) * 1e9);
+    double pace = w->d->pace / atomic_load(&w->pace_div);
+    *paced = start + (uint64_t)((double)rays / (pace / w->thread_count) * 1e9);
     return *paced;
 }
 
@@ -249,7 +253,7 @@ static void trace_job(wrk *w, job *j, level_world *lw, uint64_t *paced)
     if (w->d->pace > 0) core_sleep_until_ns(pace_until(w, j->rays, t0, paced));
 }
 
-/* SIGTERM and SIGINT are the loop thread's: every other thread blocks them
+/* SIGTERM, SIGINT, SIGUSR1 and SIGUSR2 are the loop thread's: every other thread blocks them
  * (the tracing threads, the libuv pool thread that loads a level, and
  * Embree's threads, which inherit the mask of the thread that starts them:
  * the loop thread blocks them too while it traces the test tile, the first
@@ -266,6 +270,8 @@ static void leave_signals_to_the_loop(sigset_t *old)
     sigemptyset(&set);
     sigaddset(&set, SIGTERM);
     sigaddset(&set, SIGINT);
+    sigaddset(&set, SIGUSR1);
+    sigaddset(&set, SIGUSR2);
     pthread_sigmask(SIG_BLOCK, &set, old);
 }
 
@@ -913,6 +919,10 @@ static void on_cancel(conn *c, const uint8_t *p, size_t n)
     }
 }
 
+/* --delay-ms: replies wait in a queue of their own (results, below). */
+static void hold_back(wrk *w, job *j, uint64_t now);
+static void arm_delay(wrk *w);
+
 static void on_frame(net_conn *nc, const net_header *h, const uint8_t *p, size_t n, const uint8_t *body, size_t len)
 {
     conn *c = nc->user;
@@ -937,7 +947,17 @@ static void on_frame(net_conn *nc, const net_header *h, const uint8_t *p, size_t
         uint8_t buf[8];
         net_writer wr = { buf, buf + sizeof buf, false };
         net_pong_write(&wr, &m);
-        net_conn_send(&c->net, NET_PONG, h->id, buf, sizeof buf);
+        if (!c->w->d->delay_ms) {
+            net_conn_send(&c->net, NET_PONG, h->id, buf, sizeof buf);
+            return;
+        }
+        // A slow network slows every reply: the engine's round trip sees it.
+        job *j = core_calloc(1, sizeof *j);
+        *j = (job){ .conn_id = c->id, .id = h->id, .pong = true, .payload = core_malloc(sizeof buf),
+                    .payload_len = sizeof buf };
+        memcpy(j->payload, buf, sizeof buf);
+        hold_back(c->w, j, core_time_ns());
+        arm_delay(c->w);
         return;
     }
     case NET_SCENE_HAVE: return on_scene_have(c, p, n);
@@ -991,6 +1011,12 @@ static void on_connection(uv_stream_t *server, int status)
 static void deliver(wrk *w, job *j)
 {
     conn *c = conn_by_id(w, j->conn_id);
+    if (j->pong) {
+        if (c && c->state == CONN_READY && !c->net.closing)
+            net_conn_send(&c->net, NET_PONG, j->id, j->payload, j->payload_len);
+        job_free(j);
+        return;
+    }
     if (j->payload && !strcmp(fault(), "garbage") && j->payload_len > 64)
         for (size_t i = 40; i < j->payload_len; i += 97) j->payload[i] ^= 0x5a;
     if (c && c->state == CONN_READY && !c->net.closing && !strcmp(fault(), "mute")) {
@@ -1029,6 +1055,15 @@ static void on_delay(uv_timer_t *t)
     arm_delay(w);
 }
 
+/* A reply into the --delay-ms queue, due delay_ms after now. */
+static void hold_back(wrk *w, job *j, uint64_t now)
+{
+    j->due_ns = now + (uint64_t)w->d->delay_ms * 1000000;
+    if (w->delayed_tail) w->delayed_tail->next = j;
+    else w->delayed_head = j;
+    w->delayed_tail = j;
+}
+
 static void on_wake(uv_async_t *a)
 {
     wrk *w = a->data;
@@ -1046,10 +1081,7 @@ static void on_wake(uv_async_t *a)
             deliver(w, j);
             continue;
         }
-        j->due_ns = now + (uint64_t)w->d->delay_ms * 1000000;
-        if (w->delayed_tail) w->delayed_tail->next = j;
-        else w->delayed_head = j;
-        w->delayed_tail = j;
+        hold_back(w, j, now);
     }
     if (w->d->delay_ms) arm_delay(w);
 }
@@ -1090,9 +1122,25 @@ static void on_signal(uv_signal_t *s, int signum)
     uv_close((uv_handle_t *)&w->server, on_any_closed);
     uv_close((uv_handle_t *)&w->sigterm, on_any_closed);
     uv_close((uv_handle_t *)&w->sigint, on_any_closed);
+    uv_close((uv_handle_t *)&w->sigusr1, on_any_closed);
+    uv_close((uv_handle_t *)&w->sigusr2, on_any_closed);
     uv_close((uv_handle_t *)&w->summary, on_any_closed);
     uv_close((uv_handle_t *)&w->delay, on_any_closed);
     uv_close((uv_handle_t *)&w->wake, on_any_closed);
+}
+
+/* With --pace, SIGUSR1 slows the tracing to a quarter (a PC that has
+ * become busy with something else: benchmarks, tests), SIGUSR2 restores it. */
+static void on_pace_signal(uv_signal_t *s, int signum)
+{
+    wrk *w = s->data;
+    if (!(w->d->pace > 0)) {
+        say("%s: ignored (no --pace)", signum == SIGUSR1 ? "SIGUSR1" : "SIGUSR2");
+        return;
+    }
+    unsigned div = signum == SIGUSR1 ? CORE_MIN(atomic_load(&w->pace_div) * 4u, 1u << 20) : 1u;
+    atomic_store(&w->pace_div, div);
+    say("%s: pace %.6g rays/s", signum == SIGUSR1 ? "SIGUSR1" : "SIGUSR2", w->d->pace / div);
 }
 
 /* "HOST:PORT" (an IPv6 host in brackets) into addr. */
@@ -1191,6 +1239,13 @@ int wrk_run(const wrk_desc *d)
     uv_signal_init(&w->loop, &w->sigint);
     w->sigint.data = w;
     uv_signal_start(&w->sigint, on_signal, SIGINT);
+    atomic_init(&w->pace_div, 1);
+    uv_signal_init(&w->loop, &w->sigusr1);
+    w->sigusr1.data = w;
+    uv_signal_start(&w->sigusr1, on_pace_signal, SIGUSR1);
+    uv_signal_init(&w->loop, &w->sigusr2);
+    w->sigusr2.data = w;
+    uv_signal_start(&w->sigusr2, on_pace_signal, SIGUSR2);
     w->summary_time = core_time_s();
     char host[64];
     snprintf(host, sizeof host, "%.*s", (int)(strrchr(d->listen, ':') - d->listen), d->listen);
@@ -1218,7 +1273,7 @@ int wrk_run(const wrk_desc *d)
     }
     for (job *j = w->delayed_head, *n; j; j = n) {
         n = j->next;
-        j->lv->refs--;
+        if (j->lv) j->lv->refs--;
         job_free(j);
     }
     for (queue *q = w->queues, *n; q; q = n) {

@@ -144,8 +144,9 @@ net_env = test_env
 if get_option('b_sanitize') != 'none'
   net_env.set('MIRAGE_NET_QUICK', '1')
 endif
+net_env.set('MIRAGE_BENCH_CLUSTER_BIN', bench_cluster_exe.full_path())
 test('net', python3, args: [files('test_net.py')], protocol: 'tap', suite: 'net', env: net_env, timeout: 600,
-  depends: [mirage_worker_exe, mirage_exe])
+  depends: [mirage_worker_exe, mirage_exe, bench_cluster_exe])
 # The client under faults: killed, stopped, garbage, mute, late and all-gone
 # workers, and behind a proxy of the test's one cut off and one reset
 # mid-result, every frame identical to local rendering.

@@ -10,14 +10,18 @@ every worker did tiles. Unlit, and lit with --shadows off: lit frames with
 shadows take their lights from the shadow classification, which stays on
 the engine's machine (its tiles are traced locally).
 
-Also: mirage-worker's command line; two engines at once on one worker;
+Also: the scheduler benchmark's quick configuration (mirage-bench-cluster:
+2 paced workers and a paced local thread, both schedulers, then one worker
+killed halfway), whose results must be those of one local thread alone;
+mirage-worker's command line; two engines at once on one worker;
 --cache-dir keeping a level across runs; --cache-mb dropping the least
 recently used level; a worker that answers after the tile deadline;
 workers of different speeds and latencies; a worker that is not running.
 
 In a sanitizer build (MIRAGE_NET_QUICK=1) one camera per case.
 
-Environment (tests/meson.build): MIRAGE_BIN, MIRAGE_WORKER_BIN, MIRAGE_SOURCE.
+Environment (tests/meson.build): MIRAGE_BIN, MIRAGE_WORKER_BIN, MIRAGE_BENCH_CLUSTER_BIN,
+MIRAGE_SOURCE.
 """
 import json
 import os
@@ -99,7 +103,7 @@ def main():
     key = os.path.join(tmp, "key")
     subprocess.run([os.environ["MIRAGE_WORKER_BIN"], "--new-key", key], check=True, capture_output=True)
     cases = [(n, threads) for n in counts for threads in ("0", "1")]
-    print("1..%d" % (len(cases) + 7))
+    print("1..%d" % (len(cases) + 9))
     command_line(tmp, key)
     local = {}
     for level, cam in cameras:
@@ -151,6 +155,7 @@ def main():
     number = cache(tmp, key, number)
     number = late(tmp, key, local, number)
     number = speeds(tmp, key, local, number)
+    number = scheduler_bench(tmp, key, number)
     number += 1
     name = "a worker that is not running: the frame is rendered locally, identical, one line naming it"
     try:
@@ -264,6 +269,53 @@ def speeds(tmp, key, local, number):
         for w in ws:
             if w.proc.poll() is None:
                 w.proc.kill()
+    return number
+
+
+def bench_cluster(tmp, key, workers, extra):
+    """mirage-bench-cluster --verify on a short funhouse tour: its --json figures."""
+    out = os.path.join(tmp, "bench-cluster.json")
+    args = [os.environ["MIRAGE_BENCH_CLUSTER_BIN"], "--path", "funhouse:tour", "--steps", "4", "--rounds", "1",
+            "--warmup", "1", "--threads", "1", "--pace", "10000", "--verify", "--json", out,
+            "--workers", ",".join(w.address() for w in workers), "--key-file", key] + extra
+    p = subprocess.run(args, cwd=tmp, env=env(), capture_output=True, text=True, timeout=TIMEOUT_S)
+    check(p.returncode == 0, "mirage-bench-cluster %s: exit %d: %s" % (" ".join(extra), p.returncode, p.stderr[-2000:]))
+    st = json.load(open(out))
+    check(st.get("identical") is True, "%s: the results differ from one local thread's: %r" % (" ".join(extra), st))
+    return st
+
+
+def scheduler_bench(tmp, key, number):
+    """The scheduler benchmark's quick configuration: work on both workers, results identical."""
+    cases = [("2 paced workers (--pace 20000, 40000) and a paced local thread, mirage-bench-cluster --scheduler "
+              "mirage and paper: results identical to one local thread's, both workers did tiles", False),
+             ("the same with one worker killed halfway through (--disturb PID:kill): results identical, "
+              "its tiles done elsewhere", True)]
+    for name, kill in cases:
+        number += 1
+        ws = []
+        try:
+            ws = [Worker(tmp, key, 950 + 2 * number + i, ["--pace", str(p)]) for i, p in enumerate((20000, 40000))]
+            tiles = {}
+            for sched in ("mirage",) if kill else ("mirage", "paper"):
+                extra = ["--scheduler", sched] + (["--disturb", "%d:kill" % ws[1].proc.pid] if kill else [])
+                st = bench_cluster(tmp, key, ws, extra)
+                tiles[sched] = [x["tiles"] for x in st["workers"]] + [st["local"]["tiles"]]
+                if kill:
+                    check(st["workers"][1]["state"] != "ready" and st["workers"][0]["tiles"] > 0,
+                          "after the kill: %r" % st["workers"])
+                else:
+                    check(all(t > 0 for t in tiles[sched]), "--scheduler %s: workers, local: %r" % (sched, tiles[sched]))
+            for w in ws[:1] if kill else ws:
+                check(w.stop() == 0, "a worker did not exit 0 on SIGTERM")
+            ws = []
+            print("ok %d - %s  # tiles (workers, local) %r" % (number, name, tiles))
+        except Fail as e:
+            not_ok(number, name, str(e))
+        finally:
+            for w in ws:
+                if w.proc.poll() is None:
+                    w.proc.kill()
     return number
 
 

@@ -12,8 +12,15 @@
  * request's submit -> result; the assembly time summed (the engine's own
  * serial part); the tiles done locally and by each worker.
  *
+ * `--disturb PID:slow|kill` signals a worker halfway through the first
+ * timed round (before its middle step): SIGUSR1, which quarters a paced
+ * mirage-worker's rate, or SIGKILL. `--verify` then traces the path once
+ * more on one local thread alone and checks that every round's results
+ * were the same meshes (exit status 1 when not).
+ *
  * Prints one line, --json writes the figures. It never fails on time.
  */
+#include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -29,7 +36,7 @@ static const char k_help[] =
     "usage: mirage-bench-cluster [--path LEVEL:CAMERA] [--steps N] [--size WxH] [--shading lit|unlit]\n"
     "                            [--rounds N] [--warmup N] [--threads N] [--pace RAYS_PER_S]\n"
     "                            [--workers HOST:PORT,... --key-file FILE] [--scheduler mirage|paper]\n"
-    "                            [--json FILE]\n"
+    "                            [--disturb PID:slow|kill] [--verify] [--json FILE]\n"
     "Defaults: funhouse:tour, 30 steps, 640x360, unlit, 3 rounds after 1 warm-up round, 1 local thread,\n"
     "unpaced.\n"
     "--threads 0 (with --workers): local threads only while no worker is connected.\n";
@@ -46,6 +53,34 @@ static void take_counts(vob_system *v, net_client *c, counts *out)
     out->workers = c ? CORE_MIN(net_client_stats(c, out->w, MAX_WORKERS), (uint32_t)MAX_WORKERS) : 0;
 }
 
+typedef struct disturb {
+    int pid, sig;
+} disturb;
+
+static void disturb_now(void *ctx)
+{
+    const disturb *d = ctx;
+    if (kill(d->pid, d->sig)) fprintf(stderr, "mirage-bench-cluster: --disturb %d: cannot signal it\n", d->pid);
+}
+
+/* The path's results traced by one local thread alone: their digest. */
+static uint64_t local_digest(const bench_level *L, const bench_step *path, uint32_t steps, size_t requests)
+{
+    vob_system *sys;
+    char err[512];
+    vob_system_desc sd = { .threads = 1 };
+    if (vob_system_create(L->s, &sd, &sys, err, sizeof err)) {
+        fprintf(stderr, "%s: %s\n", L->s->path, err);
+        return 0;
+    }
+    double *lat = core_calloc(requests ? requests : 1, sizeof *lat);
+    bench_path_run pr = { .lat = lat };
+    bench_run_path(sys, path, steps, &L->pose, &pr);
+    vob_system_destroy(sys);
+    core_free(lat);
+    return pr.digest;
+}
+
 static int usage(const char *what)
 {
     fprintf(stderr, "mirage-bench-cluster: %s (see --help)\n", what);
@@ -58,13 +93,18 @@ int main(int argc, char **argv)
     uint32_t steps = 30, width = 640, height = 360, threads = 1;
     int rounds = 3, warmup = 1;
     double pace = 0;
-    bool lit = false;
+    bool lit = false, verify = false;
+    disturb dist = { 0 };
     net_scheduler scheduler = NET_SCHEDULER_MIRAGE;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
             fputs(k_help, stdout);
             return 0;
+        }
+        if (!strcmp(a, "--verify")) {
+            verify = true;
+            continue;
         }
         if (!v) return usage("an option without its value");
         i++;
@@ -80,6 +120,12 @@ int main(int argc, char **argv)
         else if (!strcmp(a, "--workers")) workers = v;
         else if (!strcmp(a, "--key-file")) key_file = v;
         else if (!strcmp(a, "--json")) json = v;
+        else if (!strcmp(a, "--disturb")) {
+            char how[8];
+            if (sscanf(v, "%d:%7s", &dist.pid, how) != 2 || dist.pid <= 0 || (strcmp(how, "slow") && strcmp(how, "kill")))
+                return usage("--disturb: not PID:slow or PID:kill");
+            dist.sig = strcmp(how, "slow") ? SIGKILL : SIGUSR1;
+        }
         else if (!strcmp(a, "--scheduler")) {
             if (!net_scheduler_parse(v, &scheduler)) return usage("--scheduler: mirage or paper");
         }
@@ -115,6 +161,9 @@ int main(int argc, char **argv)
     net_client *client = NULL;
     double *lat = core_calloc((size_t)(info.requests ? info.requests : 1) * (size_t)rounds, sizeof *lat);
     double *secs = core_calloc((size_t)rounds, sizeof *secs);
+    double *step_s = core_calloc((size_t)steps * (size_t)rounds, sizeof *step_s);
+    uint64_t *digests = core_calloc((size_t)(rounds + warmup), sizeof *digests);
+    double disturb_at_s = -1;
     double assemble_ms = 0;
     uint64_t rays = 0;
     size_t lat_count = 0;
@@ -137,15 +186,29 @@ int main(int argc, char **argv)
     counts before, after;
     for (int r = -warmup; r < rounds; r++) {
         if (r == 0) take_counts(sys, client, &before);
-        bench_path_run pr = { .lat = lat + lat_count };
+        bench_path_run pr = { .lat = lat + lat_count, .step_s = r >= 0 ? step_s + (size_t)r * steps : NULL };
+        if (r == 0 && dist.pid) pr = (bench_path_run){ .lat = pr.lat, .step_s = pr.step_s, .at = disturb_now,
+                                                       .at_ctx = &dist, .at_step = steps / 2 };
         double sec = bench_run_path(sys, path, steps, &L.pose, &pr);
+        digests[r + warmup] = pr.digest;
         if (r < 0) continue; // warming up: the workers take the level and its pose
+        if (pr.at) disturb_at_s = pr.at_s;
         secs[r] = sec;
         lat_count += pr.lat_count;
         rays = pr.rays;
         assemble_ms += pr.assemble_ms;
     }
     take_counts(sys, client, &after);
+    int identical = -1; // not checked
+    if (verify) {
+        uint64_t want = local_digest(&L, path, steps, info.requests);
+        identical = want != 0;
+        for (int r = 0; r < rounds + warmup; r++) identical &= digests[r] == want;
+        printf("results %s one local thread's in every round\n", identical ? "identical to" : "DIFFER from");
+    }
+    double step_max = 0;
+    for (size_t i = 0; i < (size_t)steps * (size_t)rounds; i++) step_max = CORE_MAX(step_max, step_s[i]);
+    double step_med = bench_quantile(step_s, (size_t)steps * (size_t)rounds, 0.5);
     double sec_med = bench_quantile(secs, (size_t)rounds, 0.5);
     double lat_med = bench_quantile(lat, lat_count, 0.5), lat_p90 = bench_quantile(lat, lat_count, 0.9);
     uint64_t local = (after.local_tiles - before.local_tiles) / (uint64_t)rounds, remote = 0;
@@ -172,6 +235,13 @@ int main(int argc, char **argv)
     core_json_real(doc, "latency_ms_median", lat_med, 3);
     core_json_real(doc, "latency_ms_p90", lat_p90, 3);
     core_json_real(doc, "assemble_ms", assemble_ms / rounds, 3);
+    core_json_real(doc, "step_median_s", step_med, 4);
+    core_json_real(doc, "step_max_s", step_max, 4);
+    if (dist.pid) {
+        cJSON_AddStringToObject(doc, "disturb", dist.sig == SIGKILL ? "kill" : "slow");
+        core_json_real(doc, "disturb_at_s", disturb_at_s, 4);
+    }
+    if (identical >= 0) cJSON_AddBoolToObject(doc, "identical", identical);
     cJSON *lo = cJSON_AddObjectToObject(doc, "local");
     core_json_count(lo, "threads", threads);
     core_json_real(lo, "pace", pace, 1);
@@ -192,13 +262,15 @@ int main(int argc, char **argv)
         core_json_real(o, "t_per_ray_us", after.w[i].t_per_ray_us, 3);
         cJSON_AddItemToArray(ws, o);
     }
-    rc = json && core_json_write(json, doc) != CORE_OK ? 1 : 0;
+    rc = (json && core_json_write(json, doc) != CORE_OK) || identical == 0 ? 1 : 0;
 done:
     net_client_stop(client);
     vob_system_destroy(sys);
     cJSON_Delete(doc);
     core_free(lat);
     core_free(secs);
+    core_free(step_s);
+    core_free(digests);
     core_free(path);
     bench_level_free(&L);
     return rc;

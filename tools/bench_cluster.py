@@ -17,9 +17,14 @@ have landed) and prints:
               traced at its rate from the first request to the last
   serial      the engine's assembly per round (its own serial part)
 
-Then, on the first path (unless --no-extra): the same 8 workers with every
-reply held back --delay-ms 0, 2, 10 and 50 (efficiency, request latency,
-bytes a tile: what the credit window hides); request latency (submit ->
+Then, on the first path (unless --no-extra): the same 8 workers with the
+fastest slowed to a quarter of its rate halfway through (SIGUSR1), and with
+it killed halfway (efficiency against the rates as they were before and
+after, tiles re-issued and hedged, the longest step against the median);
+the same 8 workers with every reply held back --delay-ms 0, 2, 10 and 50
+(efficiency, request latency, bytes a tile: what the credit window hides,
+beside the bound of one round trip a step that no window can hide, since
+a step's first results come a round trip after its requests); request latency (submit ->
 result, median and p90) with one local thread at 4 x base against it and 4
 workers at the same rate; and the bytes on the wire a tile and a step, with
 the share of a 1 Gbit/s link a walkthrough asking a step's requests every
@@ -70,14 +75,17 @@ class Worker:
         self.log.close()
 
 
-def run(build, tmp, key, path, steps, rates, rounds, scheduler, delay_ms=0):
-    """One row: a worker per rate (the first one the engine's local thread), the figures."""
+def run(build, tmp, key, path, steps, rates, rounds, scheduler, delay_ms=0, disturb=None):
+    """One row: a worker per rate (the first one the engine's local thread), the figures.
+    disturb: "slow" or "kill" for the last worker, halfway through the first round."""
     count = len(rates)
     workers = [Worker(build, tmp, key, i, rates[i], delay_ms) for i in range(1, count)]
     out = os.path.join(tmp, "row.json")
     args = [os.path.join(build, "tools", "mirage-bench-cluster"), "--path", path, "--steps", str(steps),
             "--rounds", str(rounds), "--threads", "1", "--pace", str(rates[0]), "--scheduler", scheduler,
             "--json", out]
+    if disturb:
+        args += ["--disturb", "%d:%s" % (workers[-1].proc.pid, disturb)]
     if workers:
         args += ["--workers", ",".join(w.address for w in workers), "--key-file", key]
     else:
@@ -89,11 +97,17 @@ def run(build, tmp, key, path, steps, rates, rounds, scheduler, delay_ms=0):
         st = json.load(open(out))
     finally:
         for w in workers:
-            w.stop()
+            if w.proc.poll() is None:
+                w.stop()
     st["count"] = count
     st["rates"] = rates
     st["delay_ms"] = delay_ms
-    st["efficiency"] = st["rays"] / sum(rates) / st["seconds"] if st["seconds"] > 0 else 0
+    # Capacity: the rates' sum over the time, the last worker's share cut
+    # after a disturbance (to a quarter, or to nothing).
+    cut = {"slow": 0.75, "kill": 1.0}.get(disturb, 0) * rates[-1]
+    at = st.get("disturb_at_s", st["seconds"]) if disturb else st["seconds"]
+    capacity = sum(rates) * at + (sum(rates) - cut) * (st["seconds"] - at)
+    st["efficiency"] = st["rays"] / capacity if capacity > 0 else 0
     tiles = sum(w["tiles"] for w in st["workers"])
     wire = sum(w["bytes_in"] + w["bytes_out"] for w in st["workers"])
     st["bytes_per_tile"] = wire / tiles if tiles else 0
@@ -125,13 +139,36 @@ def delays(a, tmp, key, path, scheduler):
     """8 workers with --delay-ms on every one: what the credit window hides."""
     rows = []
     print("\n%s, --scheduler %s, 8 workers, each reply held back --delay-ms" % (path, scheduler))
-    print("%9s %9s %10s %10s %10s %12s" % ("delay_ms", "time_s", "efficiency", "median_ms", "p90_ms", "bytes/tile"))
+    print("%9s %9s %10s %10s %10s %10s %12s" % ("delay_ms", "time_s", "efficiency", "bound", "median_ms", "p90_ms",
+                                              "bytes/tile"))
     for d in (0, 2, 10, 50):
         st = run(a.build, tmp, key, path, a.steps, [r * a.base for r in RATIOS], a.rounds, scheduler, d)
+        # No window hides a step's first round trip: the 0 ms time plus one
+        # round trip a step is the best there is.
+        base = rows[0] if rows else st
+        st["bound"] = base["efficiency"] * base["seconds"] / (base["seconds"] + a.steps * d * 1e-3)
         rows.append(st)
-        print("%9d %9.2f %9.1f%% %10.1f %10.1f %12.0f" % (d, st["seconds"], 100 * st["efficiency"],
-                                                        st["latency_ms_median"], st["latency_ms_p90"],
-                                                        st["bytes_per_tile"]), flush=True)
+        print("%9d %9.2f %9.1f%% %9.1f%% %10.1f %10.1f %12.0f" % (d, st["seconds"], 100 * st["efficiency"],
+                                                               100 * st["bound"], st["latency_ms_median"],
+                                                               st["latency_ms_p90"], st["bytes_per_tile"]), flush=True)
+    return {"path": path, "scheduler": scheduler, "rows": rows}
+
+
+def disturbances(a, tmp, key, path, scheduler):
+    """8 workers, the fastest slowed to a quarter or killed halfway through one round."""
+    rows = []
+    rates = [r * a.base for r in RATIOS]
+    print("\n%s, --scheduler %s, 8 workers, the fastest (%.0f rays/s) disturbed halfway through" % (
+        path, scheduler, rates[-1]))
+    print("%10s %9s %10s %9s %9s %9s %9s" % ("disturb", "time_s", "efficiency", "reissued", "hedged", "step_med",
+                                           "step_max"))
+    for d in (None, "slow", "kill"):
+        st = run(a.build, tmp, key, path, a.steps, rates, 1, scheduler, disturb=d)
+        st["disturb"] = d or "none"
+        rows.append(st)
+        print("%10s %9.2f %9.1f%% %9d %9d %8.0fms %8.0fms" % (
+            st["disturb"], st["seconds"], 100 * st["efficiency"], sum(w["reissued"] for w in st["workers"]),
+            sum(w["hedged"] for w in st["workers"]), 1e3 * st["step_median_s"], 1e3 * st["step_max_s"]), flush=True)
     return {"path": path, "scheduler": scheduler, "rows": rows}
 
 
@@ -178,6 +215,7 @@ def main():
             doc["paths"].append(table(a, tmp, key, path, scheduler, counts))
     first = a.paths.split(",")[0]
     if a.extra:
+        doc["disturbances"] = [disturbances(a, tmp, key, first, s) for s in a.schedulers.split(",")]
         doc["delays"] = [delays(a, tmp, key, first, s) for s in a.schedulers.split(",")]
         doc["latency"] = [latency(a, tmp, key, first, s) for s in a.schedulers.split(",")]
         t1 = doc["paths"][0]["rows"][-1]

@@ -176,16 +176,37 @@ uint32_t bench_view_requests(bench_level *L, const scn_view *v, uint32_t width, 
 }
 
 
+static uint64_t fnv1a(uint64_t h, const void *p, size_t n)
+{
+    const uint8_t *b = p;
+    for (size_t i = 0; i < n; i++) h = (h ^ b[i]) * 0x100000001b3ull;
+    return h;
+}
+
+uint64_t bench_result_digest(const vob_result *r, uint64_t k)
+{
+    uint64_t h = fnv1a(0xcbf29ce484222325ull, &k, sizeof k);
+    h = fnv1a(h, r->vertices, sizeof *r->vertices * r->vertex_count);
+    h = fnv1a(h, r->indices, sizeof *r->indices * r->index_count);
+    return fnv1a(h, r->chunks, sizeof *r->chunks * r->chunk_count);
+}
+
 double bench_run_path(vob_system *sys, const bench_step *steps, uint32_t nsteps, const scn_pose *pose,
                       bench_path_run *out)
 {
-    uint64_t t_start = core_time_ns();
+    uint64_t t_start = core_time_ns(), k0 = 0;
     uint64_t sub_ns[BENCH_MAX_REQ];
     out->lat_count = 0;
     out->requests = out->rays = out->vertices = 0;
     out->assemble_ms = 0;
+    out->digest = 0;
     for (uint32_t st = 0; st < nsteps; st++) {
         const bench_step *p = &steps[st];
+        uint64_t t_step = core_time_ns();
+        if (out->at && st == out->at_step) {
+            out->at_s = (double)(t_step - t_start) * 1e-9;
+            out->at(out->at_ctx);
+        }
         uint64_t base = p->nreq ? p->req[0].id : 0;
         uint32_t sent = 0, got = 0;
         while (got < p->nreq) {
@@ -203,9 +224,12 @@ double bench_run_path(vob_system *sys, const bench_step *steps, uint32_t nsteps,
             out->rays += res->rays;
             out->vertices += res->vertex_count;
             out->assemble_ms += res->assemble_ms;
+            out->digest += bench_result_digest(res, k0 + k); // a sum: the order results land in does not count
             vob_result_free(res);
             got++;
         }
+        k0 += p->nreq;
+        if (out->step_s) out->step_s[st] = (double)(core_time_ns() - t_step) * 1e-9;
     }
     return (double)(core_time_ns() - t_start) * 1e-9;
 }

@@ -60,13 +60,26 @@ bench_step *bench_path(bench_level *L, const scn_camera *cam, uint32_t steps, ui
                        uint64_t *next_id, bench_path_info *info);
 
 /* What bench_run_path saw: lat (room for every request, filled from
- * lat_count 0) gets each request's submit -> result in ms. */
+ * lat_count 0) gets each request's submit -> result in ms; step_s (room
+ * for every step, or NULL) each step's seconds. */
 typedef struct bench_path_run {
     double *lat;
     size_t lat_count;
+    double *step_s;
     uint64_t requests, rays, vertices;
     double assemble_ms;           /* the results' assembly, summed: the engine's serial part */
+    uint64_t digest;              /* of every result's mesh, whoever traced it (bench_result_digest) */
+    /* Optional: at(at_ctx) is called once before step at_step is submitted,
+     * at_s seconds into the path (a fault injected halfway). */
+    void (*at)(void *ctx);
+    void *at_ctx;
+    uint32_t at_step;
+    double at_s;
 } bench_path_run;
+
+/* A result's mesh (vertices, indices, chunks) hashed with its place k in
+ * the path: equal meshes give equal digests, whichever order they land in. */
+uint64_t bench_result_digest(const vob_result *r, uint64_t k);
 
 /* Submits every step's requests and polls until they have all landed (a
  * full queue is retried while results are taken), then the next step.

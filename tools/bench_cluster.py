@@ -26,7 +26,10 @@ the same 8 workers with every reply held back --delay-ms 0, 2, 10 and 50
 beside the bound of one round trip a step that no window can hide, since
 a step's first results come a round trip after its requests); request latency (submit ->
 result, median and p90) with one local thread at 4 x base against it and 4
-workers at the same rate; and the bytes on the wire a tile and a step, with
+workers at the same rate, and the same two as a scripted walkthrough
+(mirage walk under xvfb-run, 480x270, past the funhouse's curved mirrors):
+the window's regeneration latency in frames and ms, the frame rate and the
+frames that waited; and the bytes on the wire a tile and a step, with
 the share of a 1 Gbit/s link a walkthrough asking a step's requests every
 frame at 60 frames/s would need.
 
@@ -40,6 +43,7 @@ It never fails on time.
 import argparse
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -187,6 +191,48 @@ def latency(a, tmp, key, path, scheduler):
     return {"path": path, "scheduler": scheduler, "rate": r, "rows": rows}
 
 
+def walk_latency(a, tmp, key, scheduler):
+    """A scripted funhouse walk with one local thread at r, then with it and 4 workers at r."""
+    xvfb = shutil.which("xvfb-run")
+    if not xvfb and not os.environ.get("DISPLAY"):
+        print("\nwalk: no display and no xvfb-run, skipped")
+        return None
+    sys.path.insert(0, os.path.join(SRC, "tests"))
+    import test_net_walk  # noqa: E402  (its repeated funhouse script)
+    script, frames = test_net_walk.long_script(tmp, 2)
+    r = 4 * a.base
+    rows = []
+    print("\nmirage walk funhouse --camera concave, %d frames, 480x270, --scheduler %s, every worker at %.0f rays/s"
+          % (frames, scheduler, r))
+    print("%9s %9s %13s %11s %7s %13s" % ("workers", "fps", "regen_frames", "regen_ms", "ratio", "frames_waited"))
+    for count in (1, 5):
+        workers = [Worker(a.build, tmp, key, 900 + i, r) for i in range(1, count)]
+        stats = os.path.join(tmp, "walk.json")
+        args = [os.path.join(a.build, "engine", "app", "mirage"), "walk", "funhouse", "--camera", "concave",
+                "--frames", str(frames), "--script", script, "--size", "480x270", "--shading", "unlit",
+                "--threads", "1", "--pace", str(r), "--stats", stats]
+        if workers:
+            args += ["--workers", ",".join(w.address for w in workers), "--key-file", key, "--scheduler", scheduler]
+        if xvfb:
+            args = [xvfb, "-a", "-s", "-screen 0 1400x900x24"] + args
+        try:
+            p = subprocess.run(args, cwd=tmp, capture_output=True, text=True)
+            if p.returncode != 0:
+                raise RuntimeError("mirage walk exited %d: %s" % (p.returncode, p.stderr.strip()[-2000:]))
+            st = json.load(open(stats))
+        finally:
+            for w in workers:
+                w.stop()
+        st["count"] = count
+        rows.append(st)
+        ratio = st["regen_latency_ms_median"] / rows[0]["regen_latency_ms_median"] \
+            if rows[0]["regen_latency_ms_median"] else 0
+        print("%9d %9.1f %13.1f %11.1f %6.2fx %13d" % (count, st["fps"], st["regen_latency_frames_median"],
+                                                    st["regen_latency_ms_median"], ratio, st["frames_waited"]),
+              flush=True)
+    return {"scheduler": scheduler, "rate": r, "frames": frames, "rows": rows}
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--json")
@@ -218,6 +264,7 @@ def main():
         doc["disturbances"] = [disturbances(a, tmp, key, first, s) for s in a.schedulers.split(",")]
         doc["delays"] = [delays(a, tmp, key, first, s) for s in a.schedulers.split(",")]
         doc["latency"] = [latency(a, tmp, key, first, s) for s in a.schedulers.split(",")]
+        doc["walk"] = walk_latency(a, tmp, key, "mirage")
         t1 = doc["paths"][0]["rows"][-1]
         print("\nOn the wire (%s, %d workers): %.0f bytes a tile, %.0f a step; a walkthrough at 60 frames/s "
               "would need %.1f %% of a 1 Gbit/s link" % (first, t1["count"], t1["bytes_per_tile"],

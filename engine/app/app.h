@@ -64,6 +64,7 @@ typedef struct app_vobj_desc {
     bool sync;               /* every frame waits for current objects (mirage render) */
     bool frozen;             /* each window's object is made once and kept (benchmarks) */
     bool remote_only;        /* local threads trace nothing while a worker PC is connected (--threads 0) */
+    double pace;             /* local threads' ray rate, in all (0: as fast as they can; benchmarks) */
 } app_vobj_desc;
 /* Starts the local virtual-object workers for a world and connects them.
  * Returns NULL with one line on stderr on failure. */

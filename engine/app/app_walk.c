@@ -61,6 +61,7 @@ static const char k_walk_help[] =
     "  --vobj mirage|paper  placement for curved portals and glass (default mirage)\n"
     "  --threads N          virtual-object worker threads (default: all cores but one; with\n"
     "                       --workers, 0 = local threads only while no worker is connected)\n"
+    "  --pace RAYS_PER_S    hold the local threads to this ray rate in all (benchmarks)\n"
     "  --workers HOST:PORT,...  also trace virtual-object tiles on these mirage-worker daemons\n"
     "  --key-file FILE      the workers' pre-shared key (64 hex digits, mode 0600)\n"
     "  --scheduler mirage|paper  how tiles go to workers (default mirage; paper: PAPER.md §2)\n"
@@ -107,6 +108,7 @@ typedef struct walk_opts {
     app_cluster_opts cluster;
     double tolerance;
     double fov;
+    double pace;
     rdr_settings set;
 } walk_opts;
 
@@ -164,6 +166,8 @@ static int parse(int argc, char **argv, walk_opts *o)
         } else if (!strcmp(a, "--threads")) {
             NEXT(); if (!app_parse_int(a, v, 0, 64, &o->threads)) return APP_EXIT_USAGE;
             o->threads_given = true;
+        } else if (!strcmp(a, "--pace")) {
+            NEXT(); if (!app_parse_float(a, v, 0, 1e9, &o->pace)) return APP_EXIT_USAGE;
         } else if (app_cluster_is_option(a)) {
             NEXT(); app_cluster_set(&o->cluster, a, v);
         } else if (!strcmp(a, "--anisotropy")) {
@@ -575,7 +579,7 @@ static bool walk_open(walk *w)
     if (!(w->vsys = app_vobj_start(w->world, w->s,
                                    &(app_vobj_desc){ .threads = (uint32_t)w->o.threads,
                                                      .tolerance = (float)w->o.tolerance,
-                                                     .frozen = w->o.freeze_vobj,
+                                                     .frozen = w->o.freeze_vobj, .pace = w->o.pace,
                                                      .remote_only = w->o.threads_given && w->o.threads == 0 })))
         return false;
     // The workers connect in the background: frames go on with local

@@ -321,32 +321,39 @@ static bool hedge(worker *w, vob_remote_tile *t)
     return false;
 }
 
-/* Mirage's tail rule: w takes the request's next free tile (expected to
- * take `next` rays, `left` for every free tile) only if it would be through
- * its own work and that tile by the time the cluster is through all the
- * work there is, or before any other worker could be through that tile (so
- * that at a request's end the last tiles go to the fastest, not to whoever
- * asks first). */
-static bool may_take(const worker *w, double next, double left)
+/* Every ready worker's load (vob_tail_take), w's own left out if w is
+ * given; into loads (room for MAX_WORKERS + 1). Returns how many. */
+static uint32_t loads_of(const net_client *c, const worker *w, uint64_t now, vob_load *loads)
 {
-    const net_client *c = w->client;
-    uint64_t now = core_time_ns();
-    double rate = net_rate_get(&w->rate, now);
-    if (rate <= 0) return true; // not measured yet
-    double eta = (backlog(w) + next) / rate, best = eta, sum = 0, out = 0;
+    uint32_t n = 0;
     for (uint32_t i = 0; i < c->worker_count; i++) {
         const worker *o = &c->workers[i];
-        double r = o->state == W_READY ? net_rate_get(&o->rate, now) : 0;
-        if (r <= 0) continue;
-        double b = backlog(o);
-        sum += r;
-        out += b;
-        best = CORE_MIN(best, (b + next) / r);
+        if (o != w && o->state == W_READY) loads[n++] = (vob_load){ net_rate_get(&o->rate, now), backlog(o) };
     }
-    return eta <= CORE_MAX(sum > 0 ? (left + out) / sum : 0, best);
+    return n;
 }
 
-static void feed(worker *w)
+/* Mirage's tail rule (vob_tail_take) for w and the request's next free
+ * tile (expected to take `next` rays, `left` for every free tile), against
+ * the other workers and the engine's own threads as one more. */
+static bool may_take(const worker *w, double next, double left, vob_load local)
+{
+    uint64_t now = core_time_ns();
+    vob_load others[MAX_WORKERS + 1];
+    uint32_t n = loads_of(w->client, w, now, others);
+    others[n++] = local;
+    return vob_tail_take((vob_load){ net_rate_get(&w->rate, now), backlog(w) }, next, left, others, n);
+}
+
+/* The workers' loads to the system, for its own threads' tail rule. */
+static void publish_loads(net_client *c)
+{
+    if (c->d.scheduler != NET_SCHEDULER_MIRAGE) return;
+    vob_load loads[MAX_WORKERS + 1];
+    vob_system_set_loads(c->d.system, loads, loads_of(c, NULL, core_time_ns(), loads));
+}
+
+static void feed_tiles(worker *w)
 {
     net_client *c = w->client;
     if (w->state != W_READY || w->net.closing) return;
@@ -364,9 +371,10 @@ static void feed(worker *w)
     while (net_sched_has_room(&w->sched)) {
         if (mirage) {
             uint64_t cost;
-            uint32_t next, free = vob_system_free_tiles(c->d.system, &cost, &next);
+            vob_load local;
+            uint32_t next, free = vob_system_free_tiles(c->d.system, &cost, &next, &local);
             double mean = mean_tile_rays(c);
-            if (!free || !may_take(w, next ? next : mean, cost ? (double)cost : free * mean)) break;
+            if (!free || !may_take(w, next ? next : mean, cost ? (double)cost : free * mean, local)) break;
         }
         if (!vob_system_take_tile(c->d.system, source_of(w), &t) || !send_tile(w, &t)) return;
     }
@@ -375,6 +383,13 @@ static void feed(worker *w)
             if (!send_tile(w, &t)) return;
             w->hedged++;
         }
+}
+
+/* w's window filled as far as its scheduler says, and the loads published. */
+static void feed(worker *w)
+{
+    feed_tiles(w);
+    publish_loads(w->client);
 }
 
 static void on_result(worker *w, uint64_t id, const uint8_t *p, size_t n)

@@ -568,4 +568,24 @@ T_TEST(the_next_request_is_handed_out_while_the_last_ones_tiles_are_out_and_dear
     vob_system_destroy(v);
 }
 
+T_TEST(the_tail_rule_leaves_a_requests_last_tiles_to_the_fastest)
+{
+    // A worker of 1000 rays/s, idle, beside one of 4000 rays/s holding 2000 rays.
+    vob_load slow = { 1000, 0 }, fast = { 4000, 2000 };
+    // Plenty left: the cluster is through 50000 + 2000 rays in 10.4 s, the
+    // slow one through a 1000-ray tile in 1 s: it takes it.
+    T_ASSERT(vob_tail_take(slow, 1000, 50000, &fast, 1));
+    // The last 1000 rays: the cluster is through them in 0.6 s, the fast
+    // one through its backlog and that tile in 0.75 s; the slow one would
+    // take 1 s: it leaves the tile to the fast one.
+    T_ASSERT(!vob_tail_take(slow, 1000, 1000, &fast, 1));
+    // The fast one takes it, and the slow one takes a cheap last tile (0.1 s).
+    T_ASSERT(vob_tail_take(fast, 1000, 1000, &slow, 1));
+    T_ASSERT(vob_tail_take(slow, 100, 100, &fast, 1));
+    // Not measured: it takes; others not measured count for nothing.
+    T_ASSERT(vob_tail_take((vob_load){ 0, 0 }, 1000, 1000, &fast, 1));
+    vob_load unknown = { 0, 5000 };
+    T_ASSERT(vob_tail_take(slow, 1000, 1000, &unknown, 1));
+}
+
 int main(int argc, char **argv) { return t_main(argc, argv); }

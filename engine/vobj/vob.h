@@ -412,11 +412,33 @@ void vob_system_set_mismatch_listener(vob_system *v, void (*fn)(void *user, uint
  * `request` is still out at one worker only. The first blob put wins; the
  * other is ignored. */
 bool vob_system_hedge_tile(vob_system *v, uint64_t request, uint32_t index, uint32_t source, vob_remote_tile *out);
+/* A worker's load as the scheduler weighs it: its rays per second while
+ * busy (0: not measured) and the rays of the tiles it holds, expected. */
+typedef struct vob_load {
+    double rays_per_s, backlog_rays;
+} vob_load;
+
 /* Tiles of the request being traced not yet claimed by anyone (0 when
  * none is being traced or its tiles may not be handed out); *cost gets
  * their costs' sum and *next the next one's (as vob_remote_tile.cost; 0
- * not known). Tiles are handed out dearest first by those costs. */
-uint32_t vob_system_free_tiles(vob_system *v, uint64_t *cost, uint32_t *next);
+ * not known). Tiles are handed out dearest first by those costs. local
+ * (may be NULL) gets this system's own threads as one more worker: their
+ * rate together, measured while they trace shared tiles (0 while none
+ * may), and the rays of the tiles they hold. */
+uint32_t vob_system_free_tiles(vob_system *v, uint64_t *cost, uint32_t *next, vob_load *local);
+
+/* Mirage's tail rule: a worker of load `self` takes a tile expected to
+ * take `next` rays only if it would be through its own work and that tile
+ * by the time all workers together are through all there is (`left` free
+ * rays, and every backlog), or before any of the `count` others could be
+ * through that tile; so that at a request's end the last tiles go to the
+ * fastest, not to whoever asks first. True while self is not measured. */
+bool vob_tail_take(vob_load self, double next, double left, const vob_load *others, uint32_t count);
+
+/* The ready workers' loads, as the cluster client last saw them (after
+ * each change): this system's threads weigh each shared tile against them
+ * by the tail rule, as one more worker. count 0: none (no rule). */
+void vob_system_set_loads(vob_system *v, const vob_load *loads, uint32_t count);
 /* Gives a claimed tile back untraced: the system's threads trace it (a
  * hedged tile once neither holder has it). */
 void vob_system_return_tile(vob_system *v, uint64_t request, uint32_t index);

@@ -60,6 +60,8 @@ typedef struct cost_map {
 
 /* A request being traced: its tiles and where each one is. */
 #define VOB_ACTIVE 4              /* requests traced at once, at most (one pose) */
+#define MAX_LOADS 64              /* workers' loads kept for the tail rule */
+#define TAIL_RECHECK_NS 2000000   /* a thread the tail rule kept off a tile looks again after this */
 typedef struct active {
     vob_request req;
     vob_tile *tiles;
@@ -123,6 +125,11 @@ struct vob_system {
     thrd_t spot_thread;
     cost_map costs[COST_MAPS];
     uint64_t cost_clock;
+    /* the local threads as one more worker (the tail rule) */
+    vob_load loads[MAX_LOADS];    /* the ready workers' (vob_system_set_loads) */
+    uint32_t load_count;
+    uint64_t local_rays;          /* traced by these threads, over local_busy_s */
+    double local_busy_s, local_backlog;
 };
 
 /* Hands a result over, or (queue full) frees it and notes its request lost.
@@ -497,15 +504,56 @@ static int spot_worker(void *arg)
     return 0;
 }
 
+bool vob_tail_take(vob_load self, double next, double left, const vob_load *others, uint32_t count)
+{
+    if (!(self.rays_per_s > 0)) return true; // not measured yet
+    double eta = (self.backlog_rays + next) / self.rays_per_s, best = eta;
+    double rate = self.rays_per_s, work = left + self.backlog_rays;
+    for (uint32_t i = 0; i < count; i++) {
+        const vob_load *o = &others[i];
+        if (!(o->rays_per_s > 0)) continue;
+        rate += o->rays_per_s;
+        work += o->backlog_rays;
+        best = CORE_MIN(best, (o->backlog_rays + next) / o->rays_per_s);
+    }
+    return eta <= CORE_MAX(work / rate, best);
+}
+
+/* The local threads' rate together, measured (0: not yet). */
+static double local_rate(const vob_system *v)
+{
+    return v->local_busy_s > 0 ? (double)v->local_rays / v->local_busy_s * v->thread_count : 0;
+}
+
+/* The tail rule for an idle local thread and a's next free tile (lock
+ * held), against the workers' loads and the other local threads. */
+static bool local_may_take(const vob_system *v, const active *a)
+{
+    double rate = local_rate(v), next = a->cost[a->order[a->next_tile]], left = 0;
+    if (!a->shareable || !v->remote_workers || !v->load_count || rate <= 0 || next <= 0) return true;
+    for (uint32_t i = 0; i < v->active_count; i++)
+        if (v->act[i]->shareable) left += (double)v->act[i]->free_cost;
+    vob_load others[MAX_LOADS + 1];
+    memcpy(others, v->loads, v->load_count * sizeof *others);
+    uint32_t n = v->load_count;
+    if (v->thread_count > 1) // the other local threads, as one
+        others[n++] = (vob_load){ rate * (v->thread_count - 1) / v->thread_count, v->local_backlog };
+    return vob_tail_take((vob_load){ rate / v->thread_count, 0 }, next, left, others, n);
+}
+
 /* The oldest request being traced with a free tile this system's threads
  * may trace, or NULL. remote_only: they trace while no worker can (none
- * connected, or one failed a spot check in that request). */
-static active *local_work(vob_system *v)
+ * connected, or one failed a spot check in that request). A shared tile
+ * the tail rule leaves to a worker sets *kept. */
+static active *local_work(vob_system *v, bool *kept)
 {
+    *kept = false;
     for (uint32_t i = 0; i < v->active_count; i++) {
         active *a = v->act[i];
         bool may = !(v->remote_only && v->remote_workers > 0 && a->shareable && !a->bad_sources);
-        if (may && has_free(a)) return a;
+        if (!may || !has_free(a)) continue;
+        if (local_may_take(v, a)) return a;
+        *kept = true;
     }
     return NULL;
 }
@@ -555,6 +603,16 @@ static void take_up(vob_system *v)
     if (a->shareable && v->remote_workers > 0) notify(v);
 }
 
+/* A local thread is through tile idx of a, begun at t0 (lock held). */
+static void local_done(vob_system *v, active *a, uint32_t idx, uint64_t t0)
+{
+    a->state[idx] = TILE_DONE;
+    v->local_tiles++;
+    v->local_backlog = CORE_MAX(0.0, v->local_backlog - (double)a->cost[idx]);
+    v->local_rays += a->tiles[idx].rays;
+    v->local_busy_s += (double)(core_time_ns() - t0) * 1e-9;
+}
+
 static int worker(void *arg)
 {
     vob_system *v = arg;
@@ -563,7 +621,8 @@ static int worker(void *arg)
     // blobs meanwhile (a pace slows tracing, not the meshing of others' tiles).
     active *held = NULL;
     uint32_t held_tile = 0;
-    uint64_t held_until = 0, paced = 0;
+    uint64_t held_until = 0, held_t0 = 0, paced = 0;
+    bool kept = false;
     mtx_lock(&v->mtx);
     while (!v->stop) {
         if (v->blobs) {
@@ -576,16 +635,16 @@ static int worker(void *arg)
                 continue;
             }
             active *a = held;
-            a->state[held_tile] = TILE_DONE;
-            v->local_tiles++;
+            local_done(v, a, held_tile, held_t0);
             held = NULL;
             tile_done(v, a);
             continue;
         }
-        active *a = local_work(v);
+        active *a = local_work(v, &kept);
         if (a) {
             uint32_t idx = claim(a, TILE_LOCAL);
             vob_tile *tile = &a->tiles[idx];
+            v->local_backlog += (double)a->cost[idx];
             mtx_unlock(&v->mtx);
             uint64_t t0 = core_time_ns();
             vob_trace_tile(&v->ctx, &a->req, idx, tile);
@@ -594,11 +653,11 @@ static int worker(void *arg)
             if (v->pace > 0) {
                 held = a;
                 held_tile = idx;
+                held_t0 = t0;
                 held_until = paced_until(v, tile->rays, t0, &paced);
                 continue;
             }
-            a->state[idx] = TILE_DONE;
-            v->local_tiles++;
+            local_done(v, a, idx, t0);
             tile_done(v, a);
             continue;
         }
@@ -606,7 +665,10 @@ static int worker(void *arg)
             take_up(v);
             continue;
         }
-        cnd_wait(&v->cnd, &v->mtx);
+        // A tile the tail rule left to a worker: look again shortly, the
+        // loads may have changed (nothing signals that).
+        if (kept) core_cnd_wait_until(&v->cnd, &v->mtx, core_time_ns() + TAIL_RECHECK_NS);
+        else cnd_wait(&v->cnd, &v->mtx);
     }
     if (held) vob_tile_release(&held->tiles[held_tile]); // stopped while it waited for its time
     mtx_unlock(&v->mtx);
@@ -699,9 +761,21 @@ void vob_system_put_tile(vob_system *v, uint64_t request, uint32_t index, const 
     mtx_unlock(&v->mtx);
 }
 
-uint32_t vob_system_free_tiles(vob_system *v, uint64_t *cost, uint32_t *next)
+void vob_system_set_loads(vob_system *v, const vob_load *loads, uint32_t count)
 {
     mtx_lock(&v->mtx);
+    v->load_count = CORE_MIN(count, (uint32_t)MAX_LOADS);
+    memcpy(v->loads, loads, v->load_count * sizeof *loads);
+    mtx_unlock(&v->mtx);
+}
+
+uint32_t vob_system_free_tiles(vob_system *v, uint64_t *cost, uint32_t *next, vob_load *local)
+{
+    mtx_lock(&v->mtx);
+    if (local) {
+        bool may = !(v->remote_only && v->remote_workers > 0);
+        *local = (vob_load){ may ? local_rate(v) : 0, v->local_backlog };
+    }
     uint32_t n = 0;
     bool first = true;
     *cost = 0;

@@ -19,6 +19,9 @@ Reads what exists of (in --bench, default bench/)
                  configuration over flat, per camera
   regen.json    (tools/bench_regen.sh)     -> regen.png: the window's p99 while regenerating over its
                  p99 frozen and its median standing still, per thread count (target 1.5)
+  cluster.json  (tools/bench_cluster.py)   -> cluster.png: parallel efficiency against workers for both
+                 schedulers beside the paper's Table 1, efficiency against a reply's delay with the
+                 bound of one round trip a step, and the disturbance runs (target 90 % at 8 workers)
 and writes the PNGs to --out (default: --bench). Each chart's foot names the files it was drawn from
 (with their "machine" and "date" where they have them). Charts whose input is missing are skipped;
 the exit status is 1 when none was written. `./dev.sh charts` runs it with the venv's Python.
@@ -281,6 +284,58 @@ def regen_chart(regen):
     return fig
 
 
+# PAPER.md §4, Table 1: the time to create the virtual objects on 1..8 nodes (s).
+PAPER_TABLE1 = {"paper, scene 1": [21.20, 11.78, 7.85, 6.06, 4.83, 4.16, 3.65, 3.42],
+                "paper, scene 2": [78.44, 43.58, 29.05, 23.77, 19.13, 16.34, 14.80, 13.76]}
+
+
+def cluster_chart(doc):
+    if not doc or not doc.get("paths"):
+        return None
+    fig, axes = figure(3, "The cluster on loopback: workers paced %s x %.0f rays/s (Mirage) against the paper's "
+                       "Table 1 (8 equal PCs, 10 Mbit/s)" % (":".join(str(r) for r in doc["ratios"]), doc["base_rate"]))
+    ax = axes[0]
+    for t in doc["paths"]:
+        rows = t["rows"]
+        ax.plot([r["count"] for r in rows], [100 * r["efficiency"] for r in rows],
+                "-o" if t["scheduler"] == "mirage" else "--s",
+                label="%s, --scheduler %s" % (t["path"].split(":")[0], t["scheduler"]))
+    for label, times in PAPER_TABLE1.items():
+        ns = [1, 2, 4, 8]
+        ax.plot(ns, [100 * times[0] / (n * times[n - 1]) for n in ns], ":^", color="0.45" if "1" in label else "0.65",
+                label=label)
+    target(ax, 90, "target 90 %")
+    ax.set_xticks([1, 2, 4, 8])
+    ax.set(xlabel="workers (the engine's own thread is worker 1)", ylabel="parallel efficiency (%)",
+           title="efficiency = (rays / paced rates' sum) / time", ylim=(50, 102))
+    ax.legend(fontsize=7, loc="lower left")
+    ax = axes[1]
+    for t in doc.get("delays", []):
+        rows = t["rows"]
+        ax.plot([r["delay_ms"] for r in rows], [100 * r["efficiency"] for r in rows],
+                "-o" if t["scheduler"] == "mirage" else "--s", label="--scheduler %s" % t["scheduler"])
+    if doc.get("delays"):
+        rows = doc["delays"][0]["rows"]
+        ax.plot([r["delay_ms"] for r in rows], [100 * r["bound"] for r in rows], ":", color="0.4",
+                label="bound: one round trip a step")
+        ax.set_xscale("symlog", linthresh=2)
+        ax.set_xticks([r["delay_ms"] for r in rows], [str(r["delay_ms"]) for r in rows])
+    ax.set(xlabel="--delay-ms on every reply (8 workers, %s)" % doc["paths"][0]["path"].split(":")[0],
+           ylabel="parallel efficiency (%)", ylim=(0, 102), title="latency hidden by the credit window")
+    ax.legend(fontsize=8)
+    ax = axes[2]
+    dist = doc.get("disturbances", [])
+    if dist:
+        cats = [r["disturb"] for r in dist[0]["rows"]]
+        bars(ax, ["none", "fastest slowed to 1/4", "fastest killed"][:len(cats)],
+             [("--scheduler %s" % t["scheduler"], [100 * r["efficiency"] for r in t["rows"]]) for t in dist],
+             fmt="%.1f")
+        ax.set(ylabel="efficiency against the capacity left (%)", ylim=(0, 110),
+               title="disturbed halfway through (8 workers)")
+        ax.legend(fontsize=8, loc="lower right")
+    return fig
+
+
 # A chart, the function that draws it and its inputs (file names in --bench; accuracy.json is --accuracy).
 CHARTS = [
     ("speed_accuracy.png", speed_accuracy, ["accuracy.json"]),
@@ -289,6 +344,7 @@ CHARTS = [
     ("speedup.png", speedup, ["vobj_gen.json", "regen.json"]),
     ("frames.png", frames, ["frames.json", "frames_unlit.json"]),
     ("regen.png", regen_chart, ["regen.json"]),
+    ("cluster.png", cluster_chart, ["cluster.json"]),
 ]
 
 

@@ -29,7 +29,9 @@ result, median and p90) with one local thread at 4 x base against it and 4
 workers at the same rate, and the same two as a scripted walkthrough
 (mirage walk under xvfb-run, 480x270, past the funhouse's curved mirrors):
 the window's regeneration latency in frames and ms, the frame rate and the
-frames that waited; and the bytes on the wire a tile and a step, with
+frames that waited, and once more with one worker slowed to a quarter and
+another killed halfway through the walk (frames stalled: frames_waited);
+and the bytes on the wire a tile and a step, with
 the share of a 1 Gbit/s link a walkthrough asking a step's requests every
 frame at 60 frames/s would need.
 
@@ -192,7 +194,8 @@ def latency(a, tmp, key, path, scheduler):
 
 
 def walk_latency(a, tmp, key, scheduler):
-    """A scripted funhouse walk with one local thread at r, then with it and 4 workers at r."""
+    """A scripted funhouse walk with one local thread at r, then with it and 4 workers at r, then the
+    same with one worker slowed to a quarter and another killed halfway through the walk."""
     xvfb = shutil.which("xvfb-run")
     if not xvfb and not os.environ.get("DISPLAY"):
         print("\nwalk: no display and no xvfb-run, skipped")
@@ -205,7 +208,7 @@ def walk_latency(a, tmp, key, scheduler):
     print("\nmirage walk funhouse --camera concave, %d frames, 480x270, --scheduler %s, every worker at %.0f rays/s"
           % (frames, scheduler, r))
     print("%9s %9s %13s %11s %7s %13s" % ("workers", "fps", "regen_frames", "regen_ms", "ratio", "frames_waited"))
-    for count in (1, 5):
+    for count, disturbed in ((1, False), (5, False), (5, True)):
         workers = [Worker(a.build, tmp, key, 900 + i, r) for i in range(1, count)]
         stats = os.path.join(tmp, "walk.json")
         args = [os.path.join(a.build, "engine", "app", "mirage"), "walk", "funhouse", "--camera", "concave",
@@ -216,20 +219,29 @@ def walk_latency(a, tmp, key, scheduler):
         if xvfb:
             args = [xvfb, "-a", "-s", "-screen 0 1400x900x24"] + args
         try:
-            p = subprocess.run(args, cwd=tmp, capture_output=True, text=True)
+            p = subprocess.Popen(args, cwd=tmp, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            if disturbed:
+                # Halfway through, by the undisturbed walk's length.
+                time.sleep(rows[-1]["seconds"] / 2)
+                workers[0].proc.send_signal(signal.SIGUSR1)
+                workers[1].proc.kill()
+            err = p.communicate()[1]
             if p.returncode != 0:
-                raise RuntimeError("mirage walk exited %d: %s" % (p.returncode, p.stderr.strip()[-2000:]))
+                raise RuntimeError("mirage walk exited %d: %s" % (p.returncode, err.strip()[-2000:]))
             st = json.load(open(stats))
         finally:
             for w in workers:
-                w.stop()
+                if w.proc.poll() is None:
+                    w.stop()
         st["count"] = count
+        st["disturbed"] = disturbed
         rows.append(st)
         ratio = st["regen_latency_ms_median"] / rows[0]["regen_latency_ms_median"] \
             if rows[0]["regen_latency_ms_median"] else 0
-        print("%9d %9.1f %13.1f %11.1f %6.2fx %13d" % (count, st["fps"], st["regen_latency_frames_median"],
-                                                    st["regen_latency_ms_median"], ratio, st["frames_waited"]),
-              flush=True)
+        print("%9s %9.1f %13.1f %11.1f %6.2fx %13d" % ("%d%s" % (count, "*" if disturbed else ""), st["fps"],
+                                                    st["regen_latency_frames_median"], st["regen_latency_ms_median"],
+                                                    ratio, st["frames_waited"]), flush=True)
+    print("(*: one worker slowed to a quarter and another killed halfway through the walk)")
     return {"scheduler": scheduler, "rate": r, "frames": frames, "rows": rows}
 
 

@@ -13,7 +13,8 @@
  * serial part); the tiles done locally and by each worker.
  *
  * `--disturb PID:slow|kill` signals a worker halfway through the first
- * timed round (before its middle step): SIGUSR1, which quarters a paced
+ * timed round (BENCH_AT_MS into its middle step, the step's tiles out at
+ * the workers): SIGUSR1, which quarters a paced
  * mirage-worker's rate, or SIGKILL. `--verify` then traces the path once
  * more on one local thread alone and checks that every round's results
  * were the same meshes (exit status 1 when not).

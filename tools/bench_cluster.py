@@ -30,8 +30,9 @@ workers at the same rate, and the same two as a scripted walkthrough
 (mirage walk under xvfb-run, 480x270, past the funhouse's curved mirrors):
 the window's regeneration latency in frames and ms, the frame rate and the
 frames that waited, and once more with one worker slowed to a quarter and
-another killed halfway through the walk (frames stalled: frames_waited);
-and the bytes on the wire a tile and a step, with
+another killed halfway through the walk (frames stalled: frames_waited),
+with the walk's own traffic (the level's transfer left out) and its share
+of a 1 Gbit/s link scaled to 60 frames/s; and the bytes on the wire a tile and a step, with
 the share of a 1 Gbit/s link a walkthrough asking a step's requests every
 frame at 60 frames/s would need.
 
@@ -235,6 +236,12 @@ def walk_latency(a, tmp, key, scheduler):
                     w.stop()
         st["count"] = count
         st["disturbed"] = disturbed
+        # The walk's own traffic, the levels' transfer left out, and scaled to
+        # 60 frames/s as if requests followed the frames.
+        ws = st.get("workers", [])
+        wire = sum(w["bytes_in"] + w["bytes_out"] - w.get("setup_bytes", 0) for w in ws)
+        st["wire_mbit_s"] = 8e-6 * wire / st["seconds"] if st["seconds"] > 0 else 0
+        st["link_share_60fps_1gbit"] = st["wire_mbit_s"] * 60 / st["fps"] / 1000 if st["fps"] > 0 else 0
         rows.append(st)
         ratio = st["regen_latency_ms_median"] / rows[0]["regen_latency_ms_median"] \
             if rows[0]["regen_latency_ms_median"] else 0
@@ -242,6 +249,9 @@ def walk_latency(a, tmp, key, scheduler):
                                                     st["regen_latency_frames_median"], st["regen_latency_ms_median"],
                                                     ratio, st["frames_waited"]), flush=True)
     print("(*: one worker slowed to a quarter and another killed halfway through the walk)")
+    w = rows[1]
+    print("The walk's traffic with 4 workers: %.1f Mbit/s at %.1f frames/s; at 60 frames/s, %.1f %% of a 1 Gbit/s link"
+          % (w["wire_mbit_s"], w["fps"], 100 * w["link_share_60fps_1gbit"]))
     return {"scheduler": scheduler, "rate": r, "frames": frames, "rows": rows}
 
 

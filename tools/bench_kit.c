@@ -203,15 +203,17 @@ double bench_run_path(vob_system *sys, const bench_step *steps, uint32_t nsteps,
     for (uint32_t st = 0; st < nsteps; st++) {
         const bench_step *p = &steps[st];
         uint64_t t_step = core_time_ns();
-        if (out->at && st == out->at_step) {
-            out->at_s = (double)(t_step - t_start) * 1e-9;
-            out->at(out->at_ctx);
-        }
+        bool at = out->at && st == out->at_step;
         uint64_t base = p->nreq ? p->req[0].id : 0;
         uint32_t sent = 0, got = 0;
         while (got < p->nreq) {
             while (sent < p->nreq && vob_system_submit(sys, &p->req[sent], pose, NULL, 0) == CORE_OK)
                 sub_ns[sent++] = core_time_ns();
+            if (at && core_time_ns() - t_step >= (uint64_t)BENCH_AT_MS * 1000000) {
+                at = false;
+                out->at_s = (double)(core_time_ns() - t_start) * 1e-9;
+                out->at(out->at_ctx);
+            }
             vob_result *res = vob_system_poll(sys);
             if (!res) {
                 bench_sleep_us(100);
@@ -227,6 +229,10 @@ double bench_run_path(vob_system *sys, const bench_step *steps, uint32_t nsteps,
             out->digest += bench_result_digest(res, k0 + k); // a sum: the order results land in does not count
             vob_result_free(res);
             got++;
+        }
+        if (at) { // the step was through before BENCH_AT_MS: at its end, then
+            out->at_s = (double)(core_time_ns() - t_start) * 1e-9;
+            out->at(out->at_ctx);
         }
         k0 += p->nreq;
         if (out->step_s) out->step_s[st] = (double)(core_time_ns() - t_step) * 1e-9;

@@ -62,6 +62,7 @@ bench_step *bench_path(bench_level *L, const scn_camera *cam, uint32_t steps, ui
 /* What bench_run_path saw: lat (room for every request, filled from
  * lat_count 0) gets each request's submit -> result in ms; step_s (room
  * for every step, or NULL) each step's seconds. */
+#define BENCH_AT_MS 20              /* how far into its step bench_path_run.at is called */
 typedef struct bench_path_run {
     double *lat;
     size_t lat_count;
@@ -69,8 +70,9 @@ typedef struct bench_path_run {
     uint64_t requests, rays, vertices;
     double assemble_ms;           /* the results' assembly, summed: the engine's serial part */
     uint64_t digest;              /* of every result's mesh, whoever traced it (bench_result_digest) */
-    /* Optional: at(at_ctx) is called once before step at_step is submitted,
-     * at_s seconds into the path (a fault injected halfway). */
+    /* Optional: at(at_ctx) is called once BENCH_AT_MS into step at_step,
+     * its tiles out at the workers, at_s seconds into the path (a fault
+     * injected halfway). */
     void (*at)(void *ctx);
     void *at_ctx;
     uint32_t at_step;

@@ -45,9 +45,9 @@ uint32_t net_credit_window(uint32_t threads, double rays_per_s, double rtt_s, do
  * a round trip after it was sent, and its last result left the worker half
  * a round trip before it came, and neither half was tracing (at most 90 %
  * of a spell is taken off: a round trip measured long does not make the
- * worker look boundlessly fast). Without that, a worker whose window is too small
- * to hide the round trip looks slower than it is, and the window sized
- * from its rate stays too small. */
+ * worker look boundlessly fast). Without that, a worker whose window is
+ * too small to hide the round trip looks slower than it is, and the window
+ * sized from its rate stays too small. */
 typedef struct net_rate {
     uint64_t busy_since_ns;       /* 0: idle */
     double busy_s;

@@ -524,8 +524,8 @@ T_TEST(the_next_request_is_handed_out_while_the_last_ones_tiles_are_out_and_dear
         vob_request a = g.req[0], b = g.req[1];
         a.id = 10 * (uint64_t)round + 1, b.id = a.id + 1;
         b.window = 2; // another window, as a step's requests are
-        T_ASSERT_EQ(vob_system_submit(v, &a, &g.pose, NULL, 0), CORE_OK);
-        T_ASSERT_EQ(vob_system_submit(v, &b, &g.pose, NULL, 0), CORE_OK);
+        submit(v, a); // retried while the system's thread holds the lock (TSan's CI run met it)
+        submit(v, b);
         uint32_t na = vob_tile_count(&a), nb = vob_tile_count(&b), got_a = 0, got_b = 0;
         vob_remote_tile *t = core_calloc(na + nb, sizeof *t);
         uint32_t max_cost = 0, first_cost = 0;

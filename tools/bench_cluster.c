@@ -14,10 +14,10 @@
  *
  * `--disturb PID:slow|kill` signals a worker halfway through the first
  * timed round (BENCH_AT_MS into its middle step, the step's tiles out at
- * the workers): SIGUSR1, which quarters a paced
- * mirage-worker's rate, or SIGKILL. `--verify` then traces the path once
- * more on one local thread alone and checks that every round's results
- * were the same meshes (exit status 1 when not).
+ * the workers): SIGUSR1, which quarters a paced mirage-worker's rate, or
+ * SIGKILL. `--verify` then traces the path once more on one local thread
+ * alone and checks that every round's results were the same meshes (exit
+ * status 1 when not).
  *
  * Prints one line, --json writes the figures. It never fails on time.
  */
@@ -123,8 +123,8 @@ int main(int argc, char **argv)
         else if (!strcmp(a, "--json")) json = v;
         else if (!strcmp(a, "--disturb")) {
             char how[8];
-            if (sscanf(v, "%d:%7s", &dist.pid, how) != 2 || dist.pid <= 0 || (strcmp(how, "slow") && strcmp(how, "kill")))
-                return usage("--disturb: not PID:slow or PID:kill");
+            bool known = sscanf(v, "%d:%7s", &dist.pid, how) == 2 && (!strcmp(how, "slow") || !strcmp(how, "kill"));
+            if (!known || dist.pid <= 0) return usage("--disturb: not PID:slow or PID:kill");
             dist.sig = strcmp(how, "slow") ? SIGKILL : SIGUSR1;
         }
         else if (!strcmp(a, "--scheduler")) {

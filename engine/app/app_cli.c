@@ -223,8 +223,8 @@ vob_system *app_vobj_start(rdr_world *w, const scn_scene *s, const app_vobj_desc
 {
     char err[512];
     vob_system *v = NULL;
-    if (vob_system_create(s, &(vob_system_desc){ .threads = d->threads, .remote_only = d->remote_only, .pace = d->pace }, &v, err,
-                          sizeof err)) {
+    vob_system_desc sd = { .threads = d->threads, .remote_only = d->remote_only, .pace = d->pace };
+    if (vob_system_create(s, &sd, &v, err, sizeof err)) {
         fprintf(stderr, "%s: %s\n", s->path, err);
         return NULL;
     }

@@ -253,11 +253,11 @@ static void trace_job(wrk *w, job *j, level_world *lw, uint64_t *paced)
     if (w->d->pace > 0) core_sleep_until_ns(pace_until(w, j->rays, t0, paced));
 }
 
-/* SIGTERM, SIGINT, SIGUSR1 and SIGUSR2 are the loop thread's: every other thread blocks them
- * (the tracing threads, the libuv pool thread that loads a level, and
- * Embree's threads, which inherit the mask of the thread that starts them:
- * the loop thread blocks them too while it traces the test tile, the first
- * Embree device it makes), so that the kernel always delivers them where
+/* SIGTERM, SIGINT, SIGUSR1 and SIGUSR2 are the loop thread's: every other
+ * thread blocks them (the tracing threads, the libuv pool thread that
+ * loads a level, and Embree's threads, which inherit the mask of the
+ * thread that starts them: the loop thread blocks them too while it traces
+ * the test tile, the first Embree device it makes), so that the kernel always delivers them where
  * libuv's handler answers at once. Under ThreadSanitizer a signal that
  * lands on a thread waiting inside an uninstrumented library (a TBB worker
  * asleep in a futex of its own) is only handled when that thread next calls
@@ -1224,6 +1224,7 @@ int wrk_run(const wrk_desc *d)
     cnd_init(&w->cnd);
     w->thread_count = d->threads ? d->threads : core_cpu_count();
     w->threads = core_calloc(w->thread_count, sizeof *w->threads);
+    atomic_init(&w->pace_div, 1);
     for (uint32_t i = 0; i < w->thread_count; i++)
         if (thrd_create(&w->threads[i], pool_thread, w) != thrd_success) core_panic("cannot start a tracing thread");
     uv_async_init(&w->loop, &w->wake, on_wake);
@@ -1239,7 +1240,6 @@ int wrk_run(const wrk_desc *d)
     uv_signal_init(&w->loop, &w->sigint);
     w->sigint.data = w;
     uv_signal_start(&w->sigint, on_signal, SIGINT);
-    atomic_init(&w->pace_div, 1);
     uv_signal_init(&w->loop, &w->sigusr1);
     w->sigusr1.data = w;
     uv_signal_start(&w->sigusr1, on_pace_signal, SIGUSR1);

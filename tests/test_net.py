@@ -82,6 +82,13 @@ class Worker:
         return rc
 
 
+def kill_left(workers):
+    """kill -9 the workers a failed case left running."""
+    for w in workers:
+        if w.proc.poll() is None:
+            w.proc.kill()
+
+
 def render(tmp, level, camera, shading, out, extra):
     args = [os.environ["MIRAGE_BIN"], "render", level, "--camera", camera, "--size", SIZE, "--shading", shading,
             "-o", out, "--stats", out + ".json"]
@@ -148,9 +155,7 @@ def main():
         except Fail as e:
             not_ok(number, name, str(e))
         finally:
-            for w in workers:
-                if w.proc.poll() is None:
-                    w.proc.kill()
+            kill_left(workers)
     number = engines_at_once(tmp, key, local, number)
     number = cache(tmp, key, number)
     number = late(tmp, key, local, number)
@@ -266,9 +271,7 @@ def speeds(tmp, key, local, number):
     except Fail as e:
         not_ok(number, name, str(e))
     finally:
-        for w in ws:
-            if w.proc.poll() is None:
-                w.proc.kill()
+        kill_left(ws)
     return number
 
 
@@ -313,9 +316,7 @@ def scheduler_bench(tmp, key, number):
         except Fail as e:
             not_ok(number, name, str(e))
         finally:
-            for w in ws:
-                if w.proc.poll() is None:
-                    w.proc.kill()
+            kill_left(ws)
     return number
 
 

@@ -82,6 +82,24 @@ class Worker:
         self.log.close()
 
 
+def run_beside(name, args, tmp, workers, out, during=None):
+    """Runs args (the program `name`) in tmp, during() while it runs, then stops the workers
+    still running: the JSON it wrote to out."""
+    try:
+        p = subprocess.Popen(args, cwd=tmp, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        if during:
+            during()
+        err = p.communicate()[1]
+        if p.returncode != 0:
+            raise RuntimeError("%s exited %d: %s" % (name, p.returncode, err.strip()[-2000:]))
+        with open(out) as f:
+            return json.load(f)
+    finally:
+        for w in workers:
+            if w.proc.poll() is None:
+                w.stop()
+
+
 def run(build, tmp, key, path, steps, rates, rounds, scheduler, delay_ms=0, disturb=None):
     """One row: a worker per rate (the first one the engine's local thread), the figures.
     disturb: "slow" or "kill" for the last worker, halfway through the first round."""
@@ -97,15 +115,7 @@ def run(build, tmp, key, path, steps, rates, rounds, scheduler, delay_ms=0, dist
         args += ["--workers", ",".join(w.address for w in workers), "--key-file", key]
     else:
         args += ["--warmup", "0"]
-    try:
-        p = subprocess.run(args, cwd=tmp, capture_output=True, text=True)
-        if p.returncode != 0:
-            raise RuntimeError("mirage-bench-cluster exited %d: %s" % (p.returncode, p.stderr.strip()[-2000:]))
-        st = json.load(open(out))
-    finally:
-        for w in workers:
-            if w.proc.poll() is None:
-                w.stop()
+    st = run_beside("mirage-bench-cluster", args, tmp, workers, out)
     st["count"] = count
     st["rates"] = rates
     st["delay_ms"] = delay_ms
@@ -219,21 +229,12 @@ def walk_latency(a, tmp, key, scheduler):
             args += ["--workers", ",".join(w.address for w in workers), "--key-file", key, "--scheduler", scheduler]
         if xvfb:
             args = [xvfb, "-a", "-s", "-screen 0 1400x900x24"] + args
-        try:
-            p = subprocess.Popen(args, cwd=tmp, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-            if disturbed:
-                # Halfway through, by the undisturbed walk's length.
-                time.sleep(rows[-1]["seconds"] / 2)
-                workers[0].proc.send_signal(signal.SIGUSR1)
-                workers[1].proc.kill()
-            err = p.communicate()[1]
-            if p.returncode != 0:
-                raise RuntimeError("mirage walk exited %d: %s" % (p.returncode, err.strip()[-2000:]))
-            st = json.load(open(stats))
-        finally:
-            for w in workers:
-                if w.proc.poll() is None:
-                    w.stop()
+        def disturb():
+            # Halfway through, by the undisturbed walk's length.
+            time.sleep(rows[-1]["seconds"] / 2)
+            workers[0].proc.send_signal(signal.SIGUSR1)
+            workers[1].proc.kill()
+        st = run_beside("mirage walk", args, tmp, workers, stats, disturb if disturbed else None)
         st["count"] = count
         st["disturbed"] = disturbed
         # The walk's own traffic, the levels' transfer left out, and scaled to

@@ -1143,6 +1143,13 @@ static void on_pace_signal(uv_signal_t *s, int signum)
     say("%s: pace %.6g rays/s", signum == SIGUSR1 ? "SIGUSR1" : "SIGUSR2", w->d->pace / div);
 }
 
+static void watch_signal(wrk *w, uv_signal_t *h, uv_signal_cb cb, int signum)
+{
+    uv_signal_init(&w->loop, h);
+    h->data = w;
+    uv_signal_start(h, cb, signum);
+}
+
 /* "HOST:PORT" (an IPv6 host in brackets) into addr. */
 static int parse_listen(const char *s, struct sockaddr_storage *addr)
 {
@@ -1234,18 +1241,10 @@ int wrk_run(const wrk_desc *d)
     uv_timer_start(&w->summary, on_summary, WRK_SUMMARY_MS, WRK_SUMMARY_MS);
     uv_timer_init(&w->loop, &w->delay);
     w->delay.data = w;
-    uv_signal_init(&w->loop, &w->sigterm);
-    w->sigterm.data = w;
-    uv_signal_start(&w->sigterm, on_signal, SIGTERM);
-    uv_signal_init(&w->loop, &w->sigint);
-    w->sigint.data = w;
-    uv_signal_start(&w->sigint, on_signal, SIGINT);
-    uv_signal_init(&w->loop, &w->sigusr1);
-    w->sigusr1.data = w;
-    uv_signal_start(&w->sigusr1, on_pace_signal, SIGUSR1);
-    uv_signal_init(&w->loop, &w->sigusr2);
-    w->sigusr2.data = w;
-    uv_signal_start(&w->sigusr2, on_pace_signal, SIGUSR2);
+    watch_signal(w, &w->sigterm, on_signal, SIGTERM);
+    watch_signal(w, &w->sigint, on_signal, SIGINT);
+    watch_signal(w, &w->sigusr1, on_pace_signal, SIGUSR1);
+    watch_signal(w, &w->sigusr2, on_pace_signal, SIGUSR2);
     w->summary_time = core_time_s();
     char host[64];
     snprintf(host, sizeof host, "%.*s", (int)(strrchr(d->listen, ':') - d->listen), d->listen);

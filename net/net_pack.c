@@ -30,6 +30,33 @@ static size_t dir_len(const char *p)
     return s ? (size_t)(s - p) : 0;
 }
 
+/* Each of the scene's files by its real path, every one a regular file
+ * inside the level JSON's folder (files[0]'s): a level names nothing else
+ * (engine/level), and a pack never carries anything else to the workers. */
+static int real_files(const scn_scene *s, char **real, size_t *root, char *err, size_t err_size)
+{
+    for (uint32_t i = 0; i < s->file_count; i++) {
+        real[i] = realpath(s->files[i], NULL);
+        struct stat st;
+        if (!real[i] || stat(real[i], &st) != 0) {
+            snprintf(err, err_size, "%s: %s", s->files[i], strerror(errno));
+            return CORE_EIO;
+        }
+        if (!S_ISREG(st.st_mode)) {
+            snprintf(err, err_size, "%s: not a regular file", s->files[i]);
+            return CORE_EIO;
+        }
+        if (i == 0) *root = dir_len(real[0]);
+        bool inside = *root == 0 || (strncmp(real[i], real[0], *root) == 0 && real[i][*root] == '/');
+        if (!inside) {
+            snprintf(err, err_size, "%s: outside the level's folder %.*s: not packed", s->files[i], (int)*root,
+                     real[0]);
+            return CORE_EINVAL;
+        }
+    }
+    return CORE_OK;
+}
+
 int net_pack_level(const scn_scene *s, net_pack *out, char *err, size_t err_size)
 {
     memset(out, 0, sizeof *out);
@@ -38,22 +65,8 @@ int net_pack_level(const scn_scene *s, net_pack *out, char *err, size_t err_size
         return CORE_EINVAL;
     }
     char **real = core_calloc(s->file_count, sizeof *real);
-    size_t root = SIZE_MAX;
-    int rc = CORE_OK;
-    for (uint32_t i = 0; i < s->file_count && !rc; i++) {
-        real[i] = realpath(s->files[i], NULL);
-        if (!real[i]) {
-            snprintf(err, err_size, "%s: %s", s->files[i], strerror(errno));
-            rc = CORE_EIO;
-            break;
-        }
-        // The deepest folder above every file so far: real[0]'s first root bytes.
-        if (root == SIZE_MAX) root = dir_len(real[0]);
-        while (root > 0 && !(strncmp(real[i], real[0], root) == 0 && real[i][root] == '/')) {
-            root--;
-            while (root > 0 && real[0][root] != '/') root--;
-        }
-    }
+    size_t root = 0;
+    int rc = real_files(s, real, &root, err, err_size);
     net_writer w = { 0 };
     size_t cap = 0, used = 0;
     uint8_t *buf = NULL;

@@ -1,8 +1,8 @@
 /* net_pack: a level as one byte string, and back into files.
  *
  * A pack holds every file a level was loaded from (scn_scene.files: JSON,
- * OBJ, MTL, textures), each with its path relative to the deepest folder
- * holding them all, the JSON first. Its SHA-256 is the level's content hash
+ * OBJ, MTL, textures), each with its path relative to the JSON's folder,
+ * the JSON first; a file outside that folder is never packed. Its SHA-256 is the level's content hash
  * on the wire: a worker holds levels by it.
  *
  *   "MPK1"  u32 file count  { u16 path length, path, u64 size, bytes }...
@@ -28,7 +28,8 @@ typedef struct net_pack {
 } net_pack;
 
 /* Packs the files of loaded scene s (read again from disk). 0, or
- * CORE_EIO/EINVAL with one line naming the file in err. */
+ * CORE_EIO (unreadable, not a regular file) / CORE_EINVAL (outside the
+ * level's folder) with one line naming the file in err. */
 int net_pack_level(const scn_scene *s, net_pack *out, char *err, size_t err_size);
 /* The SHA-256 of bytes. */
 void net_pack_hash(const uint8_t *bytes, size_t size, uint8_t out[NET_HASH_BYTES]);

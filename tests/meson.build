@@ -177,6 +177,10 @@ test_net_worker = executable('test_net_worker', 'test_net_worker.c', dependencie
 test('net_worker', test_net_worker, protocol: 'tap', suite: 'net', env: net_worker_env,
   depends: mirage_worker_exe, timeout: 120)
 
+# Level packs (net/net_pack.c): only the level's own files, only regular ones.
+test_net_pack = executable('test_net_pack', 'test_net_pack.c', dependencies: [net_dep, level_dep])
+test('net_pack', test_net_pack, protocol: 'tap', suite: 'net', env: test_env, timeout: 60)
+
 # The client's bookkeeping (net/net_sched.c) on a simulated clock: silence,
 # deadlines, duplicates, bad results, back-off, spot-check sampling.
 test_net_sched = executable('test_net_sched', 'test_net_sched.c', dependencies: [net_proto_dep])

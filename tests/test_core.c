@@ -145,6 +145,28 @@ T_TEST(paths_join_relative_to_the_folder)
     T_ASSERT(strcmp(j, "/abs/x.obj") == 0);
 }
 
+T_TEST(strmap_keeps_the_first_value_of_each_name)
+{
+    core_strmap m = { 0 };
+    T_ASSERT_EQ(core_strmap_get(&m, "a", 1), CORE_STRMAP_NONE);
+    char key[32];
+    for (uint32_t i = 0; i < 20000; i++) {
+        int n = snprintf(key, sizeof key, "name_%u", i);
+        T_ASSERT_EQ(core_strmap_put(&m, key, (size_t)n, i), i);
+    }
+    T_ASSERT_EQ(m.count, 20000);
+    T_ASSERT_EQ(core_strmap_put(&m, "name_7", 6, 99), 7); // already there: the first value stays
+    T_ASSERT_EQ(core_strmap_get(&m, "name_19999", 10), 19999);
+    T_ASSERT_EQ(core_strmap_get(&m, "name_1999", 9), 1999);
+    T_ASSERT_EQ(core_strmap_get(&m, "name_20000", 10), CORE_STRMAP_NONE);
+    // Bytes, not C strings: a prefix or an embedded NUL is another key.
+    T_ASSERT_EQ(core_strmap_put(&m, "x\0y", 3, 5), 5);
+    T_ASSERT_EQ(core_strmap_get(&m, "x", 1), CORE_STRMAP_NONE);
+    T_ASSERT_EQ(core_strmap_get(&m, "x\0y", 3), 5);
+    core_strmap_free(&m);
+    T_ASSERT_EQ(core_strmap_get(&m, "name_7", 6), CORE_STRMAP_NONE);
+}
+
 T_TEST(try_alloc_refuses_overflowing_sizes)
 {
     T_ASSERT(core_try_alloc(SIZE_MAX / 2, 4) == NULL);

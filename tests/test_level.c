@@ -246,7 +246,10 @@ T_TEST(lvl_good_level_texture_is_rgba_top_row_first)
     T_ASSERT_EQ(t->height, 2);
     T_ASSERT_STR_CONTAINS(t->path, "checker.png");
     static const uint8_t want[16] = { 255, 0, 0, 255, 0, 255, 0, 255, 0, 0, 255, 255, 255, 255, 255, 255 };
-    T_ASSERT(memcmp(t->rgba, want, 16) == 0);
+    // Its pixels live in the texture array once the scene is finalised.
+    T_ASSERT(t->rgba == NULL);
+    T_ASSERT_EQ(g_scene->texarray.size, 2);
+    T_ASSERT(memcmp(g_scene->texarray.texels, want, 16) == 0);
 }
 
 T_TEST(lvl_good_level_uv_flipped_and_vertices_shared)
@@ -389,14 +392,123 @@ T_TEST(lvl_defaults_when_only_mesh_given)
     T_ASSERT_EQ(g_scene->tri_count, 1);
 }
 
-T_TEST(lvl_mesh_path_may_leave_level_folder)
+/* ---- a level names only files inside its own folder ---------------------------- */
+/* A private file beside the level's folder (g_dir/secret.txt) and the level
+ * in g_dir/lv/: what an escaping path would reach. */
+static void secret_beside_level(void)
 {
     fresh_dir();
-    T_ASSERT_EQ(mkdir(tpath("levels"), 0755), 0);
+    T_ASSERT_EQ(mkdir(tpath("lv"), 0755), 0);
+    put("secret.txt", "newmtl stolen\nKd 1 1 1\n");
     put("m.obj", TRI_OBJ);
-    put("levels/up.json", "{ \"mesh\": \"../m.obj\" }");
-    EXPECT_OK(load(tpath("levels/up.json")));
+}
+
+T_TEST(lvl_refuses_mesh_outside_level_folder)
+{
+    secret_beside_level();
+    put("lv/up.json", "{\n  \"mesh\": \"../m.obj\"\n}");
+    EXPECT_FAIL(load(tpath("lv/up.json")), CORE_EINVAL, "up.json:2: cannot open mesh", "outside the level's folder");
+    char json[1200];
+    snprintf(json, sizeof json, "{\n\n  \"mesh\": \"%s\"\n}", tpath("m.obj"));
+    put("lv/abs.json", json);
+    EXPECT_FAIL(load(tpath("lv/abs.json")), CORE_EINVAL, "abs.json:3: cannot open mesh", "an absolute path");
+}
+
+T_TEST(obj_refuses_mtllib_outside_level_folder)
+{
+    secret_beside_level();
+    put("lv/level.json", "{ \"mesh\": \"m.obj\" }");
+    put("lv/m.obj", "v 0 0 0\nv 1 0 0\nmtllib ../secret.txt\nv 0 1 0\nf 1 2 3\n");
+    EXPECT_FAIL(load(tpath("lv/level.json")), CORE_EINVAL, "m.obj:3: cannot open material library",
+                "outside the level's folder");
+    char obj[1400];
+    snprintf(obj, sizeof obj, "v 0 0 0\nv 1 0 0\nv 0 1 0\nmtllib %s\nf 1 2 3\n", tpath("secret.txt"));
+    put("lv/m.obj", obj);
+    EXPECT_FAIL(load(tpath("lv/level.json")), CORE_EINVAL, "m.obj:4: cannot open material library",
+                "an absolute path");
+    T_ASSERT(strstr(g_log, "stolen") == NULL);
+}
+
+T_TEST(obj_refuses_symlink_out_of_level_folder)
+{
+    // A link inside the folder to a file outside it: its real path decides.
+    secret_beside_level();
+    put("lv/level.json", "{ \"mesh\": \"m.obj\" }");
+    put("lv/m.obj", "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl stolen\nf 1 2 3\n");
+    T_ASSERT_EQ(symlink(tpath("secret.txt"), tpath("lv/m.mtl")), 0);
+    EXPECT_FAIL(load(tpath("lv/level.json")), CORE_EINVAL, "m.obj:1: cannot open material library",
+                "outside the level's folder");
+    // A folder linked from outside is outside too.
+    T_ASSERT_EQ(mkdir(tpath("elsewhere"), 0755), 0);
+    put("elsewhere/t.png", "not read");
+    T_ASSERT_EQ(symlink(tpath("elsewhere"), tpath("lv/tex")), 0);
+    unlink(tpath("lv/m.mtl"));
+    put("lv/m.mtl", "newmtl stolen\nKd 1 1 1\n\nmap_Kd tex/t.png\n");
+    EXPECT_FAIL(load(tpath("lv/level.json")), CORE_EINVAL, "m.mtl:4: cannot load texture", "outside the level's folder");
+}
+
+T_TEST(mtl_refuses_texture_outside_level_folder)
+{
+    secret_beside_level();
+    put("lv/level.json", "{ \"mesh\": \"m.obj\" }");
+    put("lv/m.obj", "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n");
+    put("lv/m.mtl", "newmtl a\nmap_Kd ../secret.txt\n");
+    EXPECT_FAIL(load(tpath("lv/level.json")), CORE_EINVAL, "m.mtl:2: cannot load texture", "outside the level's folder");
+    put("lv/m.mtl", "newmtl a\nKd 1 1 1\nmap_Kd /etc/hostname\n");
+    EXPECT_FAIL(load(tpath("lv/level.json")), CORE_EINVAL, "m.mtl:3: cannot load texture", "an absolute path");
+}
+
+T_TEST(lvl_accepts_paths_that_stay_inside_and_links_within)
+{
+    // "..", "." and a link that stay inside the folder are fine: the real path decides.
+    fresh_dir();
+    T_ASSERT_EQ(mkdir(tpath("sub"), 0755), 0);
+    put("level.json", "{ \"mesh\": \"sub/../m.obj\" }");
+    put("m.obj", "mtllib ./sub/../m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n");
+    put("m.mtl", "newmtl a\nKd 0.5 0.5 0.5\n");
+    T_ASSERT_EQ(symlink("../m.obj", tpath("sub/linked.obj")), 0);
+    EXPECT_OK(load(tpath("level.json")));
     T_ASSERT_EQ(g_scene->tri_count, 1);
+    T_ASSERT_NEAR(material("a")->kd[0], 0.5, 1e-7);
+    put("level.json", "{ \"mesh\": \"sub/linked.obj\" }");
+    put("m.obj", "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n");
+    put("sub/m.mtl", "newmtl a\nKd 0.25 0.25 0.25\n");
+    EXPECT_OK(load(tpath("level.json")));
+    // mtllib resolves against the OBJ's path as named (sub/), as tinyobjloader's users expect.
+    T_ASSERT_NEAR(material("a")->kd[0], 0.25, 1e-7);
+}
+
+T_TEST(lvl_refuses_fifo_texture_at_once)
+{
+    // A FIFO (or /dev/stdin) as a file would block a loading thread for good.
+    fresh_dir();
+    put("level.json", "{ \"mesh\": \"m.obj\" }");
+    put("m.obj", "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n");
+    put("m.mtl", "newmtl a\nmap_Kd pipe.png\n");
+    T_ASSERT_EQ(mkfifo(tpath("pipe.png"), 0600), 0);
+    EXPECT_FAIL(load(tpath("level.json")), CORE_EIO, "m.mtl:2: cannot load texture", "not a regular file");
+    put("m.mtl", "newmtl a\nKd 1 1 1\n");
+    unlink(tpath("m.obj"));
+    T_ASSERT_EQ(mkfifo(tpath("m.obj"), 0600), 0);
+    EXPECT_FAIL(load(tpath("level.json")), CORE_EIO, "level.json:1: cannot open mesh", "not a regular file");
+}
+
+T_TEST(lvl_files_are_real_paths_inside_the_folder)
+{
+    // Every file a scene says it read (what a pack carries to the workers) lies in the folder.
+    fresh_dir();
+    put("level.json", "{ \"mesh\": \"./m.obj\" }");
+    put("m.obj", "mtllib m.mtl ./m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n");
+    put("m.mtl", "newmtl a\nKd 1 1 1\n");
+    EXPECT_OK(load(tpath("level.json")));
+    T_ASSERT_EQ(g_scene->file_count, 3); // one MTL, however it is spelt
+    char *root = realpath(g_dir, NULL);
+    T_ASSERT(root != NULL);
+    for (uint32_t i = 1; i < g_scene->file_count; i++) {
+        T_ASSERT(strncmp(g_scene->files[i], root, strlen(root)) == 0);
+        T_ASSERT_EQ(g_scene->files[i][strlen(root)], '/');
+    }
+    free(root);
 }
 
 T_TEST(lvl_accepts_design_example)
@@ -1098,6 +1210,128 @@ T_TEST(mtl_loads_jpeg_texture_and_shares_textures_by_path)
     T_ASSERT_EQ(material("b")->texture, 0);
     T_ASSERT_NEAR(material("a")->kd[0], 1, 0);
     T_ASSERT_NEAR(material("b")->kd[0], 0.5, 0);
+}
+
+/* ---- a small level cannot exhaust memory or time ------------------------------------ */
+/* m.mtl with `count` materials m0.. each mapping tex/tK.png (K = i), next to
+ * level.json and a one-triangle m.obj. */
+static void many_textures_level(int count)
+{
+    fresh_dir();
+    T_ASSERT_EQ(mkdir(tpath("tex"), 0755), 0);
+    put("level.json", "{ \"mesh\": \"m.obj\" }");
+    put("m.obj", "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl m0\nf 1 2 3\n");
+    size_t cap = (size_t)count * 48 + 1, n = 0;
+    char *mtl = malloc(cap);
+    for (int i = 0; i < count; i++) n += (size_t)snprintf(mtl + n, cap - n, "newmtl m%d\nmap_Kd tex/t%d.png\n", i, i);
+    put("m.mtl", mtl);
+    free(mtl);
+}
+
+static void write_png(const char *name, int w, int h, uint8_t value)
+{
+    uint8_t *px = malloc((size_t)w * h * 4);
+    memset(px, value, (size_t)w * h * 4);
+    T_ASSERT(stbi_write_png(tpath(name), w, h, 4, px, w * 4) != 0);
+    free(px);
+}
+
+T_TEST(lvl_texture_bomb_refused_with_line)
+{
+    // One 1024^2 PNG and 300 of 1 x 1 (42 KB of files) once asked for 3.4 GB.
+    many_textures_level(301);
+    write_png("tex/t0.png", 1024, 1024, 90);
+    for (int i = 1; i < 301; i++) {
+        char name[32];
+        snprintf(name, sizeof name, "tex/t%d.png", i);
+        write_png(name, 1, 1, (uint8_t)i);
+    }
+    EXPECT_FAIL(load(tpath("level.json")), CORE_ERANGE, "m.mtl:514: texture", "more than 256 distinct textures");
+}
+
+T_TEST(lvl_texture_array_kept_within_budget)
+{
+    // As many layers as may be, one of them 1024^2: the array shrinks to fit, with a warning.
+    many_textures_level(LVL_MAX_TEXTURES);
+    write_png("tex/t0.png", 1024, 1024, 90);
+    for (int i = 1; i < LVL_MAX_TEXTURES; i++) {
+        char name[32];
+        snprintf(name, sizeof name, "tex/t%d.png", i);
+        write_png(name, 1, 1, (uint8_t)i);
+    }
+    EXPECT_OK(load(tpath("level.json")));
+    const scn_texture_array *ta = &g_scene->texarray;
+    T_ASSERT_EQ(ta->layers, LVL_MAX_TEXTURES);
+    T_ASSERT((uint64_t)ta->size * ta->size * ta->layers <= SCN_TEXARRAY_MAX_TEXELS);
+    T_ASSERT_EQ(ta->size, 256);
+    T_ASSERT_STR_CONTAINS(g_log, "texture budget");
+    T_ASSERT_EQ(ta->stored[0], 90 * 257); // the big one, scaled down
+    for (uint32_t i = 0; i < g_scene->texture_count; i++) T_ASSERT(g_scene->textures[i].rgba == NULL);
+}
+
+T_TEST(lvl_decoded_texels_bounded)
+{
+    // Hard links are distinct files (a link by another name to one real file is one texture).
+    many_textures_level(9);
+    write_png("tex/t0.png", 2048, 2048, 7);
+    for (int i = 1; i < 9; i++) {
+        char name[32];
+        snprintf(name, sizeof name, "tex/t%d.png", i);
+        T_ASSERT_EQ(link(tpath("tex/t0.png"), tpath(name)), 0);
+    }
+    EXPECT_FAIL(load(tpath("level.json")), CORE_ERANGE, "m.mtl:18: texture", "past 32 Mi texels");
+}
+
+T_TEST(lvl_textures_shared_by_real_path)
+{
+    fresh_dir();
+    T_ASSERT_EQ(mkdir(tpath("tex"), 0755), 0);
+    put("level.json", "{ \"mesh\": \"m.obj\" }");
+    put("m.obj", "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n");
+    put("m.mtl", "newmtl a\nmap_Kd ./t.png\nnewmtl b\nmap_Kd ././t.png\nnewmtl c\nmap_Kd tex/../t.png\n"
+                 "newmtl d\nmap_Kd tex/link.png\n");
+    write_png("t.png", 2, 2, 100);
+    T_ASSERT_EQ(symlink("../t.png", tpath("tex/link.png")), 0);
+    EXPECT_OK(load(tpath("level.json")));
+    T_ASSERT_EQ(g_scene->texture_count, 1);
+    T_ASSERT_EQ(material("d")->texture, 0);
+}
+
+/* Seconds to load a level of n distinct material names, all used on one triangle. */
+static double names_load_s(int n)
+{
+    fresh_dir();
+    size_t cap = (size_t)n * 40 + 256, a = 0, b = 0;
+    char *obj = malloc(cap), *mtl = malloc(cap);
+    a += (size_t)snprintf(obj, cap, "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\n");
+    for (int i = 0; i < n; i++) {
+        a += (size_t)snprintf(obj + a, cap - a, "usemtl name_%d\n", i);
+        b += (size_t)snprintf(mtl + b, cap - b, "newmtl name_%d\nKd 0.5 0.5 0.5\n", i);
+    }
+    snprintf(obj + a, cap - a, "f 1 2 3\n");
+    put("level.json", "{ \"mesh\": \"m.obj\" }");
+    put("m.obj", obj);
+    put("m.mtl", mtl);
+    free(obj);
+    free(mtl);
+    double best = 1e9;
+    for (int k = 0; k < 2; k++) {
+        double t0 = core_time_s();
+        EXPECT_OK(load(tpath("level.json")));
+        best = CORE_MIN(best, core_time_s() - t0);
+    }
+    T_ASSERT_EQ(g_scene->material_count, (uint32_t)n);
+    return best;
+}
+
+T_TEST(lvl_material_names_load_in_linear_time)
+{
+    // Linear in the names, whatever the machine: five times the names, at most
+    // 12 times the time (a linear search per name gives 25; 50,000 names took
+    // 19.8 s with one; 0.3 s here now).
+    double small = names_load_s(10000), big = names_load_s(50000);
+    printf("# 10,000 names %.1f ms, 50,000 names %.1f ms (%.1fx)\n", small * 1e3, big * 1e3, big / small);
+    T_ASSERT(big < 12 * small + 0.05);
 }
 
 /* ---- the shipped Cornell box ------------------------------------------------------------ */

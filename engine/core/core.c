@@ -208,6 +208,74 @@ void core_path_join(const char *dir, const char *rel, char *out, size_t size)
         snprintf(out, size, "%s/%s", dir, rel);
 }
 
+/* ---- string map --------------------------------------------------------------- */
+static uint64_t str_hash(const char *key, size_t n)
+{
+    uint64_t h = 1469598103934665603ull; // FNV-1a
+    for (size_t i = 0; i < n; i++) h = (h ^ (unsigned char)key[i]) * 1099511628211ull;
+    return h ^ (h >> 32);
+}
+
+/* The slot holding key, or the empty slot where it would go. */
+static size_t strmap_slot(const core_strmap *m, const char *key, size_t n)
+{
+    size_t i = (size_t)str_hash(key, n) & m->mask;
+    while (m->keys[i] && !(m->lens[i] == n && memcmp(m->keys[i], key, n) == 0)) i = (i + 1) & m->mask;
+    return i;
+}
+
+uint32_t core_strmap_get(const core_strmap *m, const char *key, size_t n)
+{
+    if (!m->keys) return CORE_STRMAP_NONE;
+    size_t i = strmap_slot(m, key, n);
+    return m->keys[i] ? m->vals[i] : CORE_STRMAP_NONE;
+}
+
+static void strmap_grow(core_strmap *m)
+{
+    core_strmap old = *m;
+    size_t slots = old.keys ? (old.mask + 1) * 2 : 16;
+    m->keys = core_calloc(slots, sizeof *m->keys);
+    m->lens = core_malloc(slots * sizeof *m->lens);
+    m->vals = core_malloc(slots * sizeof *m->vals);
+    m->mask = slots - 1;
+    for (size_t i = 0; old.keys && i <= old.mask; i++) {
+        if (!old.keys[i]) continue;
+        size_t j = strmap_slot(m, old.keys[i], old.lens[i]);
+        m->keys[j] = old.keys[i];
+        m->lens[j] = old.lens[i];
+        m->vals[j] = old.vals[i];
+    }
+    core_free(old.keys);
+    core_free(old.lens);
+    core_free(old.vals);
+}
+
+uint32_t core_strmap_put(core_strmap *m, const char *key, size_t n, uint32_t val)
+{
+    CORE_ASSERT(n < UINT32_MAX);
+    if (!m->keys || (m->count + 1) * 2 > m->mask + 1) strmap_grow(m); // at most half full
+    size_t i = strmap_slot(m, key, n);
+    if (m->keys[i]) return m->vals[i];
+    char *k = core_malloc(n + 1);
+    memcpy(k, key, n);
+    k[n] = '\0';
+    m->keys[i] = k;
+    m->lens[i] = (uint32_t)n;
+    m->vals[i] = val;
+    m->count++;
+    return val;
+}
+
+void core_strmap_free(core_strmap *m)
+{
+    for (size_t i = 0; m->keys && i <= m->mask; i++) core_free(m->keys[i]);
+    core_free(m->keys);
+    core_free(m->lens);
+    core_free(m->vals);
+    *m = (core_strmap){ 0 };
+}
+
 /* ---- time ------------------------------------------------------------------ */
 uint64_t core_time_ns(void)
 {

@@ -101,8 +101,25 @@ char *core_fmt(char *buf, size_t size, const char *fmt, ...)
 char *core_read_file(const char *path, size_t *size, int *err);
 /* The folder part of a path ("a/b/c.json" -> "a/b", "c.json" -> "."). */
 void core_path_dir(const char *path, char *out, size_t size);
-/* dir + "/" + rel, unless rel is absolute. */
+/* dir + "/" + rel, unless rel is absolute: lexical only (no "..", links or
+ * folders checked; engine/level confines a level's paths to its folder). */
 void core_path_join(const char *dir, const char *rel, char *out, size_t size);
+
+/* ---- string map ----------------------------------------------------------------
+ * Strings (any bytes, copied in) to uint32 values, open addressing: what a
+ * parser dedups names with in linear time. Not thread-safe; zero-initialise. */
+typedef struct core_strmap {
+    char **keys;             /* NUL-terminated copies; NULL = empty slot */
+    uint32_t *lens, *vals;
+    size_t mask, count;      /* mask + 1 slots (a power of two), count used */
+} core_strmap;
+#define CORE_STRMAP_NONE UINT32_MAX
+/* The value stored for the n bytes at key, or CORE_STRMAP_NONE. */
+uint32_t core_strmap_get(const core_strmap *m, const char *key, size_t n);
+/* Stores key -> val unless key is there; returns the value now held for it
+ * (val, or the earlier one). */
+uint32_t core_strmap_put(core_strmap *m, const char *key, size_t n, uint32_t val);
+void core_strmap_free(core_strmap *m);
 
 /* ---- time ------------------------------------------------------------------ */
 uint64_t core_time_ns(void); /* monotonic */

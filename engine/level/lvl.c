@@ -7,12 +7,16 @@
  * leaves one line in err. Any thread; no global state.
  */
 #include <errno.h>
+#include <fcntl.h>
+#include <limits.h>
 #include <locale.h>
 #include <stdarg.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
 #include <threads.h>
+#include <unistd.h>
 
 #include "lvl.h"
 #include "lvl_local.h"
@@ -53,16 +57,32 @@ int lvl__line_at(const char *text, size_t off)
     return line;
 }
 
-/* The scene whose files this thread's load is reading (lvl__read_file notes them). */
-static _Thread_local scn_scene *recording;
+/* The load this thread runs (lvl_load: one at a time per thread): the scene
+ * whose files it notes, and the real path of the level's folder, inside
+ * which every file the level names must lie. */
+typedef struct load_state {
+    scn_scene *scene;
+    char root[PATH_MAX];
+    size_t root_len;
+    core_strmap noted;       /* paths in scene->files */
+} load_state;
+static _Thread_local load_state *current;
 
-static void note_file(const char *path)
+static int note_file(const char *path, char *reason, size_t reason_size)
 {
-    scn_scene *s = recording;
-    for (uint32_t i = 0; i < s->file_count; i++)
-        if (!strcmp(s->files[i], path)) return;
-    s->files = core_realloc(s->files, (s->file_count + 1) * sizeof *s->files);
+    load_state *ls = current;
+    size_t n = strlen(path);
+    if (core_strmap_get(&ls->noted, path, n) != CORE_STRMAP_NONE) return CORE_OK;
+    scn_scene *s = ls->scene;
+    if (s->file_count >= LVL_MAX_FILES) {
+        snprintf(reason, reason_size, "the level reads more than %u files", LVL_MAX_FILES);
+        return CORE_ERANGE;
+    }
+    core_strmap_put(&ls->noted, path, n, s->file_count);
+    size_t cap = s->file_count; // grown by halves: linear in the files read
+    if ((cap & (cap - 1)) == 0) s->files = core_realloc(s->files, (cap ? cap * 2 : 1) * sizeof *s->files);
     s->files[s->file_count++] = core_strdup(path);
+    return CORE_OK;
 }
 
 static int read_file(const char *path, char **text, size_t *len, char *reason, size_t reason_size);
@@ -70,88 +90,112 @@ static int read_file(const char *path, char **text, size_t *len, char *reason, s
 int lvl__read_file(const char *path, char **text, size_t *len, char *reason, size_t reason_size)
 {
     int rc = read_file(path, text, len, reason, reason_size);
-    if (rc == CORE_OK && recording) note_file(path);
+    if (rc == CORE_OK && current && (rc = note_file(path, reason, reason_size))) {
+        core_free(*text);
+        *text = NULL;
+        *len = 0;
+    }
     return rc;
 }
 
+static int errno_code(int e) { return e == ENOENT || e == ENOTDIR ? CORE_ENOENT : CORE_EIO; }
+
+/* Regular files only: a FIFO, a device or /dev/stdin would block a loading
+ * thread for good (O_NONBLOCK keeps even the open from waiting on a FIFO). */
 static int read_file(const char *path, char **text, size_t *len, char *reason, size_t reason_size)
 {
     *text = NULL;
     *len = 0;
-    FILE *f = fopen(path, "rb");
-    if (!f) {
+    int fd = open(path, O_RDONLY | O_NONBLOCK | O_NOCTTY | O_CLOEXEC);
+    if (fd < 0) {
         int e = errno;
         lvl__strerror(e, reason, reason_size);
-        return e == ENOENT || e == ENOTDIR ? CORE_ENOENT : CORE_EIO;
+        return errno_code(e);
     }
     struct stat st;
-    if (fstat(fileno(f), &st) != 0) {
+    int rc = CORE_OK;
+    char *buf = NULL;
+    if (fstat(fd, &st) != 0) {
         lvl__strerror(errno, reason, reason_size);
-        fclose(f);
-        return CORE_EIO;
-    }
-    if (S_ISDIR(st.st_mode)) {
-        lvl__strerror(EISDIR, reason, reason_size);
-        fclose(f);
-        return CORE_EIO;
-    }
-    // Regular files are sized before reading; others (pipes) are cut off at the cap.
-    if (S_ISREG(st.st_mode) && (uint64_t)st.st_size > LVL_MAX_FILE_BYTES) {
+        rc = CORE_EIO;
+    } else if (!S_ISREG(st.st_mode)) {
+        snprintf(reason, reason_size, "not a regular file");
+        rc = CORE_EIO;
+    } else if ((uint64_t)st.st_size > LVL_MAX_FILE_BYTES) {
         snprintf(reason, reason_size, "file too large (%llu bytes, the limit is %u MiB)",
                  (unsigned long long)st.st_size, LVL_MAX_FILE_BYTES >> 20);
-        fclose(f);
-        return CORE_ERANGE;
+        rc = CORE_ERANGE;
+    } else if (!(buf = core_try_alloc((size_t)st.st_size + 1, 1))) {
+        snprintf(reason, reason_size, "out of memory reading %llu bytes", (unsigned long long)st.st_size);
+        rc = CORE_ENOMEM;
     }
-    size_t cap = S_ISREG(st.st_mode) ? (size_t)st.st_size + 1 : 65536;
-    char *buf = core_try_alloc(cap, 1);
-    if (!buf) {
-        snprintf(reason, reason_size, "out of memory reading %zu bytes", cap);
-        fclose(f);
-        return CORE_ENOMEM;
-    }
-    size_t n = 0;
-    for (;;) {
-        if (cap - n < 2) {
-            if (cap > (size_t)LVL_MAX_FILE_BYTES + 1) {
-                snprintf(reason, reason_size, "file too large (over %u MiB)",
-                         LVL_MAX_FILE_BYTES >> 20);
-                core_free(buf);
-                fclose(f);
-                return CORE_ERANGE;
-            }
-            cap *= 2;
-            char *nb = core_try_alloc(cap, 1);
-            if (!nb) {
-                snprintf(reason, reason_size, "out of memory reading %zu bytes", cap);
-                core_free(buf);
-                fclose(f);
-                return CORE_ENOMEM;
-            }
-            memcpy(nb, buf, n);
-            core_free(buf);
-            buf = nb;
+    // Read what fstat saw; a file that grows meanwhile is cut there.
+    size_t n = 0, want = rc ? 0 : (size_t)st.st_size;
+    while (!rc && n < want) {
+        ssize_t got = read(fd, buf + n, want - n);
+        if (got < 0 && errno == EINTR) continue;
+        if (got < 0) {
+            lvl__strerror(errno, reason, reason_size);
+            rc = CORE_EIO;
         }
-        size_t got = fread(buf + n, 1, cap - n - 1, f);
-        n += got;
-        if (got == 0) break;
+        if (got <= 0) break;
+        n += (size_t)got;
     }
-    int bad = ferror(f);
-    int e = errno;
-    fclose(f);
-    if (bad) {
-        lvl__strerror(e, reason, reason_size);
+    close(fd);
+    if (rc) {
         core_free(buf);
-        return CORE_EIO;
-    }
-    if (n > LVL_MAX_FILE_BYTES) { // grew while we read it
-        snprintf(reason, reason_size, "file too large (over %u MiB)", LVL_MAX_FILE_BYTES >> 20);
-        core_free(buf);
-        return CORE_ERANGE;
+        return rc;
     }
     buf[n] = '\0';
     *text = buf;
     *len = n;
     return CORE_OK;
+}
+
+static bool inside_root(const load_state *ls, const char *real)
+{
+    if (ls->root_len == 1) return real[0] == '/'; // the level lies in "/"
+    return strncmp(real, ls->root, ls->root_len) == 0 && real[ls->root_len] == '/';
+}
+
+int lvl__resolve(const char *dir, const char *rel, char *shown, size_t shown_size, char *real,
+                 size_t real_size, char *reason, size_t reason_size)
+{
+    const load_state *ls = current;
+    CORE_ASSERT(ls);
+    shown[0] = real[0] = '\0';
+    if (!rel[0]) {
+        snprintf(reason, reason_size, "an empty file name");
+        return CORE_EINVAL;
+    }
+    if (strlen(dir) + 1 + strlen(rel) >= shown_size) {
+        snprintf(reason, reason_size, "path longer than %zu bytes", shown_size - 1);
+        return CORE_ERANGE;
+    }
+    core_path_join(dir, rel, shown, shown_size);
+    if (rel[0] == '/') {
+        snprintf(reason, reason_size,
+                 "an absolute path (a level names only files inside its own folder, %s)", ls->root);
+        return CORE_EINVAL;
+    }
+    char *r = realpath(shown, NULL);
+    if (!r) {
+        int e = errno;
+        lvl__strerror(e, reason, reason_size);
+        return errno_code(e);
+    }
+    int rc = CORE_OK;
+    if (!inside_root(ls, r)) {
+        snprintf(reason, reason_size, "outside the level's folder %s (it resolves to %s)", ls->root, r);
+        rc = CORE_EINVAL;
+    } else if (strlen(r) >= real_size) {
+        snprintf(reason, reason_size, "real path longer than %zu bytes", real_size - 1);
+        rc = CORE_ERANGE;
+    } else {
+        snprintf(real, real_size, "%s", r);
+    }
+    free(r);
+    return rc;
 }
 
 /* ---- lvl_load ---------------------------------------------------------------------- */
@@ -229,37 +273,52 @@ static int load(const char *path, scn_scene **out, char *err, size_t err_size)
     if (rc) return lvl__fail(err, err_size, rc, "%s: cannot open level: %s", path, reason);
 
     scn_scene *s = scn_create();
-    recording = s;
-    note_file(path);
+    load_state ls = { .scene = s };
+    current = &ls;
     lvl__json_info info = { .mesh_line = 0 };
+    char dir[SCN_PATH_MAX], mesh[SCN_PATH_MAX], real[PATH_MAX], ref[SCN_PATH_MAX + 16];
+    core_path_dir(path, dir, sizeof dir);
+    // The level's folder, real: every file it names must lie inside it.
+    char *root = realpath(dir, NULL);
+    if (!root || strlen(root) >= sizeof ls.root) {
+        rc = lvl__fail(err, err_size, CORE_EIO, "%s: cannot resolve the level's folder: %s", path,
+                       root ? "path too long" : strerror(errno));
+        free(root);
+        core_free(text);
+        goto fail;
+    }
+    snprintf(ls.root, sizeof ls.root, "%s", root);
+    ls.root_len = strlen(root);
+    free(root);
+    note_file(path, reason, sizeof reason);
     snprintf(s->path, sizeof s->path, "%s", path);
     rc = lvl__json_load(path, text, len, s, &info, err, err_size);
     core_free(text);
     if (rc) goto fail;
     if (!s->name[0]) base_name(path, s->name, sizeof s->name);
 
-    char dir[SCN_PATH_MAX], mesh[SCN_PATH_MAX], ref[SCN_PATH_MAX + 16];
-    core_path_dir(path, dir, sizeof dir);
-    if (strlen(dir) + 1 + strlen(info.mesh) >= sizeof mesh) {
-        rc = lvl__fail(err, err_size, CORE_ERANGE, "%s:%d: mesh path longer than %d bytes",
-                       path, info.mesh_line, SCN_PATH_MAX - 1);
+    snprintf(ref, sizeof ref, "%s:%d", path, info.mesh_line);
+    rc = lvl__resolve(dir, info.mesh, mesh, sizeof mesh, real, sizeof real, reason, sizeof reason);
+    if (rc) {
+        lvl__fail(err, err_size, rc, "%s: cannot open mesh \"%s\": %s", ref, mesh[0] ? mesh : info.mesh,
+                  reason);
         goto fail;
     }
-    core_path_join(dir, info.mesh, mesh, sizeof mesh);
-    snprintf(ref, sizeof ref, "%s:%d", path, info.mesh_line);
-    rc = lvl__obj_load(s, mesh, ref, err, err_size);
+    rc = lvl__obj_load(s, mesh, real, ref, err, err_size);
     if (rc) goto fail;
     rc = check_movers(s, path, &info, err, err_size);
     if (rc) goto fail;
     rc = scn_finalize(s, err, err_size);
     if (rc) goto fail;
     lvl__json_info_free(&info);
-    recording = NULL;
+    core_strmap_free(&ls.noted);
+    current = NULL;
     *out = s;
     return CORE_OK;
 
 fail:
-    recording = NULL;
+    core_strmap_free(&ls.noted);
+    current = NULL;
     if (!err[0]) lvl__fail(err, err_size, rc, "%s: %s", path, core_strerror(rc));
     lvl__json_info_free(&info);
     scn_destroy(s);

@@ -24,6 +24,10 @@
 #define LVL_MAX_TRIANGLES (8u << 20)
 #define LVL_MAX_TEXTURE_DIM 8192
 #define LVL_MAX_ENTRIES 4096             /* lights, cameras, movers, path points */
+#define LVL_MAX_FILES 2048               /* files a level reads: JSON, OBJ, MTLs, textures */
+#define LVL_MAX_TEXTURES 256             /* distinct textures (Vulkan's least maxImageArrayLayers) */
+#define LVL_MAX_TEXTURE_TEXELS (32u << 20) /* decoded texels of all textures (128 MiB RGBA8) */
+#define LVL_MAX_MATERIALS 65535          /* MTL materials (the default grey makes 2^16) */
 
 /* Loads and finalises the level at `path`. On success returns 0 and *out
  * owns a finalised scene (scn_destroy), whose `files` name every file read

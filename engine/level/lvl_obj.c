@@ -16,6 +16,7 @@
  * material is smooth when every face that uses it carries usable vn.
  */
 #include <float.h>
+#include <limits.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -29,6 +30,7 @@
 
 #define MAX_UNKNOWN_KEYWORDS 8 /* distinct unknown OBJ keywords warned about */
 #define MAX_DOT_WARNINGS 5     /* lone-trailing-dot lines warned about, per file */
+#define MAX_UNKNOWN_MATERIALS 8 /* usemtl names in no MTL warned about one by one */
 
 /* ---- text: lines, tokens, numbers ------------------------------------------------ */
 typedef struct line_iter {
@@ -158,7 +160,8 @@ static void sb_str(sbuf *b, const char *s) { sb_put(b, s, strlen(s)); }
 
 /* ---- OBJ pre-scan ----------------------------------------------------------------------- */
 typedef struct mtl_ref {
-    char path[SCN_PATH_MAX]; /* resolved */
+    char path[SCN_PATH_MAX]; /* as written, joined to the OBJ's folder (messages) */
+    char real[PATH_MAX];     /* its real path (read, deduplicated by) */
     int line;                /* the mtllib line */
 } mtl_ref;
 
@@ -174,6 +177,8 @@ typedef struct obj_scan {
     size_t mtl_count, mtl_cap;
     use_ref *uses;           /* first usemtl line of each distinct name */
     size_t use_count, use_cap;
+    core_strmap use_names;   /* -> index into uses */
+    core_strmap mtl_reals;   /* -> index into mtls */
     uint64_t v, vt, vn;      /* counts so far */
     uint64_t faces, tris;
     int dots;                /* lone trailing dots seen */
@@ -336,16 +341,19 @@ static int scan_mtllib(obj_scan *sc, int line, const char *text, size_t len, siz
         }
         name[k] = '\0';
         names++;
-        char path[SCN_PATH_MAX];
-        if (strlen(dir) + 1 + k >= sizeof path)
-            return scan_fail(sc, line, CORE_ERANGE, "mtllib: path too long");
-        core_path_join(dir, name, path, sizeof path);
-        bool seen = false;
-        for (size_t i = 0; i < sc->mtl_count && !seen; i++) seen = strcmp(sc->mtls[i].path, path) == 0;
-        if (seen) continue;
+        char path[SCN_PATH_MAX], real[PATH_MAX], reason[PATH_MAX + 160];
+        int rc = lvl__resolve(dir, name, path, sizeof path, real, sizeof real, reason, sizeof reason);
+        if (rc)
+            return scan_fail(sc, line, rc, "cannot open material library \"%s\": %s", path[0] ? path : name,
+                             reason);
+        uint32_t at = core_strmap_put(&sc->mtl_reals, real, strlen(real), (uint32_t)sc->mtl_count);
+        if (at != sc->mtl_count) continue; // one file, however it is spelt
+        if (sc->mtl_count >= LVL_MAX_FILES)
+            return scan_fail(sc, line, CORE_ERANGE, "mtllib: more than %u material libraries", LVL_MAX_FILES);
         sc->mtls = core_grow(sc->mtls, sizeof *sc->mtls, sc->mtl_count + 1, &sc->mtl_cap);
         mtl_ref *m = &sc->mtls[sc->mtl_count++];
         snprintf(m->path, sizeof m->path, "%s", path);
+        snprintf(m->real, sizeof m->real, "%s", real);
         m->line = line;
     }
     if (names == 0) return scan_fail(sc, line, CORE_EPARSE, "mtllib without a file name");
@@ -438,11 +446,7 @@ static int scan_obj(obj_scan *sc, const char *text, size_t len, const char *dir)
             if (name.n >= SCN_NAME_MAX)
                 return scan_fail(sc, it.no, CORE_ERANGE, "usemtl: name longer than %d bytes",
                                  SCN_NAME_MAX - 1);
-            bool seen = false;
-            for (size_t i = 0; i < sc->use_count && !seen; i++)
-                seen = strlen(sc->uses[i].name) == name.n &&
-                       memcmp(sc->uses[i].name, name.p, name.n) == 0;
-            if (!seen) {
+            if (core_strmap_put(&sc->use_names, name.p, name.n, (uint32_t)sc->use_count) == sc->use_count) {
                 sc->uses = core_grow(sc->uses, sizeof *sc->uses, sc->use_count + 1, &sc->use_cap);
                 use_ref *u = &sc->uses[sc->use_count++];
                 snprintf(u->name, sizeof u->name, "%.*s", (int)name.n, name.p);
@@ -478,6 +482,7 @@ typedef struct mtl_scan {
     sbuf out;               /* all MTL files, cleaned, concatenated */
     mtl_rec *recs;
     size_t count, cap;
+    core_strmap names;      /* -> index into recs */
 } mtl_scan;
 
 static int scan_mtl(mtl_scan *ms, uint32_t file_index, const char *file, const char *text,
@@ -521,12 +526,14 @@ static int scan_mtl(mtl_scan *ms, uint32_t file_index, const char *file, const c
                 return lvl__fail(err, err_size, CORE_ERANGE,
                                  "%s:%d: newmtl: name longer than %d bytes", file, it.no,
                                  SCN_NAME_MAX - 1);
-            for (size_t i = 0; i < ms->count; i++)
-                if (strlen(ms->recs[i].name) == name.n &&
-                    memcmp(ms->recs[i].name, name.p, name.n) == 0)
-                    return lvl__fail(err, err_size, CORE_EINVAL,
-                                     "%s:%d: material \"%.*s\" is defined twice", file, it.no,
-                                     (int)name.n, name.p);
+            uint32_t first = core_strmap_put(&ms->names, name.p, name.n, (uint32_t)ms->count);
+            if (first != ms->count)
+                return lvl__fail(err, err_size, CORE_EINVAL,
+                                 "%s:%d: material \"%.*s\" is defined twice", file, it.no,
+                                 (int)name.n, name.p);
+            if (ms->count >= LVL_MAX_MATERIALS)
+                return lvl__fail(err, err_size, CORE_ERANGE, "%s:%d: more than %u materials", file, it.no,
+                                 LVL_MAX_MATERIALS);
             ms->recs = core_grow(ms->recs, sizeof *ms->recs, ms->count + 1, &ms->cap);
             cur = &ms->recs[ms->count++];
             memset(cur, 0, sizeof *cur);
@@ -605,19 +612,29 @@ static int scan_mtl(mtl_scan *ms, uint32_t file_index, const char *file, const c
 }
 
 /* ---- textures ---------------------------------------------------------------------------- */
-static int load_texture(scn_scene *s, const char *path, const char *mtl_file, int line,
-                        int32_t *index, char *err, size_t err_size)
+/* The texture named `name` by map_Kd at mtl_file:line (a file in folder
+ * mdir) as a scene texture: one per real path, however it is spelt; at most
+ * LVL_MAX_TEXTURES of them, LVL_MAX_TEXTURE_TEXELS decoded texels in all. */
+static int load_texture(scn_scene *s, core_strmap *seen, const char *mdir, const char *name,
+                        const char *mtl_file, int line, int32_t *index, char *err, size_t err_size)
 {
-    for (uint32_t i = 0; i < s->texture_count; i++) {
-        if (strcmp(s->textures[i].path, path) == 0) {
-            *index = (int32_t)i;
-            return CORE_OK;
-        }
+    char path[SCN_PATH_MAX], real[PATH_MAX], reason[PATH_MAX + 160];
+    int rc = lvl__resolve(mdir, name, path, sizeof path, real, sizeof real, reason, sizeof reason);
+    if (rc)
+        return lvl__fail(err, err_size, rc, "%s:%d: cannot load texture \"%s\": %s", mtl_file, line,
+                         path[0] ? path : name, reason);
+    uint32_t known = core_strmap_get(seen, real, strlen(real));
+    if (known != CORE_STRMAP_NONE) {
+        *index = (int32_t)known;
+        return CORE_OK;
     }
-    char reason[256];
+    if (s->texture_count >= LVL_MAX_TEXTURES)
+        return lvl__fail(err, err_size, CORE_ERANGE,
+                         "%s:%d: texture \"%s\": more than %u distinct textures in the level", mtl_file,
+                         line, path, LVL_MAX_TEXTURES);
     char *data = NULL;
     size_t len = 0;
-    int rc = lvl__read_file(path, &data, &len, reason, sizeof reason);
+    rc = lvl__read_file(real, &data, &len, reason, sizeof reason);
     if (rc)
         return lvl__fail(err, err_size, rc, "%s:%d: cannot load texture \"%s\": %s", mtl_file, line,
                          path, reason);
@@ -633,6 +650,14 @@ static int load_texture(scn_scene *s, const char *path, const char *mtl_file, in
                          "%s:%d: texture \"%s\" is %dx%d, larger than %d in width or height",
                          mtl_file, line, path, w, h, LVL_MAX_TEXTURE_DIM);
     }
+    uint64_t texels = (uint64_t)w * (uint64_t)h;
+    for (uint32_t i = 0; i < s->texture_count; i++) texels += (uint64_t)s->textures[i].width * s->textures[i].height;
+    if (texels > LVL_MAX_TEXTURE_TEXELS) {
+        core_free(data);
+        return lvl__fail(err, err_size, CORE_ERANGE,
+                         "%s:%d: texture \"%s\" (%dx%d) takes the level's textures past %u Mi texels "
+                         "decoded", mtl_file, line, path, w, h, LVL_MAX_TEXTURE_TEXELS >> 20);
+    }
     stbi_uc *rgba = stbi_load_from_memory((const stbi_uc *)data, (int)len, &w, &h, &comp, 4);
     core_free(data);
     if (!rgba)
@@ -645,6 +670,7 @@ static int load_texture(scn_scene *s, const char *path, const char *mtl_file, in
     t.height = (uint32_t)h;
     t.rgba = rgba; // stb_image allocates with malloc: scn_destroy frees it
     *index = (int32_t)scn_add_texture(s, &t);
+    core_strmap_put(seen, real, strlen(real), (uint32_t)*index);
     return CORE_OK;
 }
 
@@ -925,12 +951,13 @@ static void blank_bom(char *text, size_t len)
     if (len >= 3 && memcmp(text, "\xEF\xBB\xBF", 3) == 0) memset(text, ' ', 3);
 }
 
-int lvl__obj_load(scn_scene *s, const char *obj_path, const char *ref, char *err, size_t err_size)
+int lvl__obj_load(scn_scene *s, const char *obj_path, const char *obj_real, const char *ref, char *err,
+                  size_t err_size)
 {
     char reason[256];
     char *text = NULL;
     size_t len = 0;
-    int rc = lvl__read_file(obj_path, &text, &len, reason, sizeof reason);
+    int rc = lvl__read_file(obj_real, &text, &len, reason, sizeof reason);
     if (rc)
         return lvl__fail(err, err_size, rc, "%s: cannot open mesh \"%s\": %s", ref, obj_path,
                          reason);
@@ -942,6 +969,7 @@ int lvl__obj_load(scn_scene *s, const char *obj_path, const char *ref, char *err
     obj_shim_mesh mesh = { 0 };
     uint32_t *mat_of = NULL;
     sbuf obj_text = { 0 };
+    core_strmap textures = { 0 }; /* real path -> scene texture */
 
     blank_bom(text, len);
     rc = scan_obj(&sc, text, len, dir);
@@ -953,7 +981,7 @@ int lvl__obj_load(scn_scene *s, const char *obj_path, const char *ref, char *err
     for (size_t i = 0; i < sc.mtl_count; i++) {
         char *mtl = NULL;
         size_t mlen = 0;
-        rc = lvl__read_file(sc.mtls[i].path, &mtl, &mlen, reason, sizeof reason);
+        rc = lvl__read_file(sc.mtls[i].real, &mtl, &mlen, reason, sizeof reason);
         if (rc) {
             lvl__fail(err, err_size, rc, "%s:%d: cannot open material library \"%s\": %s",
                       obj_path, sc.mtls[i].line, sc.mtls[i].path, reason);
@@ -968,18 +996,23 @@ int lvl__obj_load(scn_scene *s, const char *obj_path, const char *ref, char *err
         sb_put(&ms.out, "\n", 1);
     }
 
-    // usemtl names no MTL defines: warned once each, their faces use the default grey.
+    // usemtl names no MTL defines: warned once each (the first few), their
+    // faces use the default grey.
+    uint32_t unknown = 0;
     for (size_t u = 0; u < sc.use_count; u++) {
-        bool found = false;
-        for (size_t i = 0; i < ms.count && !found; i++) found = strcmp(ms.recs[i].name, sc.uses[u].name) == 0;
-        if (found) continue;
+        const char *un = sc.uses[u].name;
+        if (core_strmap_get(&ms.names, un, strlen(un)) != CORE_STRMAP_NONE) continue;
+        if (unknown++ >= MAX_UNKNOWN_MATERIALS) continue;
         char name[SCN_NAME_MAX];
-        snprintf(name, sizeof name, "%s", sc.uses[u].name);
+        snprintf(name, sizeof name, "%s", un);
         lvl__printable(name);
         core_log(CORE_LOG_WARN, "level",
                  "%s:%d: unknown material \"%s\" (in no mtllib): its faces are default grey",
                  obj_path, sc.uses[u].line, name);
     }
+    if (unknown > MAX_UNKNOWN_MATERIALS)
+        core_log(CORE_LOG_WARN, "level", "%s: %u more unknown materials (%u in all), default grey too",
+                 obj_path, unknown - MAX_UNKNOWN_MATERIALS, unknown);
 
     // One mtllib line first stands for all the MTL text (see obj_shim.h).
     if (sc.mtl_count) sb_str(&obj_text, "mtllib mirage.mtl\n");
@@ -1015,16 +1048,10 @@ int lvl__obj_load(scn_scene *s, const char *obj_path, const char *ref, char *err
         scn_material mat;
         material_from_mtl(&mat, sm, rec);
         if (sm->map_kd) {
-            char mdir[SCN_PATH_MAX], tpath[SCN_PATH_MAX];
+            char mdir[SCN_PATH_MAX];
             core_path_dir(sc.mtls[rec->file].path, mdir, sizeof mdir);
-            if (strlen(mdir) + 1 + strlen(sm->map_kd) >= sizeof tpath) {
-                rc = lvl__fail(err, err_size, CORE_ERANGE, "%s:%d: texture path too long",
-                               sc.mtls[rec->file].path, rec->map_line);
-                goto done;
-            }
-            core_path_join(mdir, sm->map_kd, tpath, sizeof tpath);
-            rc = load_texture(s, tpath, sc.mtls[rec->file].path, rec->map_line, &mat.texture, err,
-                              err_size);
+            rc = load_texture(s, &textures, mdir, sm->map_kd, sc.mtls[rec->file].path, rec->map_line,
+                              &mat.texture, err, err_size);
             if (rc) goto done;
         }
         mat_of[i] = scn_add_material(s, &mat);
@@ -1042,8 +1069,12 @@ done:
     core_free(sc.out.p);
     core_free(sc.mtls);
     core_free(sc.uses);
+    core_strmap_free(&sc.use_names);
+    core_strmap_free(&sc.mtl_reals);
     core_free(ms.out.p);
     core_free(ms.recs);
+    core_strmap_free(&ms.names);
+    core_strmap_free(&textures);
     core_free(obj_text.p);
     core_free(mat_of);
     obj_shim_free(&mesh);

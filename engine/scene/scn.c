@@ -167,9 +167,15 @@ scn_scene *scn_copy_raw(const scn_scene *s)
     memcpy(d->name, s->name, sizeof d->name);
     for (uint32_t i = 0; i < s->material_count; i++) scn_add_material(d, &s->materials[i]);
     for (uint32_t i = 0; i < s->texture_count; i++) {
+        // A finalised scene's textures live in its array (each layer as drawn).
         scn_texture t = s->textures[i];
+        const uint8_t *src = t.rgba;
+        if (!src) {
+            t.width = t.height = s->texarray.size;
+            src = s->texarray.texels + (size_t)i * t.width * t.height * 4;
+        }
         size_t bytes = (size_t)t.width * t.height * 4;
-        t.rgba = memcpy(core_malloc(bytes), s->textures[i].rgba, bytes);
+        t.rgba = memcpy(core_malloc(bytes), src, bytes);
         scn_add_texture(d, &t);
     }
     for (uint32_t i = 0; i < s->object_count; i++) scn_add_object(d, s->objects[i].name);

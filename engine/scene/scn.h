@@ -24,6 +24,10 @@
 #define SCN_MAX_DEPTH 8       /* specular events along a path, at most */
 #define SCN_MAX_LIGHTS 64
 #define SCN_TEXTURE_MAX_SIZE 1024
+/* Texels of the texture array's level 0 (layers x size x size), at most:
+ * about 25 bytes a texel in memory with its copies and mips (scn_texture_array),
+ * so 420 MB at worst. A level past it gets a smaller array (scn_finalize). */
+#define SCN_TEXARRAY_MAX_TEXELS (16u << 20)
 #define SCN_PLANAR_EPS 1e-5f  /* metres: a portal within this of a plane is planar */
 
 typedef enum scn_mat_kind {
@@ -49,7 +53,8 @@ typedef struct scn_material {
 typedef struct scn_texture {
     char path[SCN_PATH_MAX]; /* as resolved from the MTL, for messages */
     uint32_t width, height;
-    uint8_t *rgba;           /* width*height*4 bytes, stored values (sRGB-encoded) */
+    uint8_t *rgba;           /* width*height*4 bytes, stored values (sRGB-encoded);
+                                NULL once finalised (the texture array holds them) */
 } scn_texture;
 
 /* 32 bytes, the GPU vertex layout too. */

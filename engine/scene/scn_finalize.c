@@ -180,7 +180,9 @@ static void downsample(const uint16_t *src, uint32_t n, uint32_t layers, uint16_
     }
 }
 
-static void build_texarray(scn_scene *s)
+/* The array's side: a power of two covering the largest texture, at most
+ * SCN_TEXTURE_MAX_SIZE, halved until every layer fits SCN_TEXARRAY_MAX_TEXELS. */
+static uint32_t texarray_size(const scn_scene *s, uint32_t layers)
 {
     uint32_t maxdim = 1;
     for (uint32_t i = 0; i < s->texture_count; i++) {
@@ -189,17 +191,26 @@ static void build_texarray(scn_scene *s)
     }
     uint32_t size = 1;
     while (size < maxdim && size < SCN_TEXTURE_MAX_SIZE) size <<= 1;
-    uint32_t layers = s->texture_count ? s->texture_count : 1;
+    uint32_t fit = size;
+    while (fit > 1 && (uint64_t)fit * fit * layers > SCN_TEXARRAY_MAX_TEXELS) fit >>= 1;
+    if (fit < size)
+        core_log(CORE_LOG_WARN, "scene",
+                 "%s: %u textures at %ux%u would pass the texture budget (%u Mi texels): "
+                 "all drawn at %ux%u", s->path, layers, size, size, SCN_TEXARRAY_MAX_TEXELS >> 20, fit, fit);
+    return fit;
+}
+
+/* Level 0 of every layer (stored values): each texture copied or resampled. */
+static void fill_layers(const scn_scene *s, uint32_t size, uint8_t *texels)
+{
     size_t layer_bytes = (size_t)size * size * 4;
-    uint8_t *texels = core_malloc(layer_bytes * layers);
-    memset(texels, 255, layer_bytes * layers);
     for (uint32_t i = 0; i < s->texture_count; i++) {
         const scn_texture *t = &s->textures[i];
         uint8_t *dst = texels + layer_bytes * i;
         if (t->width == size && t->height == size) {
             memcpy(dst, t->rgba, layer_bytes);
         } else {
-            // A texture smaller than the array is scaled up by the triangle filter
+            // A texture of another size is resampled by the triangle filter
             // (bilinear at the new texel centres), wrapping at its edges as it repeats,
             // on its values as stored: what unlit shading shows. Mitsuba's truth
             // measured the default (sharpening, edge-clamped, in linear light) as the
@@ -208,17 +219,41 @@ static void build_texarray(scn_scene *s)
                                        STBIR_EDGE_WRAP, STBIR_FILTER_TRIANGLE, STBIR_COLORSPACE_LINEAR, NULL);
         }
     }
+}
+
+/* The texture array (scn_texture_array); the textures' own pixels are freed
+ * once it holds them. CORE_ENOMEM (one message) when it cannot be had. */
+static int build_texarray(scn_scene *s, char *err, size_t err_size)
+{
+    uint32_t layers = s->texture_count ? s->texture_count : 1;
+    uint32_t size = texarray_size(s, layers);
     uint32_t levels = 1;
     while ((size >> (levels - 1)) > 1) levels++;
-    scn_texture_array ta = { .size = size, .layers = layers, .levels = levels, .texels = texels };
+    scn_texture_array ta = { .size = size, .layers = layers, .levels = levels };
     size_t n = scn_texture_values(&ta), n0 = (size_t)size * size * 4 * layers;
-    uint16_t *linear = core_malloc(n * sizeof *linear), *stored = core_malloc(n * sizeof *stored);
+    uint8_t *texels = core_try_alloc(n0, 1);
+    uint16_t *linear = core_try_alloc(n, sizeof *linear), *stored = core_try_alloc(n, sizeof *stored);
+    if (!texels || !linear || !stored) {
+        core_free(texels);
+        core_free(linear);
+        core_free(stored);
+        snprintf(err, err_size, "%s: out of memory for the texture array (%u layers of %ux%u)", s->path, layers,
+                 size, size);
+        return CORE_ENOMEM;
+    }
+    memset(texels, 255, n0);
+    fill_layers(s, size, texels);
+    for (uint32_t i = 0; i < s->texture_count; i++) {
+        core_free(s->textures[i].rgba);
+        s->textures[i].rgba = NULL;
+    }
     uint16_t lut[256];
     for (int i = 0; i < 256; i++) lut[i] = (uint16_t)lrintf(scn_srgb_decode((uint8_t)i) * 65535.0f);
     for (size_t i = 0; i < n0; i++) {
         stored[i] = (uint16_t)(texels[i] * 257u);
         linear[i] = (i & 3) == 3 ? stored[i] : lut[texels[i]];
     }
+    ta.texels = texels;
     ta.stored = stored;
     ta.linear = linear;
     for (uint32_t l = 1; l < levels; l++) {
@@ -228,6 +263,7 @@ static void build_texarray(scn_scene *s)
                    linear + scn_texture_level_offset(&ta, l));
     }
     s->texarray = ta;
+    return CORE_OK;
 }
 
 size_t scn_texture_level_offset(const scn_texture_array *t, uint32_t level)
@@ -353,7 +389,8 @@ int scn_finalize(scn_scene *s, char *err, size_t err_size)
     core_free(parent);
     core_free(canon);
 
-    build_texarray(s);
+    int rc = build_texarray(s, err, err_size);
+    if (rc) return rc;
 
     uint64_t h = 1469598103934665603ull;
     h = hash_bytes(s->vertices, (size_t)s->vertex_count * sizeof *s->vertices, h);

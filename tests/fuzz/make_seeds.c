@@ -4,14 +4,19 @@
  *                               few variants), made by the net_*_write functions;
  *                               DIR/tile/: the blobs of the fixed request's tiles
  *                               (fuzz_scene.h), traced by vob_trace_tile and written
- *                               by vob_tile_write, each after its selector byte
+ *                               by vob_tile_write, each after its selector byte;
+ *                               DIR/level/: the repository's small levels (LEVEL_SEEDS)
+ *                               in fuzz_level's part format (fuzz_parts.h)
  *   make_seeds check-frame DIR  every file of DIR is a whole frame net_frame_check takes
  *   make_seeds check-tile DIR   every file of DIR is a blob vob_tile_read takes (as
  *                               fuzz_tile reads it)
+ *   make_seeds check-level DIR  every file of DIR is a level lvl_load takes (as
+ *                               fuzz_level writes it out)
  *
  * The checks run in ./dev.sh test: a corpus that no longer decodes (a new
- * blob format, another scene) is said so, instead of the fuzzer quietly
- * starting from inputs refused at their first field. Then write it again. */
+ * blob format, another scene, another level format) is said so, instead of
+ * the fuzzer quietly starting from inputs refused at their first field. Then
+ * write it again. */
 #include <dirent.h>
 #include <errno.h>
 #include <stdio.h>
@@ -19,8 +24,12 @@
 #include <string.h>
 #include <sys/stat.h>
 
+#include <cjson/cJSON.h>
+
 #include "core.h"
+#include "fuzz_parts.h"
 #include "fuzz_scene.h"
+#include "lvl.h"
 #include "net_proto.h"
 #include "ray.h"
 
@@ -142,6 +151,230 @@ static int write_frames(const char *dir, const fuzz_scene *fs, const uint8_t *bl
     return bad;
 }
 
+/* ---- levels ------------------------------------------------------------------------ */
+/* The folders (under the source tree) whose levels (every *.json) are seeds;
+ * a name ending in '*' stands for every folder it begins. */
+static const char *const level_folders[] = {
+    "tests/data/levels/good",
+    "tests/data/levels/optics_*",
+    "tests/data/levels/minified",
+    "levels/cornell-sphere",
+};
+
+typedef struct buf {
+    char *p;
+    size_t n, cap;
+} buf;
+
+static void put(buf *b, const void *p, size_t n)
+{
+    b->p = core_grow(b->p, 1, b->n + n + 1, &b->cap);
+    if (n) memcpy(b->p + b->n, p, n);
+    b->n += n;
+    b->p[b->n] = '\0';
+}
+
+static void put_str(buf *b, const char *s) { put(b, s, strlen(s)); }
+
+/* The blank-separated words of line[0..n) after its first (keyword), up to a
+ * word starting with '#'; one call per word, from *pos. */
+static bool next_word(const char *line, size_t n, size_t *pos, const char **w, size_t *len)
+{
+    size_t i = *pos;
+    while (i < n && (line[i] == ' ' || line[i] == '\t')) i++;
+    if (i >= n || line[i] == '#') return false;
+    size_t b = i;
+    while (i < n && line[i] != ' ' && line[i] != '\t') i++;
+    *w = line + b, *len = i - b, *pos = i;
+    return true;
+}
+
+/* The text of an OBJ or MTL file with the fixed names (fuzz_parts.h): its
+ * comment lines dropped (smaller, and fuzz_level's path guard would refuse
+ * the ones naming files), every line starting with `keyword` written as
+ * `keyword fixed`, the file named by each (the last word; relative to dir)
+ * added to names (mtllib) or only the first kept (map_Kd: at most one texture). */
+static void rewrite(const char *text, size_t len, const char *keyword, const char *fixed, const char *dir,
+                    char (*names)[SCN_PATH_MAX], size_t *count, size_t max, buf *out)
+{
+    for (size_t at = 0; at < len;) {
+        size_t e = at;
+        while (e < len && text[e] != '\n') e++;
+        const char *line = text + at;
+        size_t n = e - at, pos = 0, wlen;
+        const char *w;
+        at = e + 1;
+        if (!next_word(line, n, &pos, &w, &wlen)) {
+            bool comment = pos < n && line[pos] == '#';
+            if (!comment) put(out, line, n), put_str(out, "\n");
+            continue;
+        }
+        if (wlen != strlen(keyword) || memcmp(w, keyword, wlen) != 0) {
+            put(out, line, n), put_str(out, "\n");
+            continue;
+        }
+        // mtllib names every word; map_Kd's options come first, the file last.
+        const char *name = NULL;
+        size_t name_len = 0;
+        while (next_word(line, n, &pos, &w, &wlen)) {
+            name = w, name_len = wlen;
+            if (strcmp(keyword, "mtllib") != 0) continue;
+            char rel[SCN_PATH_MAX], path[SCN_PATH_MAX];
+            snprintf(rel, sizeof rel, "%.*s", (int)name_len, name);
+            core_path_join(dir, rel, path, sizeof path);
+            bool seen = false;
+            for (size_t i = 0; i < *count && !seen; i++) seen = !strcmp(names[i], path);
+            if (!seen && *count < max) snprintf(names[(*count)++], SCN_PATH_MAX, "%s", path);
+        }
+        if (name && strcmp(keyword, "mtllib") != 0 && *count == 0) {
+            char rel[SCN_PATH_MAX];
+            snprintf(rel, sizeof rel, "%.*s", (int)name_len, name);
+            core_path_join(dir, rel, names[(*count)++], SCN_PATH_MAX);
+        }
+        put_str(out, keyword), put_str(out, " "), put_str(out, fixed), put_str(out, "\n");
+    }
+}
+
+#define MAX_MTLS 8
+
+/* The level at path, in the part format, into out; 0, or 1 with a line in err. */
+static int pack_level(const char *path, buf *out, char *err, size_t err_size)
+{
+    size_t n;
+    uint8_t *text = read_file(path, &n);
+    if (!text) return snprintf(err, err_size, "%s: %s", path, strerror(errno)), 1;
+    cJSON *root = cJSON_ParseWithLength((const char *)text, n);
+    core_free(text);
+    const cJSON *mesh = cJSON_GetObjectItemCaseSensitive(root, "mesh");
+    if (!cJSON_IsString(mesh)) {
+        cJSON_Delete(root);
+        return snprintf(err, err_size, "%s: not JSON with a \"mesh\" string", path), 1;
+    }
+    char dir[SCN_PATH_MAX], obj_path[SCN_PATH_MAX];
+    core_path_dir(path, dir, sizeof dir);
+    core_path_join(dir, mesh->valuestring, obj_path, sizeof obj_path);
+    cJSON_ReplaceItemInObjectCaseSensitive(root, "mesh", cJSON_CreateString(fuzz_part_name[FUZZ_PART_OBJ]));
+    char *json = cJSON_PrintUnformatted(root);
+    cJSON_Delete(root);
+    put_str(out, json);
+    cJSON_free(json);
+    put_str(out, FUZZ_PART_SEP);
+
+    text = read_file(obj_path, &n);
+    if (!text) return snprintf(err, err_size, "%s: %s", obj_path, strerror(errno)), 1;
+    char mtls[MAX_MTLS][SCN_PATH_MAX], tex[1][SCN_PATH_MAX];
+    size_t mtl_count = 0, tex_count = 0;
+    core_path_dir(obj_path, dir, sizeof dir);
+    rewrite((const char *)text, n, "mtllib", fuzz_part_name[FUZZ_PART_MTL], dir, mtls, &mtl_count, MAX_MTLS, out);
+    core_free(text);
+    put_str(out, FUZZ_PART_SEP);
+
+    // Every MTL file of the OBJ in the one MTL part, one after the other.
+    for (size_t i = 0; i < mtl_count; i++) {
+        text = read_file(mtls[i], &n);
+        if (!text) return snprintf(err, err_size, "%s: %s", mtls[i], strerror(errno)), 1;
+        core_path_dir(mtls[i], dir, sizeof dir);
+        rewrite((const char *)text, n, "map_Kd", fuzz_part_name[FUZZ_PART_PNG], dir, tex, &tex_count, 1, out);
+        core_free(text);
+    }
+    if (tex_count) {
+        text = read_file(tex[0], &n);
+        if (!text) return snprintf(err, err_size, "%s: %s", tex[0], strerror(errno)), 1;
+        put_str(out, FUZZ_PART_SEP);
+        put(out, text, n);
+        core_free(text);
+    }
+    return 0;
+}
+
+static bool level_ok(const fuzz_scene *fs, const uint8_t *p, size_t n, char *err, size_t err_size);
+
+static int cmp_str(const void *a, const void *b) { return strcmp(*(char *const *)a, *(char *const *)b); }
+
+/* The *.json files (or, with a trailing '*', those of every folder so
+ * begun, each its NAME/NAME.json) of one level_folders entry, sorted. */
+static size_t level_files(const char *folder, char ***out)
+{
+    char path[1024];
+    size_t n = 0, cap = 0;
+    char **files = NULL;
+    size_t len = strlen(folder);
+    bool glob = len && folder[len - 1] == '*';
+    char parent[512], prefix[128];
+    if (glob) {
+        char dir[512];
+        snprintf(dir, sizeof dir, "%.*s", (int)(len - 1), folder);
+        core_path_dir(dir, parent, sizeof parent);
+        const char *slash = strrchr(dir, '/');
+        snprintf(prefix, sizeof prefix, "%s", slash ? slash + 1 : dir);
+    } else {
+        snprintf(parent, sizeof parent, "%s", folder);
+    }
+    snprintf(path, sizeof path, "%s/%s", MIRAGE_SOURCE_DIR, parent);
+    DIR *d = opendir(path);
+    for (struct dirent *e; d && (e = readdir(d));) {
+        size_t k = strlen(e->d_name);
+        char rel[1024];
+        if (glob) {
+            if (strncmp(e->d_name, prefix, strlen(prefix)) != 0) continue;
+            snprintf(rel, sizeof rel, "%s/%s/%s/%s.json", MIRAGE_SOURCE_DIR, parent, e->d_name, e->d_name);
+        } else {
+            if (k <= 5 || strcmp(e->d_name + k - 5, ".json") != 0) continue;
+            snprintf(rel, sizeof rel, "%s/%s/%s", MIRAGE_SOURCE_DIR, parent, e->d_name);
+        }
+        files = core_grow(files, sizeof *files, n + 1, &cap);
+        files[n++] = core_strdup(rel);
+    }
+    if (d) closedir(d);
+    qsort(files, n, sizeof *files, cmp_str);
+    *out = files;
+    return n;
+}
+
+static int write_levels(const char *root)
+{
+    char dir[1024], err[1024];
+    snprintf(dir, sizeof dir, "%s/level", root);
+    mkdir(dir, 0777);
+    int bad = 0;
+    unsigned seeds = 0, skipped = 0;
+    size_t bytes = 0;
+    for (size_t f = 0; f < CORE_COUNTOF(level_folders); f++) {
+        char **files;
+        size_t count = level_files(level_folders[f], &files);
+        if (!count) {
+            fprintf(stderr, "make_seeds: %s/%s: no levels\n", MIRAGE_SOURCE_DIR, level_folders[f]);
+            bad = 1;
+        }
+        for (size_t i = 0; i < count; i++) {
+            char name[256];
+            const char *b = strrchr(files[i], '/');
+            snprintf(name, sizeof name, "%.*s", (int)(strlen(b + 1) - 5), b + 1);
+            buf out = { 0 };
+            if (pack_level(files[i], &out, err, sizeof err)) {
+                fprintf(stderr, "make_seeds: %s\n", err);
+                bad = 1;
+            } else if (out.n > FUZZ_PART_MAX_INPUT) {
+                printf("make_seeds: level %s: %zu bytes, over fuzz_level's %u KiB: skipped\n", name, out.n,
+                       FUZZ_PART_MAX_INPUT >> 10);
+                skipped++;
+            } else if (!level_ok(NULL, (const uint8_t *)out.p, out.n, err, sizeof err)) {
+                fprintf(stderr, "make_seeds: level %s, packed, does not load: %s\n", name, err);
+                bad = 1;
+            } else {
+                bad |= write_file(dir, name, (const uint8_t *)out.p, out.n);
+                seeds++;
+                bytes += out.n;
+            }
+            core_free(out.p);
+            core_free(files[i]);
+        }
+        core_free(files);
+    }
+    printf("make_seeds: %u levels (%u skipped), %zu bytes, in %s\n", seeds, skipped, bytes, dir);
+    return bad;
+}
+
 /* ---- tiles ------------------------------------------------------------------------- */
 static int write_all(const char *root)
 {
@@ -206,6 +439,7 @@ static int write_all(const char *root)
     scn_pose_deinit(&pose);
     ray_world_destroy(rw);
     fuzz_scene_free(&fs);
+    bad |= write_levels(root);
     return bad;
 }
 
@@ -236,6 +470,27 @@ static bool tile_ok(const fuzz_scene *fs, const uint8_t *p, size_t n, char *err,
     if (vob_tile_read(fs->s, &fs->req, p[0] % fs->tiles, p + 1, n - 1, &t, err, err_size)) return false;
     vob_tile_release(&t);
     return true;
+}
+
+/* As fuzz_level loads it: written out into a folder of its own, then lvl_load. */
+static bool level_ok(const fuzz_scene *fs, const uint8_t *p, size_t n, char *err, size_t err_size)
+{
+    (void)fs;
+    char dir[256], json[300];
+    fuzz_part parts[FUZZ_PART_COUNT];
+    fuzz_parts_split(p, n, parts);
+    if (n > FUZZ_PART_MAX_INPUT) {
+        snprintf(err, err_size, "%zu bytes, over fuzz_level's %u KiB", n, FUZZ_PART_MAX_INPUT >> 10);
+        return false;
+    }
+    if (fuzz_parts_dir_create(dir, sizeof dir, err, err_size)) return false;
+    scn_scene *s = NULL;
+    bool ok = !fuzz_parts_write(dir, parts, err, err_size);
+    snprintf(json, sizeof json, "%s/%s", dir, fuzz_part_name[FUZZ_PART_JSON]);
+    if (ok) ok = lvl_load(json, &s, err, err_size) == CORE_OK;
+    scn_destroy(s);
+    fuzz_parts_dir_remove(dir);
+    return ok;
 }
 
 static int check(const char *dir, bool (*ok)(const fuzz_scene *, const uint8_t *, size_t, char *, size_t), bool scene)
@@ -278,6 +533,7 @@ int main(int argc, char **argv)
     if (argc == 3 && !strcmp(argv[1], "write")) return write_all(argv[2]);
     if (argc == 3 && !strcmp(argv[1], "check-frame")) return check(argv[2], frame_ok, false);
     if (argc == 3 && !strcmp(argv[1], "check-tile")) return check(argv[2], tile_ok, true);
-    fprintf(stderr, "usage: make_seeds write DIR | check-frame DIR | check-tile DIR\n");
+    if (argc == 3 && !strcmp(argv[1], "check-level")) return check(argv[2], level_ok, false);
+    fprintf(stderr, "usage: make_seeds write DIR | check-frame DIR | check-tile DIR | check-level DIR\n");
     return 2;
 }

@@ -1,0 +1,153 @@
+/* libFuzzer target: the level loader (engine/level: lvl_load, the JSON, the
+ * OBJ/MTL pre-scan and tinyobjloader behind obj_shim, the texture; then
+ * engine/scene's scn_finalize).
+ *
+ * Input: a whole level in the part format of fuzz_parts.h, its parts split
+ * by the line "--mirage-part--" (FUZZ_PART_SEP, newlines around it): the
+ * level JSON, the OBJ, the MTL, then the texture's bytes (a PNG; it takes
+ * the rest of the input). A part the input does not reach is written as an
+ * empty file. Inputs over 64 KiB (FUZZ_PART_MAX_INPUT) are skipped: a level
+ * may ask for 8 Mi triangles (LVL_MAX_TRIANGLES), and small inputs keep each
+ * iteration fast and far within libFuzzer's 2 GB rss limit.
+ *
+ * Each iteration writes the parts under fixed names (level.json, level.obj,
+ * level.mtl, t.png) into one private folder made once per process (mkdtemp
+ * under /dev/shm when it exists, else $TMPDIR or /tmp; removed at exit, left
+ * behind only by a crash) and loads FOLDER/level.json. The loader must never
+ * crash, leak or read out of bounds. A level it accepts must hold: every
+ * index (loaded and regrouped) below vertex_count, every triangle's
+ * material below material_count and object below object_count, every
+ * material's texture -1 or below texture_count, every vertex finite, and
+ * `files` naming FOLDER/level.json first and nothing outside the folder;
+ * abort() when not. Then scn_destroy.
+ *
+ * The loader's messages (core_log) go to a sink that drops them, after
+ * being formatted (DEBUG too), so that formatting them is fuzzed as well. */
+#include <math.h>
+#include <stdbool.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "core.h"
+#include "fuzz_parts.h"
+#include "lvl.h"
+
+int LLVMFuzzerInitialize(int *argc, char ***argv);
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
+
+static char g_dir[256];                  /* the private folder */
+static char g_json[sizeof g_dir + 16];   /* g_dir/level.json */
+
+static void remove_dir(void) { fuzz_parts_dir_remove(g_dir); }
+
+static void drop_line(core_log_level level, const char *module, const char *message, void *user)
+{
+    (void)level, (void)module, (void)message, (void)user;
+}
+
+int LLVMFuzzerInitialize(int *argc, char ***argv)
+{
+    (void)argc, (void)argv;
+    char err[512];
+    if (fuzz_parts_dir_create(g_dir, sizeof g_dir, err, sizeof err)) {
+        fprintf(stderr, "fuzz_level: %s\n", err);
+        exit(1);
+    }
+    atexit(remove_dir);
+    snprintf(g_json, sizeof g_json, "%s/%s", g_dir, fuzz_part_name[FUZZ_PART_JSON]);
+    core_log_set_level(CORE_LOG_DEBUG);
+    core_log_set_sink(drop_line, NULL);
+    return 0;
+}
+
+/* Until the loader confines paths (issue 21), the harness does it: today the
+ * loader opens any path a level names (JSON "mesh", OBJ "mtllib", MTL
+ * "map_Kd"), and a mutation could name /dev/stdin (a read that waits for
+ * ever), /dev/zero or /proc files (reads of up to 512 MiB) or any file of
+ * the machine. An input is refused (skipped, not kept) when its JSON, OBJ
+ * or MTL text holds "..", or a '/' followed by anything but a digit, '/',
+ * '+' or '-' (so "/dev" and "/proc", and every other path out of the
+ * folder; OBJ faces, "1/2/3" and "1//-3", stay fuzzed), or, in the JSON, a
+ * "\u" escape (which could spell either). Every file a level names is then
+ * one of its own four. Remove this block, and its call, once the loader
+ * confines paths on main. */
+static bool names_outside(const fuzz_part *t, bool json)
+{
+    for (size_t i = 0; i < t->n; i++) {
+        uint8_t c = t->p[i], next = i + 1 < t->n ? t->p[i + 1] : 0;
+        if (c == '.' && next == '.') return true;
+        if (c == '/' && i + 1 < t->n && !(next >= '0' && next <= '9') && next != '/' && next != '+' && next != '-')
+            return true;
+        if (json && c == '\\' && next == 'u') return true;
+    }
+    return false;
+}
+
+static _Noreturn void broken(const char *what, unsigned long long i, unsigned long long value)
+{
+    fprintf(stderr, "fuzz_level: a level loaded, but %s %llu is %llu\n", what, i, value);
+    abort();
+}
+
+static bool finite3(const float *v) { return isfinite(v[0]) && isfinite(v[1]) && isfinite(v[2]); }
+
+static void check_scene(const scn_scene *s)
+{
+    if (!s->finalized) broken("finalized (0/1)", 0, 0);
+    for (size_t i = 0; i < (size_t)s->tri_count * 3; i++) {
+        if (s->indices[i] >= s->vertex_count) broken("index", i, s->indices[i]);
+        if (s->draw_indices[i] >= s->vertex_count) broken("draw index", i, s->draw_indices[i]);
+    }
+    for (uint32_t t = 0; t < s->tri_count; t++) {
+        if (s->tri_material[t] >= s->material_count) broken("the material of triangle", t, s->tri_material[t]);
+        if (s->tri_object[t] >= s->object_count) broken("the object of triangle", t, s->tri_object[t]);
+    }
+    for (uint32_t m = 0; m < s->material_count; m++) {
+        int32_t tex = s->materials[m].texture;
+        if (tex < -1 || (tex >= 0 && (uint32_t)tex >= s->texture_count))
+            broken("the texture of material", m, (unsigned long long)(int64_t)tex);
+    }
+    for (uint32_t v = 0; v < s->vertex_count; v++) {
+        const scn_vertex *x = &s->vertices[v];
+        if (!finite3(x->pos) || !finite3(x->normal) || !isfinite(x->uv[0]) || !isfinite(x->uv[1]))
+            broken("finite (0/1) vertex", v, 0);
+    }
+    if (!s->file_count || strcmp(s->files[0], g_json) != 0) {
+        fprintf(stderr, "fuzz_level: a level loaded, but its first file is %s, not %s\n",
+                s->file_count ? s->files[0] : "(none)", g_json);
+        abort();
+    }
+    size_t n = strlen(g_dir);
+    for (uint32_t f = 0; f < s->file_count; f++) {
+        if (strncmp(s->files[f], g_dir, n) != 0 || s->files[f][n] != '/' || strchr(s->files[f] + n + 1, '/')) {
+            fprintf(stderr, "fuzz_level: a level loaded, but it read %s, outside %s\n", s->files[f], g_dir);
+            abort();
+        }
+    }
+}
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+    if (size > FUZZ_PART_MAX_INPUT) return -1;
+    fuzz_part parts[FUZZ_PART_COUNT];
+    fuzz_parts_split(data, size, parts);
+    if (names_outside(&parts[FUZZ_PART_JSON], true) || names_outside(&parts[FUZZ_PART_OBJ], false) ||
+        names_outside(&parts[FUZZ_PART_MTL], false))
+        return -1;
+    char err[1024];
+    if (fuzz_parts_write(g_dir, parts, err, sizeof err)) {
+        fprintf(stderr, "fuzz_level: cannot write the level: %s\n", err);
+        abort();
+    }
+    scn_scene *s = NULL;
+    if (lvl_load(g_json, &s, err, sizeof err) == CORE_OK) {
+        check_scene(s);
+        scn_destroy(s);
+    } else if (s) {
+        fprintf(stderr, "fuzz_level: lvl_load failed (%s) but gave a scene\n", err);
+        abort();
+    }
+    return 0;
+}

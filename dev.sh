@@ -199,13 +199,15 @@ add_results() { # log file, the tree's name
 # build-fuzz/fuzz/TARGET/, emptied first; the corpus is never written.
 # Adds a pass or a failure per target to passed and failed; a failure is one
 # line naming the input that crashed. Prints "fuzz: ..." with the executions.
-FUZZ_TARGETS="fuzz_frame:frame fuzz_tile:tile"
+FUZZ_TARGETS="fuzz_frame:frame fuzz_tile:tile fuzz_level:level"
 fuzz_step() {
     fuzz_time=${MIRAGE_FUZZ_TIME:-30}
     summary="" fuzz_failed=""
     if ! fuzz_build; then
-        for tc in $FUZZ_TARGETS; do summary="${summary:+$summary, }${tc%%:*} not built"; done
-        failed=$((failed + 2))
+        for tc in $FUZZ_TARGETS; do
+            summary="${summary:+$summary, }${tc%%:*} not built"
+            failed=$((failed + 1))
+        done
         echo "fuzz: $summary"
         return 0
     fi
@@ -236,7 +238,8 @@ fuzz_build() {
     # shellcheck disable=SC2086
     (CC=clang CXX=clang++ && export CC CXX && configure build-fuzz $FUZZ_OPTS) || return 1
     log "fuzz: building build-fuzz/ (the fuzz targets alone)"
-    ninja -C build-fuzz tests/fuzz/fuzz_frame tests/fuzz/fuzz_tile tests/fuzz/make_seeds >build-fuzz/fuzz-build.log 2>&1 ||
+    ninja -C build-fuzz tests/fuzz/fuzz_frame tests/fuzz/fuzz_tile tests/fuzz/fuzz_level tests/fuzz/make_seeds \
+        >build-fuzz/fuzz-build.log 2>&1 ||
         { log "build-fuzz: the fuzz targets do not build (build-fuzz/fuzz-build.log)"; return 1; }
 }
 

@@ -198,9 +198,9 @@ test('minified', python3, args: [files('test_minified.py')], protocol: 'tap', su
 test('shadows', python3, args: [files('test_shadows.py')], protocol: 'tap', suite: 'accuracy',
   env: test_env, timeout: 1800, is_parallel: false)
 
-# libFuzzer targets of the frame decoder and the tile-result validator, in a
-# tree of their own (-Dfuzz=true with clang; dev.sh's build-fuzz/, which
-# ./dev.sh test replays and fuzzes: tests/fuzz/README.md).
+# libFuzzer targets of the frame decoder, the tile-result validator and the
+# level loader, in a tree of their own (-Dfuzz=true with clang; dev.sh's
+# build-fuzz/, which ./dev.sh test replays and fuzzes: tests/fuzz/README.md).
 if get_option('fuzz')
   subdir('fuzz')
 endif

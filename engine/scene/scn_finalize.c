@@ -114,6 +114,15 @@ static int cmp_tri_key(const void *a, const void *b)
     return x->tri < y->tri ? -1 : x->tri > y->tri;
 }
 
+/* The grid cell of coordinate x, within the 20 bits a sort key gives it:
+ * beyond them (over 1500 km out) every cell is the outermost one. Clamped
+ * before the cast, since a float out of int's range (or infinite, where three
+ * coordinates near FLT_MAX sum past it) has no defined conversion. */
+static int32_t chunk_cell(float x)
+{
+    return (int32_t)fminf(fmaxf(floorf(x / CHUNK_CELL), -0x80000), 0x7ffff);
+}
+
 static void tri_centroid(const scn_scene *s, uint32_t t, vec3 c)
 {
     const uint32_t *ix = &s->indices[t * 3];
@@ -291,7 +300,7 @@ int scn_finalize(scn_scene *s, char *err, size_t err_size)
         } else {
             vec3 c;
             tri_centroid(s, t, c);
-            int32_t cx = (int32_t)floorf(c[0] / CHUNK_CELL), cz = (int32_t)floorf(c[2] / CHUNK_CELL);
+            int32_t cx = chunk_cell(c[0]), cz = chunk_cell(c[2]);
             uint32_t mv = (uint32_t)(s->objects[obj].mover + 1);
             key = ((uint64_t)(mv & 0xffff) << 40) | ((uint64_t)((uint32_t)(cx + 0x80000) & 0xfffff) << 20) |
                   ((uint32_t)(cz + 0x80000) & 0xfffff);

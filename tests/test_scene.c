@@ -131,6 +131,26 @@ T_TEST(draw_order_holds_every_triangle_once)
     scn_destroy(s);
 }
 
+T_TEST(chunks_far_beyond_the_grid_share_its_outermost_cell)
+{
+    // 10 000 and 20 000 km out, and near FLT_MAX (the centroid overflows to
+    // infinity): cells past the sort key's 20 bits, all the outermost one.
+    scn_scene *s = scn_create();
+    snprintf(s->path, sizeof s->path, "test");
+    uint32_t grey = scn_add_material(s, &(scn_material){ .name = "grey", .kind = SCN_MAT_DIFFUSE, .texture = -1 });
+    uint32_t obj = scn_add_object(s, "far");
+    const float far[3] = { 1e7f, 2e7f, 1e38f };
+    for (int i = 0; i < 3; i++) {
+        float x = far[i];
+        scn_add_triangle(s, vtx(s, x, 0, x, 0, 0), vtx(s, 2 * x, 0, x, 0, 0), vtx(s, x, 1, 2 * x, 0, 0), grey, obj);
+    }
+    char err[256];
+    T_ASSERT_EQ(scn_finalize(s, err, sizeof err), CORE_OK);
+    T_ASSERT_EQ(s->chunk_count, 1);
+    T_ASSERT_EQ(s->chunks[0].index_count, 9);
+    scn_destroy(s);
+}
+
 T_TEST(mover_naming_no_object_is_an_error)
 {
     scn_scene *s = build();

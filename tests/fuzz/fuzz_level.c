@@ -8,7 +8,9 @@
  * the rest of the input). A part the input does not reach is written as an
  * empty file. Inputs over 64 KiB (FUZZ_PART_MAX_INPUT) are skipped: a level
  * may ask for 8 Mi triangles (LVL_MAX_TRIANGLES), and small inputs keep each
- * iteration fast and far within libFuzzer's 2 GB rss limit.
+ * iteration fast and far within libFuzzer's 2 GB rss limit (libFuzzer's own
+ * default -max_len, 4096 bytes with these seeds, keeps what it makes smaller
+ * still; the cap holds for inputs given to it, and for any -max_len).
  *
  * Each iteration writes the parts under fixed names (level.json, level.obj,
  * level.mtl, t.png) into one private folder made once per process (mkdtemp
@@ -24,6 +26,7 @@
  * The loader's messages (core_log) go to a sink that drops them, after
  * being formatted (DEBUG too), so that formatting them is fuzzed as well. */
 #include <math.h>
+#include <stdarg.h>
 #include <stdbool.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -66,7 +69,7 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
  * loader opens any path a level names (JSON "mesh", OBJ "mtllib", MTL
  * "map_Kd"), and a mutation could name /dev/stdin (a read that waits for
  * ever), /dev/zero or /proc files (reads of up to 512 MiB) or any file of
- * the machine. An input is refused (skipped, not kept) when its JSON, OBJ
+ * the machine. An input is refused (skipped) when its JSON, OBJ
  * or MTL text holds "..", or a '/' followed by anything but a digit, '/',
  * '+' or '-' (so "/dev" and "/proc", and every other path out of the
  * folder; OBJ faces, "1/2/3" and "1//-3", stay fuzzed), or, in the JSON, a
@@ -85,9 +88,15 @@ static bool names_outside(const fuzz_part *t, bool json)
     return false;
 }
 
-static _Noreturn void broken(const char *what, unsigned long long i, unsigned long long value)
+static _Noreturn void broken(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
+static _Noreturn void broken(const char *fmt, ...)
 {
-    fprintf(stderr, "fuzz_level: a level loaded, but %s %llu is %llu\n", what, i, value);
+    va_list ap;
+    va_start(ap, fmt);
+    fputs("fuzz_level: a level loaded, but ", stderr);
+    vfprintf(stderr, fmt, ap);
+    fputc('\n', stderr);
+    va_end(ap);
     abort();
 }
 
@@ -95,47 +104,46 @@ static bool finite3(const float *v) { return isfinite(v[0]) && isfinite(v[1]) &&
 
 static void check_scene(const scn_scene *s)
 {
-    if (!s->finalized) broken("finalized (0/1)", 0, 0);
+    if (!s->finalized) broken("is not finalised");
+    uint32_t n = s->vertex_count;
     for (size_t i = 0; i < (size_t)s->tri_count * 3; i++) {
-        if (s->indices[i] >= s->vertex_count) broken("index", i, s->indices[i]);
-        if (s->draw_indices[i] >= s->vertex_count) broken("draw index", i, s->draw_indices[i]);
+        if (s->indices[i] >= n) broken("index %zu is %u, of %u vertices", i, s->indices[i], n);
+        if (s->draw_indices[i] >= n) broken("draw index %zu is %u, of %u vertices", i, s->draw_indices[i], n);
     }
     for (uint32_t t = 0; t < s->tri_count; t++) {
-        if (s->tri_material[t] >= s->material_count) broken("the material of triangle", t, s->tri_material[t]);
-        if (s->tri_object[t] >= s->object_count) broken("the object of triangle", t, s->tri_object[t]);
+        if (s->tri_material[t] >= s->material_count)
+            broken("triangle %u has material %u, of %u", t, s->tri_material[t], s->material_count);
+        if (s->tri_object[t] >= s->object_count)
+            broken("triangle %u has object %u, of %u", t, s->tri_object[t], s->object_count);
     }
     for (uint32_t m = 0; m < s->material_count; m++) {
         int32_t tex = s->materials[m].texture;
         if (tex < -1 || (tex >= 0 && (uint32_t)tex >= s->texture_count))
-            broken("the texture of material", m, (unsigned long long)(int64_t)tex);
+            broken("material %u has texture %d, of %u", m, tex, s->texture_count);
     }
-    for (uint32_t v = 0; v < s->vertex_count; v++) {
+    for (uint32_t v = 0; v < n; v++) {
         const scn_vertex *x = &s->vertices[v];
         if (!finite3(x->pos) || !finite3(x->normal) || !isfinite(x->uv[0]) || !isfinite(x->uv[1]))
-            broken("finite (0/1) vertex", v, 0);
+            broken("vertex %u is not finite", v);
     }
-    if (!s->file_count || strcmp(s->files[0], g_json) != 0) {
-        fprintf(stderr, "fuzz_level: a level loaded, but its first file is %s, not %s\n",
-                s->file_count ? s->files[0] : "(none)", g_json);
-        abort();
-    }
-    size_t n = strlen(g_dir);
+    if (!s->file_count || strcmp(s->files[0], g_json) != 0)
+        broken("its first file is %s, not %s", s->file_count ? s->files[0] : "(none)", g_json);
+    size_t dir_len = strlen(g_dir);
     for (uint32_t f = 0; f < s->file_count; f++) {
-        if (strncmp(s->files[f], g_dir, n) != 0 || s->files[f][n] != '/' || strchr(s->files[f] + n + 1, '/')) {
-            fprintf(stderr, "fuzz_level: a level loaded, but it read %s, outside %s\n", s->files[f], g_dir);
-            abort();
-        }
+        const char *p = s->files[f];
+        if (strncmp(p, g_dir, dir_len) != 0 || p[dir_len] != '/' || strchr(p + dir_len + 1, '/'))
+            broken("it read %s, outside %s", p, g_dir);
     }
 }
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
-    if (size > FUZZ_PART_MAX_INPUT) return -1;
+    if (size > FUZZ_PART_MAX_INPUT) return 0;
     fuzz_part parts[FUZZ_PART_COUNT];
     fuzz_parts_split(data, size, parts);
     if (names_outside(&parts[FUZZ_PART_JSON], true) || names_outside(&parts[FUZZ_PART_OBJ], false) ||
         names_outside(&parts[FUZZ_PART_MTL], false))
-        return -1;
+        return 0;
     char err[1024];
     if (fuzz_parts_write(g_dir, parts, err, sizeof err)) {
         fprintf(stderr, "fuzz_level: cannot write the level: %s\n", err);

@@ -5,7 +5,7 @@
  *                               DIR/tile/: the blobs of the fixed request's tiles
  *                               (fuzz_scene.h), traced by vob_trace_tile and written
  *                               by vob_tile_write, each after its selector byte;
- *                               DIR/level/: the repository's small levels (LEVEL_SEEDS)
+ *                               DIR/level/: the repository's small levels (level_folders)
  *                               in fuzz_level's part format (fuzz_parts.h)
  *   make_seeds check-frame DIR  every file of DIR is a whole frame net_frame_check takes
  *   make_seeds check-tile DIR   every file of DIR is a blob vob_tile_read takes (as

@@ -25,6 +25,7 @@
  *
  * The loader's messages (core_log) go to a sink that drops them, after
  * being formatted (DEBUG too), so that formatting them is fuzzed as well. */
+#include <limits.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdbool.h>
@@ -41,6 +42,7 @@ int LLVMFuzzerInitialize(int *argc, char ***argv);
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
 static char g_dir[256];                  /* the private folder */
+static char g_real[PATH_MAX];            /* its real path: what the loader lists the files it names by */
 static char g_json[sizeof g_dir + 16];   /* g_dir/level.json */
 
 static void remove_dir(void) { fuzz_parts_dir_remove(g_dir); }
@@ -59,33 +61,14 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
         exit(1);
     }
     atexit(remove_dir);
+    if (!realpath(g_dir, g_real)) {
+        fprintf(stderr, "fuzz_level: %s: cannot resolve\n", g_dir);
+        exit(1);
+    }
     snprintf(g_json, sizeof g_json, "%s/%s", g_dir, fuzz_part_name[FUZZ_PART_JSON]);
     core_log_set_level(CORE_LOG_DEBUG);
     core_log_set_sink(drop_line, NULL);
     return 0;
-}
-
-/* Until the loader confines paths (issue 21), the harness does it: today the
- * loader opens any path a level names (JSON "mesh", OBJ "mtllib", MTL
- * "map_Kd"), and a mutation could name /dev/stdin (a read that waits for
- * ever), /dev/zero or /proc files (reads of up to 512 MiB) or any file of
- * the machine. An input is refused (skipped) when its JSON, OBJ
- * or MTL text holds "..", or a '/' followed by anything but a digit, '/',
- * '+' or '-' (so "/dev" and "/proc", and every other path out of the
- * folder; OBJ faces, "1/2/3" and "1//-3", stay fuzzed), or, in the JSON, a
- * "\u" escape (which could spell either). Every file a level names is then
- * one of its own four. Remove this block, and its call, once the loader
- * confines paths on main. */
-static bool names_outside(const fuzz_part *t, bool json)
-{
-    for (size_t i = 0; i < t->n; i++) {
-        uint8_t c = t->p[i], next = i + 1 < t->n ? t->p[i + 1] : 0;
-        if (c == '.' && next == '.') return true;
-        if (c == '/' && i + 1 < t->n && !(next >= '0' && next <= '9') && next != '/' && next != '+' && next != '-')
-            return true;
-        if (json && c == '\\' && next == 'u') return true;
-    }
-    return false;
 }
 
 static _Noreturn void broken(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
@@ -128,11 +111,12 @@ static void check_scene(const scn_scene *s)
     }
     if (!s->file_count || strcmp(s->files[0], g_json) != 0)
         broken("its first file is %s, not %s", s->file_count ? s->files[0] : "(none)", g_json);
-    size_t dir_len = strlen(g_dir);
-    for (uint32_t f = 0; f < s->file_count; f++) {
+    // The JSON as named; every file the level names by its real path, in the folder.
+    size_t dir_len = strlen(g_real);
+    for (uint32_t f = 1; f < s->file_count; f++) {
         const char *p = s->files[f];
-        if (strncmp(p, g_dir, dir_len) != 0 || p[dir_len] != '/' || strchr(p + dir_len + 1, '/'))
-            broken("it read %s, outside %s", p, g_dir);
+        if (strncmp(p, g_real, dir_len) != 0 || p[dir_len] != '/' || strchr(p + dir_len + 1, '/'))
+            broken("it read %s, outside %s", p, g_real);
     }
 }
 
@@ -141,9 +125,6 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     if (size > FUZZ_PART_MAX_INPUT) return 0;
     fuzz_part parts[FUZZ_PART_COUNT];
     fuzz_parts_split(data, size, parts);
-    if (names_outside(&parts[FUZZ_PART_JSON], true) || names_outside(&parts[FUZZ_PART_OBJ], false) ||
-        names_outside(&parts[FUZZ_PART_MTL], false))
-        return 0;
     char err[1024];
     if (fuzz_parts_write(g_dir, parts, err, sizeof err)) {
         fprintf(stderr, "fuzz_level: cannot write the level: %s\n", err);

@@ -190,8 +190,7 @@ static bool next_word(const char *line, size_t n, size_t *pos, const char **w, s
 }
 
 /* The text of an OBJ or MTL file with the fixed names (fuzz_parts.h): its
- * comment lines dropped (smaller, and fuzz_level's path guard would refuse
- * the ones naming files), every line starting with `keyword` written as
+ * comment lines dropped (smaller), every line starting with `keyword` written as
  * `keyword fixed`, the file named by each (the last word; relative to dir)
  * added to names (mtllib) or only the first kept (map_Kd: at most one texture). */
 static void rewrite(const char *text, size_t len, const char *keyword, const char *fixed, const char *dir,

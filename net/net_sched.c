@@ -18,6 +18,10 @@ void net_sched_init(net_sched *s, const net_sched_rules *rules)
         .spot_every = or_default(r.spot_every, 64),
         .retry_first_ms = or_default(r.retry_first_ms, 100),
         .retry_max_ms = or_default(r.retry_max_ms, 1000),
+        .busy_first_ms = or_default(r.busy_first_ms, 250),
+        .busy_max_ms = or_default(r.busy_max_ms, 2000),
+        .refused_first_ms = or_default(r.refused_first_ms, 1000),
+        .refused_max_ms = or_default(r.refused_max_ms, 8000),
         .faulty_first_ms = or_default(r.faulty_first_ms, 2000),
         .faulty_max_ms = or_default(r.faulty_max_ms, 8000),
     };
@@ -43,6 +47,7 @@ void net_sched_ready(net_sched *s, uint32_t window)
     net_sched_set_window(s, window);
     s->backoff_ms = 0;
     s->faulty = false;
+    s->next = NET_BACKOFF_RETRY;
 }
 
 void net_sched_heard(net_sched *s, uint64_t now_ns) { s->heard_ns = now_ns; }
@@ -150,11 +155,22 @@ uint32_t net_sched_lose(net_sched *s, void (*give)(void *user, const net_flight 
     return n;
 }
 
+void net_sched_refused(net_sched *s, net_backoff_kind kind) { s->next = kind; }
+
+net_backoff_kind net_sched_backoff_kind(const net_sched *s) { return s->faulty ? NET_BACKOFF_FAULTY : s->next; }
+
 uint32_t net_sched_backoff(net_sched *s)
 {
-    uint32_t first = s->faulty ? s->rules.faulty_first_ms : s->rules.retry_first_ms;
-    uint32_t cap = s->faulty ? s->rules.faulty_max_ms : s->rules.retry_max_ms;
+    const net_sched_rules *r = &s->rules;
+    uint32_t first = r->retry_first_ms, cap = r->retry_max_ms;
+    switch (net_sched_backoff_kind(s)) {
+    case NET_BACKOFF_RETRY: break;
+    case NET_BACKOFF_BUSY: first = r->busy_first_ms, cap = r->busy_max_ms; break;
+    case NET_BACKOFF_REFUSED: first = r->refused_first_ms, cap = r->refused_max_ms; break;
+    case NET_BACKOFF_FAULTY: first = r->faulty_first_ms, cap = r->faulty_max_ms; break;
+    }
     uint32_t wait = CORE_MIN(CORE_MAX(s->backoff_ms, first), cap);
     s->backoff_ms = (uint32_t)CORE_MIN((uint64_t)wait * 2, (uint64_t)cap);
+    s->next = NET_BACKOFF_RETRY;
     return wait;
 }

@@ -8,9 +8,11 @@
  * never asked for) is dropped. It says when a worker is lost (silent for
  * timeout_ms, or a tile out past deadline_ms), when bad results drop it,
  * which results are spot-checked (the connection's first spot_first, then
- * one in spot_every) and how long to wait before trying it again (doubling,
- * up to retry_max_ms for a worker that could not be reached and faulty_max_ms
- * for one dropped for bad or mismatching results).
+ * one in spot_every) and how long to wait before trying it again: doubling
+ * from a first wait up to a cap, each of its own kind (net_backoff_kind):
+ * a worker that could not be reached, one that said it is busy, one whose
+ * handshake failed before it was authenticated, one dropped for bad or
+ * mismatching results.
  *
  * The client (net_client.c) does what it says: it closes the connection,
  * hands the tiles net_sched_lose gives back to the system, arms the retry
@@ -31,9 +33,21 @@ typedef struct net_sched_rules {
     uint32_t spot_every;          /* then one result in this many (0: 64) */
     uint32_t retry_first_ms;      /* back-off after a refused connection (0: 100), doubling... */
     uint32_t retry_max_ms;        /* ...up to this (0: 1000) */
+    uint32_t busy_first_ms;       /* back-off after the worker said it is busy (0: 250)... */
+    uint32_t busy_max_ms;         /* ...up to this (0: 2000) */
+    uint32_t refused_first_ms;    /* back-off after a handshake that failed before authentication (0: 1000)... */
+    uint32_t refused_max_ms;      /* ...up to this (0: 8000) */
     uint32_t faulty_first_ms;     /* back-off after bad results or a failed spot check (0: 2000)... */
     uint32_t faulty_max_ms;       /* ...up to this (0: 8000) */
 } net_sched_rules;
+
+/* Why the next try waits: each kind has its own first wait and cap. */
+typedef enum net_backoff_kind {
+    NET_BACKOFF_RETRY,            /* not reached, or the connection ended: retry_first_ms.. retry_max_ms */
+    NET_BACKOFF_BUSY,             /* the worker said it is busy (at its --max-conns): busy_* */
+    NET_BACKOFF_REFUSED,          /* the handshake failed before the worker was authenticated: refused_* */
+    NET_BACKOFF_FAULTY,           /* dropped for bad results or a failed spot check: faulty_* */
+} net_backoff_kind;
 
 typedef struct net_flight {
     uint64_t request;
@@ -56,6 +70,7 @@ typedef struct net_sched {
     uint64_t heard_ns;            /* the last frame from it */
     uint32_t backoff_ms;          /* the next retry's wait; 0 once it was ready */
     bool faulty;                  /* dropped for bad results or a spot check: the longer back-off */
+    net_backoff_kind next;        /* the next back-off's kind, when not faulty (net_sched_refused) */
     uint32_t bad;                 /* bad results on this connection */
     uint64_t results;             /* good results on this connection (which are spot-checked) */
     uint64_t tiles, bad_total, reissued; /* in all */
@@ -108,8 +123,15 @@ uint32_t net_sched_cancel_older(net_sched *s, uint64_t request);
 /* The connection is gone: every tile in flight leaves it, each handed to
  * give (NULL: none) and counted re-issued; their count returned. */
 uint32_t net_sched_lose(net_sched *s, void (*give)(void *user, const net_flight *f), void *user);
-/* The wait before the next try, in ms: the kind's first wait (faulty or
- * not) at least, each call doubling the next one up to the kind's cap. */
+/* The connection ended for a reason of this kind (BUSY or REFUSED): the
+ * next back-off is of that kind (a faulty worker's stays the longest). */
+void net_sched_refused(net_sched *s, net_backoff_kind kind);
+/* The kind the next net_sched_backoff waits for. */
+net_backoff_kind net_sched_backoff_kind(const net_sched *s);
+/* The wait before the next try, in ms: the kind's first wait at least (the
+ * wait before it, when longer: kinds do not reset each other), each call
+ * doubling the next one up to the kind's cap. The kind reverts to RETRY
+ * unless faulty. */
 uint32_t net_sched_backoff(net_sched *s);
 
 #endif

@@ -184,6 +184,40 @@ T_TEST(back_off_doubles_to_one_second_for_a_refused_worker_and_to_eight_for_a_fa
     net_sched_free(&s);
 }
 
+T_TEST(a_busy_worker_waits_from_250_ms_to_2_s_and_a_failed_handshake_from_1_s_to_8_s)
+{
+    net_sched s;
+    net_sched_init(&s, NULL);
+    T_ASSERT_EQ(s.rules.busy_first_ms, 250);
+    T_ASSERT_EQ(s.rules.refused_max_ms, 8000);
+    const uint32_t busy[] = { 250, 500, 1000, 2000, 2000 };
+    for (size_t i = 0; i < sizeof busy / sizeof *busy; i++) {
+        net_sched_refused(&s, NET_BACKOFF_BUSY);
+        T_ASSERT_EQ(net_sched_backoff_kind(&s), NET_BACKOFF_BUSY);
+        T_ASSERT_EQ(net_sched_backoff(&s), busy[i]);
+        T_ASSERT_EQ(net_sched_backoff_kind(&s), NET_BACKOFF_RETRY); // one refusal, one wait of its kind
+    }
+    ready(&s, 0, 1);
+    const uint32_t refused[] = { 1000, 2000, 4000, 8000, 8000 };
+    for (size_t i = 0; i < sizeof refused / sizeof *refused; i++) {
+        net_sched_refused(&s, NET_BACKOFF_REFUSED);
+        T_ASSERT_EQ(net_sched_backoff(&s), refused[i]);
+    }
+    // An unreachable worker after that waits at most its own cap, and a
+    // busy one after a short wait starts from busy's first.
+    T_ASSERT_EQ(net_sched_backoff(&s), 1000);
+    ready(&s, 0, 1);
+    T_ASSERT_EQ(net_sched_backoff(&s), 100);
+    net_sched_refused(&s, NET_BACKOFF_BUSY);
+    T_ASSERT_EQ(net_sched_backoff(&s), 250);
+    // A faulty worker keeps the longest whatever it says next.
+    net_sched_mismatch(&s);
+    net_sched_refused(&s, NET_BACKOFF_BUSY);
+    T_ASSERT_EQ(net_sched_backoff_kind(&s), NET_BACKOFF_FAULTY);
+    T_ASSERT_EQ(net_sched_backoff(&s), 2000);
+    net_sched_free(&s);
+}
+
 T_TEST(a_connections_first_eight_results_then_one_in_sixty_four_are_spot_checked)
 {
     net_sched s;

@@ -3,6 +3,10 @@
 #include <stdio.h>
 #include <string.h>
 
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <sys/socket.h>
+
 #include "core.h"
 #include "net_conn.h"
 
@@ -62,18 +66,47 @@ static void on_shut(uv_shutdown_t *req, int status)
     uv_close((uv_handle_t *)&c->tcp, on_closed);
 }
 
-void net_conn_close(net_conn *c, const char *fmt, ...)
+static void close_with(net_conn *c, bool flush, const char *fmt, va_list ap)
 {
     if (c->closing) return;
     c->closing = true;
-    va_list ap;
-    va_start(ap, fmt);
     vsnprintf(c->why, sizeof c->why, fmt, ap);
-    va_end(ap);
     uv_read_stop((uv_stream_t *)&c->tcp);
     c->shutdown.data = c;
-    if (c->queued == 0 || uv_shutdown(&c->shutdown, (uv_stream_t *)&c->tcp, on_shut))
-        uv_close((uv_handle_t *)&c->tcp, on_closed);
+    if (!flush || c->queued == 0 || uv_shutdown(&c->shutdown, (uv_stream_t *)&c->tcp, on_shut))
+        uv_close((uv_handle_t *)&c->tcp, on_closed); // pending writes end with UV_ECANCELED
+}
+
+void net_conn_close(net_conn *c, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    close_with(c, true, fmt, ap);
+    va_end(ap);
+}
+
+void net_conn_abort(net_conn *c, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    close_with(c, false, fmt, ap);
+    va_end(ap);
+}
+
+static void on_alloc(uv_handle_t *h, size_t suggested, uv_buf_t *buf);
+static void on_read(uv_stream_t *s, ssize_t nread, const uv_buf_t *buf);
+
+/* Reading stopped or started for the queue's sake (never while closing). */
+static void set_paused(net_conn *c, bool paused)
+{
+    if (c->closing || c->paused == paused) return;
+    c->paused = paused;
+    if (paused) uv_read_stop((uv_stream_t *)&c->tcp);
+    else if (uv_read_start((uv_stream_t *)&c->tcp, on_alloc, on_read)) {
+        net_conn_abort(c, "cannot read again");
+        return;
+    }
+    if (c->on_flow) c->on_flow(c, paused);
 }
 
 static void on_written(uv_write_t *req, int status)
@@ -81,8 +114,10 @@ static void on_written(uv_write_t *req, int status)
     write_req *w = (write_req *)req;
     net_conn *c = w->conn;
     c->queued -= w->n;
-    if (status && status != UV_ECANCELED) net_conn_close(c, "write failed: %s", uv_strerror(status));
+    c->wrote_ns = core_time_ns();
     core_free(w);
+    if (status && status != UV_ECANCELED) net_conn_close(c, "write failed: %s", uv_strerror(status));
+    else if (c->paused && c->queued < c->queue_low) set_paused(c, false);
 }
 
 uint8_t *net_conn_begin(net_conn *c, size_t max, net_writer *w)
@@ -130,6 +165,12 @@ int net_conn_finish(net_conn *c, uint8_t *frame, const net_writer *w, uint16_t t
         net_conn_close(c, "write failed: %s", uv_strerror(rc));
         return CORE_ECLOSED;
     }
+    if (c->queue_max && c->queued > c->queue_max) {
+        net_conn_abort(c, "%.1f MiB queued for it, more than %.0f MiB: it does not read what it asked for",
+                       (double)c->queued / (1 << 20), (double)c->queue_max / (1 << 20));
+        return CORE_ECLOSED;
+    }
+    if (c->queue_high && c->queued > c->queue_high) set_paused(c, true);
     return CORE_OK;
 }
 
@@ -162,7 +203,7 @@ static void on_alloc(uv_handle_t *h, size_t suggested, uv_buf_t *buf)
     if (c->rlen >= NET_LENGTH_BYTES) {
         uint32_t len = (uint32_t)c->rbuf[0] | (uint32_t)c->rbuf[1] << 8 | (uint32_t)c->rbuf[2] << 16 |
                        (uint32_t)c->rbuf[3] << 24;
-        if (len <= NET_MAX_FRAME && NET_LENGTH_BYTES + (size_t)len > c->rlen)
+        if (len <= (c->secure ? NET_MAX_FRAME : NET_MAX_PLAIN_FRAME) && NET_LENGTH_BYTES + (size_t)len > c->rlen)
             want = CORE_MAX(want, NET_LENGTH_BYTES + (size_t)len);
     }
     want = CORE_MIN(want, (size_t)NET_LENGTH_BYTES + NET_MAX_FRAME + 65536);
@@ -182,6 +223,11 @@ static void drain(net_conn *c)
         char err[160];
         if (net_length_read(c->rbuf + off, &len, err, sizeof err)) {
             net_conn_close(c, "%s", err);
+            return;
+        }
+        if (!c->secure && len > NET_MAX_PLAIN_FRAME) {
+            net_conn_close(c, "frame length %u before the handshake ended (at most %u until then)", len,
+                           NET_MAX_PLAIN_FRAME);
             return;
         }
         if (c->rlen - off < NET_LENGTH_BYTES + (size_t)len) break;
@@ -215,6 +261,7 @@ static void drain(net_conn *c)
             net_conn_close(c, "%s", err);
             return;
         }
+        c->heard_ns = core_time_ns();
         c->on_frame(c, &h, body + NET_HEADER_BYTES, n - NET_HEADER_BYTES, body, n);
     }
     if (c->closing) return;
@@ -255,6 +302,15 @@ int net_conn_start(net_conn *c)
 {
     net_peer_name(&c->tcp, c->peer, sizeof c->peer);
     uv_tcp_nodelay(&c->tcp, 1);
+    c->heard_ns = c->wrote_ns = core_time_ns();
     int rc = uv_read_start((uv_stream_t *)&c->tcp, on_alloc, on_read);
     return rc ? CORE_EIO : CORE_OK;
+}
+
+void net_conn_keepalive(net_conn *c, unsigned timeout_ms)
+{
+    uv_os_fd_t fd;
+    if (uv_fileno((uv_handle_t *)&c->tcp, &fd) == 0)
+        setsockopt(fd, IPPROTO_TCP, TCP_USER_TIMEOUT, &timeout_ms, sizeof timeout_ms);
+    uv_tcp_keepalive(&c->tcp, 1, 1);
 }

@@ -200,6 +200,13 @@ static int fail(const char *what, const char *why, char *err, size_t err_size)
 
 #define READER(p, n) { (p), (p) + (n), false }
 
+/* A HELLO at its longest (every string full), header included. */
+#define HELLO_MAX_BYTES                                                                                        \
+    (NET_HEADER_BYTES + 1 + 32 + 32 + 4 + 4 + (2 + sizeof(((net_kernel *)0)->embree) - 1) +                     \
+     (2 + sizeof(((net_kernel *)0)->fp) - 1) + (2 + NET_ISA_MAX - 1) + 8 + 4 + (2 + sizeof(((net_hello *)0)->name) - 1))
+_Static_assert(HELLO_MAX_BYTES * 8 <= NET_MAX_PLAIN_FRAME, "a later minor's hello needs room within NET_MAX_PLAIN_FRAME");
+_Static_assert(NET_HEADER_BYTES + 6 + NET_TEXT_MAX <= NET_MAX_PLAIN_FRAME, "a plain ERROR must fit NET_MAX_PLAIN_FRAME");
+
 void net_hello_write(net_writer *w, const net_hello *m)
 {
     net_put(w, m->role, 1);

@@ -38,6 +38,11 @@
 #define NET_LENGTH_BYTES 4
 #define NET_HEADER_BYTES 16
 #define NET_MAX_FRAME (8u << 20)    /* bytes after the length prefix, at most */
+/* Before the handshake ends, a frame is a HELLO (281 bytes at this minor:
+ * header 16, payload 265), an AUTH (72) or an ERROR (222) at most: 4 KiB
+ * leaves a later minor's HELLO room to grow fourteenfold, and keeps what an
+ * unauthenticated peer can make either side buffer that small. */
+#define NET_MAX_PLAIN_FRAME 4096u
 #define NET_CHUNK_BYTES (256u << 10) /* a level crosses in chunks of this many bytes at most */
 #define NET_KEY_BYTES 32
 #define NET_HASH_BYTES 32           /* a level's content hash: SHA-256 of its pack */

@@ -7,11 +7,17 @@
  * thread never calls in here but for start, stop and stats.
  *
  * A worker that closes or says bye gives its tiles back to the system at
- * once; one that cannot connect is tried again every second. One that
- * refuses the key, runs another kernel or cannot take the level is given
- * up, with one line saying why. Starting a client sets SIGPIPE to be
- * ignored (a write to a worker that has gone is then an error, not the
- * engine's end). */
+ * once; one that cannot connect is tried again every second. Nothing that
+ * happens before a worker is authenticated gives it up, since anyone who
+ * reaches its port can say it: a plain ERROR, a malformed or unexpected
+ * HELLO or AUTH, a proof that fails (a wrong key), a frame too long for a
+ * handshake close the connection and the worker is tried again, at least
+ * every 8 s (a busy one every 2 s), with one line each time the reason
+ * changes. An authenticated worker that runs another kernel (its HELLO's,
+ * which its proof covers) or says it cannot take the level is given up,
+ * with one line saying why; one that says it is busy is tried again.
+ * Starting a client sets SIGPIPE to be ignored (a write to a worker that
+ * has gone is then an error, not the engine's end). */
 #ifndef MIRAGE_NET_H
 #define MIRAGE_NET_H
 
@@ -63,7 +69,8 @@ uint32_t net_client_wait(net_client *c, unsigned timeout_ms);
 
 typedef struct net_worker_stats {
     char address[64];
-    char state[24];               /* connecting, handshake, level, ready, retrying, refused */
+    char state[24];               /* connecting, handshake, level, ready, retrying, busy (retrying after
+                                     the worker said so), refused (given up once authenticated) */
     uint64_t tiles, rays, bytes_in, bytes_out, reissued;
     double perf_index;            /* rays per second it traced while ready */
     double handshake_ms;          /* connected -> authenticated, the last time */

@@ -19,10 +19,6 @@
 #include "net_sched.h"
 #include "ray.h"
 
-#include <netinet/in.h>
-#include <netinet/tcp.h>
-#include <sys/socket.h>
-
 /* The rules of net_sched (silence, deadlines, bad results, spot checks,
  * back-off) are its defaults but for the timeout (net_client_desc). */
 #define CHECK_MS 50                /* how often silence and deadlines are looked at */
@@ -56,6 +52,10 @@ typedef struct worker {
     double connected_at, authenticated_at, handshake_ms, level_ms;
     uint64_t level_bytes, setup_bytes;
     bool logged_retry;
+    net_kernel peer_kernel;        /* its hello's, compared once its proof covers that hello */
+    bool failed;                   /* this connection's end was a failure already noted (note_failure) */
+    char last_failure[240];        /* the last one logged: the same one again is not */
+    net_backoff_kind retry_kind;   /* what the retry timer waits for (busy shows as such) */
     double rtt_ms;                 /* the last ping's round trip */
     net_rate rate;                 /* its throughput while busy */
     net_times times;               /* its last tiles' response times */
@@ -108,7 +108,10 @@ static void publish_stats(net_client *c, uint32_t ready, uint32_t settled)
         worker *w = &c->workers[i];
         net_worker_stats *s = &c->stats[i];
         snprintf(s->address, sizeof s->address, "%s", w->address);
-        snprintf(s->state, sizeof s->state, "%s", state_names[w->state]);
+        // A worker retrying because it said it is busy shows so; "refused"
+        // is only ever one given up after it was authenticated.
+        bool busy = w->state == W_RETRY && w->retry_kind == NET_BACKOFF_BUSY;
+        snprintf(s->state, sizeof s->state, "%s", busy ? "busy" : state_names[w->state]);
         s->tiles = w->sched.tiles;
         s->rays = w->rays;
         s->bytes_in = w->bytes_in + (w->conn_live ? w->net.bytes_in : 0);
@@ -157,12 +160,51 @@ static void on_retry(uv_timer_t *t)
     if (!w->client->stopping) start_connect(w);
 }
 
-/* Tries w again later: a growing back-off, capped at 1 s for a worker that
- * could not be reached and a few seconds for one dropped for bad results. */
+/* Tries w again later: a growing back-off of the kind its last failure was
+ * (net_sched: 1 s at most for a worker that could not be reached, 2 s for
+ * one that said it is busy, 8 s for a failed handshake or bad results). */
 static void schedule_retry(worker *w)
 {
     w->state = W_RETRY;
+    w->retry_kind = net_sched_backoff_kind(&w->sched);
     uv_timer_start(&w->retry, on_retry, net_sched_backoff(&w->sched), 0);
+    publish(w->client);
+}
+
+/* The cap of a back-off kind's waits, for log lines. */
+static double backoff_cap_s(const worker *w, net_backoff_kind kind)
+{
+    const net_sched_rules *r = &w->sched.rules;
+    return (kind == NET_BACKOFF_BUSY ? r->busy_max_ms : r->refused_max_ms) / 1e3;
+}
+
+/* This connection ends in a failure that does not give the worker up:
+ * before authentication nothing the peer says is the worker's word (anyone
+ * who reaches its port can send a plain ERROR, a malformed or unexpected
+ * frame, a proof that fails), and a busy worker may have room later. The
+ * next wait is of that kind; one line, unless it says what the last one
+ * logged said (a worker retried every few seconds logs once). */
+static void note_failure(worker *w, net_backoff_kind kind, const char *why)
+{
+    w->failed = true;
+    net_sched_refused(&w->sched, kind);
+    if (!strcmp(why, w->last_failure)) return;
+    snprintf(w->last_failure, sizeof w->last_failure, "%s", why);
+    say(w, "%s (%s; trying again, at least every %.3g s)", why, w->net.secure ? "authenticated" : "not authenticated",
+        backoff_cap_s(w, kind));
+}
+
+/* note_failure, and the connection closed. */
+static void retry_later(worker *w, net_backoff_kind kind, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
+static void retry_later(worker *w, net_backoff_kind kind, const char *fmt, ...)
+{
+    char why[240];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(why, sizeof why, fmt, ap);
+    va_end(ap);
+    note_failure(w, kind, why);
+    if (w->conn_live) net_conn_close(&w->net, "%s", why);
 }
 
 static void return_tile(void *system, const net_flight *f) { vob_system_return_tile(system, f->request, f->tile); }
@@ -181,9 +223,14 @@ static void on_conn_closed(net_conn *nc)
     w->conn_live = false;
     w->bytes_in += nc->bytes_in;
     w->bytes_out += nc->bytes_out;
+    // Closed mid-handshake by net_conn or the peer (a frame too long for a
+    // handshake, bytes that are no frame, silence, the peer gone): as a
+    // refusal, retried.
+    if ((w->state == W_HELLO || w->state == W_AUTH) && !w->failed && !c->stopping)
+        note_failure(w, NET_BACKOFF_REFUSED, nc->why);
     if (w->state == W_READY) {
         w->ready_time += core_time_s() - w->ready_since;
-        if (!c->stopping) say(w, "disconnected: %s", nc->why); // the engine's own end is no news
+        if (!c->stopping && !w->failed) say(w, "disconnected: %s", nc->why); // the engine's own end is no news
     }
     give_back(w);
     net_hs_wipe(&w->hs);
@@ -453,20 +500,32 @@ static void on_error_frame(worker *w, uint64_t id, const uint8_t *p, size_t n)
         feed(w);
         return;
     }
-    give_up(w, "%s", m.text);
+    if (m.code == NET_ERR_BUSY) return retry_later(w, NET_BACKOFF_BUSY, "busy: %s", m.text);
+    give_up(w, "%s", m.text); // authenticated: the worker's own word
+}
+
+/* A plain ERROR, before authentication: anyone may have sent it. */
+static void on_plain_error(worker *w, const uint8_t *p, size_t n)
+{
+    net_text_msg m;
+    char err[256];
+    if (net_text_read(p, n, &m, err, sizeof err)) return retry_later(w, NET_BACKOFF_REFUSED, "%s", err);
+    if (m.code == NET_ERR_BUSY) return retry_later(w, NET_BACKOFF_BUSY, "busy: %s", m.text);
+    retry_later(w, NET_BACKOFF_REFUSED, "refused: %s", m.text);
 }
 
 static void on_hello(worker *w, const uint8_t *p, size_t n, const uint8_t *body, size_t len)
 {
-    net_client *c = w->client;
     net_hello m;
     char err[256];
-    if (net_hello_read(p, n, &m, err, sizeof err)) return give_up(w, "%s", err);
-    if (m.role != NET_ROLE_WORKER) return give_up(w, "the peer is not a worker");
-    if (net_kernel_compare(&c->kernel, &m.kernel, err, sizeof err)) return give_up(w, "kernels differ: %s", err);
+    if (net_hello_read(p, n, &m, err, sizeof err)) return retry_later(w, NET_BACKOFF_REFUSED, "%s", err);
+    if (m.role != NET_ROLE_WORKER) return retry_later(w, NET_BACKOFF_REFUSED, "the peer is not a worker");
+    // Its kernel is the worker's word only once its proof, which covers this
+    // hello, verifies (on_auth).
+    w->peer_kernel = m.kernel;
     w->threads = CORE_CLAMP(m.threads, 1u, 256u);
     net_hs_absorb(&w->hs, body, len);
-    if (net_hs_derive(&w->hs, m.pk)) return give_up(w, "an ephemeral key crypto_kx refuses");
+    if (net_hs_derive(&w->hs, m.pk)) return retry_later(w, NET_BACKOFF_REFUSED, "an ephemeral key crypto_kx refuses");
     w->state = W_AUTH;
 }
 
@@ -475,7 +534,7 @@ static void on_auth(worker *w, const uint8_t *p, size_t n)
     net_client *c = w->client;
     net_auth_msg m;
     char err[256];
-    if (net_auth_read(p, n, &m, err, sizeof err)) return give_up(w, "%s", err);
+    if (net_auth_read(p, n, &m, err, sizeof err)) return retry_later(w, NET_BACKOFF_REFUSED, "%s", err);
     // Our proof goes even when theirs fails, so that the worker sees the
     // wrong key for itself and says so.
     net_auth_msg mine;
@@ -485,9 +544,13 @@ static void on_auth(worker *w, const uint8_t *p, size_t n)
     net_auth_write(&wr, &mine);
     net_conn_send(&w->net, NET_AUTH, 0, buf, (size_t)(wr.p - buf));
     if (net_hs_verify(&w->hs, &w->net.stream, &m))
-        return give_up(w, "wrong key (the worker's proof of the key fails; is --key-file the worker's key?)");
+        return retry_later(w, NET_BACKOFF_REFUSED,
+                           "wrong key (the worker's proof of the key fails; is --key-file the worker's key?)");
     w->net.secure = true;
     net_hs_wipe(&w->hs);
+    // Authenticated, and its hello with it: a kernel that differs is the
+    // worker's, for good.
+    if (net_kernel_compare(&c->kernel, &w->peer_kernel, err, sizeof err)) return give_up(w, "kernels differ: %s", err);
     w->authenticated_at = core_time_s();
     w->handshake_ms = (w->authenticated_at - w->connected_at) * 1e3;
     // The level: held there, or sent.
@@ -501,20 +564,24 @@ static void on_auth(worker *w, const uint8_t *p, size_t n)
     publish(c);
 }
 
+/* A frame before authentication (W_HELLO, W_AUTH): whatever goes wrong is
+ * retried, never the worker given up. */
+static void on_handshake_frame(worker *w, const net_header *h, const uint8_t *p, size_t n, const uint8_t *body,
+                               size_t len)
+{
+    if (h->type == NET_ERROR) return on_plain_error(w, p, n);
+    if (w->state == W_HELLO && h->type == NET_HELLO) return on_hello(w, p, n, body, len);
+    if (w->state == W_AUTH && h->type == NET_AUTH) return on_auth(w, p, n);
+    retry_later(w, NET_BACKOFF_REFUSED, "a %s frame instead of the %s", net_type_name(h->type),
+                w->state == W_HELLO ? "hello" : "proof");
+}
+
 static void on_frame(net_conn *nc, const net_header *h, const uint8_t *p, size_t n, const uint8_t *body, size_t len)
 {
     worker *w = nc->user;
     net_sched_heard(&w->sched, core_time_ns());
+    if (!nc->secure) return on_handshake_frame(w, h, p, n, body, len);
     if (h->type == NET_ERROR) return on_error_frame(w, h->id, p, n);
-    switch (w->state) {
-    case W_HELLO:
-        if (h->type != NET_HELLO) return give_up(w, "a %s frame instead of the hello", net_type_name(h->type));
-        return on_hello(w, p, n, body, len);
-    case W_AUTH:
-        if (h->type != NET_AUTH) return give_up(w, "a %s frame instead of the proof", net_type_name(h->type));
-        return on_auth(w, p, n);
-    default: break;
-    }
     switch (h->type) {
     case NET_SCENE_NEED:
         if (w->state != W_LEVEL) break;
@@ -530,6 +597,7 @@ static void on_frame(net_conn *nc, const net_header *h, const uint8_t *p, size_t
         w->setup_bytes += w->net.bytes_in + w->net.bytes_out;
         net_sched_ready(&w->sched, WINDOW_PER_THREAD * w->threads);
         say(w, "ready (%u threads)", w->threads);
+        w->last_failure[0] = 0; // a failure from now on is news
         publish(w->client);
         feed(w);
         return;
@@ -575,16 +643,11 @@ static void on_connected(uv_connect_t *req, int status)
         return;
     }
     w->logged_retry = false;
+    w->failed = false;
     w->connected_at = core_time_s();
     net_sched_connected(&w->sched, core_time_ns());
     net_conn_start(&w->net);
-    // A cable pulled mid-write: the kernel gives up after the timeout too.
-    uv_os_fd_t fd;
-    if (uv_fileno((uv_handle_t *)&w->net.tcp, &fd) == 0) {
-        unsigned ms = c->d.timeout_ms;
-        setsockopt(fd, IPPROTO_TCP, TCP_USER_TIMEOUT, &ms, sizeof ms);
-    }
-    uv_tcp_keepalive(&w->net.tcp, 1, 1);
+    net_conn_keepalive(&w->net, c->d.timeout_ms); // a cable pulled mid-write: the kernel gives up too
     snprintf(w->net.peer, sizeof w->net.peer, "%s", w->address);
     net_hs_init(&w->hs, NET_ROLE_ENGINE, c->key);
     net_hello m = { .role = NET_ROLE_ENGINE, .kernel = c->kernel };

@@ -104,6 +104,14 @@ int net_key_read(const char *path, uint8_t key[NET_KEY_BYTES], char *err, size_t
         close(fd);
         return CORE_EIO;
     }
+    // Another user's key (root's aside, as systemd's credentials may be)
+    // could be replaced or read by that user.
+    if (sb.st_uid != geteuid() && sb.st_uid != 0) {
+        snprintf(err, err_size, "%s: owned by uid %u: a key must belong to the user running this (uid %u) or to root",
+                 path, (unsigned)sb.st_uid, (unsigned)geteuid());
+        close(fd);
+        return CORE_EINVAL;
+    }
     if (sb.st_mode & 077) {
         snprintf(err, err_size, "%s: permissions %04o are too open: a key must be readable by its owner only (chmod 600)",
                  path, (unsigned)(sb.st_mode & 07777));

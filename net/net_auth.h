@@ -74,9 +74,11 @@ void net_stream_seal(net_stream *st, const uint8_t *in, size_t n, uint8_t *out);
 int net_stream_open(net_stream *st, const uint8_t *in, size_t n, uint8_t *out);
 
 /* ---- keys -------------------------------------------------------------------------- */
-/* Reads a key file: 64 hex digits (whitespace around them allowed). A file
- * readable or writable by group or others is refused, as ssh refuses one.
- * Returns 0, or CORE_EIO/EINVAL with one line "FILE: problem" in err. */
+/* Reads a key file: 64 hex digits (whitespace around them allowed). It must
+ * be a regular file (a symbolic link is not followed), owned by the
+ * effective uid or by root, and neither readable nor writable by group or
+ * others (any of the bits 077 refuses it), as ssh refuses a key. Returns 0,
+ * or CORE_EIO/EINVAL with one line "FILE: problem" in err. */
 int net_key_read(const char *path, uint8_t key[NET_KEY_BYTES], char *err, size_t err_size);
 /* Writes a fresh random key (mode 0600; an existing file is not replaced). */
 int net_key_new(const char *path, char *err, size_t err_size);

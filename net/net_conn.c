@@ -106,6 +106,8 @@ static void set_paused(net_conn *c, bool paused)
         net_conn_abort(c, "cannot read again");
         return;
     }
+    // What waited unread in the socket meanwhile was not the peer's silence.
+    if (!paused) c->heard_ns = core_time_ns();
     if (c->on_flow) c->on_flow(c, paused);
 }
 

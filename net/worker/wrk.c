@@ -1,5 +1,7 @@
 /* wrk: the worker daemon (see wrk.h). */
+#include <dirent.h>
 #include <errno.h>
+#include <fcntl.h>
 #include <limits.h>
 #include <math.h>
 #include <pthread.h>
@@ -47,7 +49,8 @@ static void say(const char *fmt, ...)
 /* MIRAGE_WORKER_FAULT (tests only): "garbage" damages every result's blob
  * (its framing intact), "wrong" traces from an eye a millimetre off (every
  * result well-formed and wrong), "mute" stops answering anything after
- * the handshake. */
+ * the handshake, "kernel" offers a kernel fingerprint of another tracing
+ * code version (the engine finds it once the worker is authenticated). */
 static const char *fault(void)
 {
     const char *f = getenv("MIRAGE_WORKER_FAULT");
@@ -77,7 +80,8 @@ typedef struct level {
     uint32_t isa_building;        /* worlds being built */
     uint32_t refs;                /* connections and jobs using it */
     uint64_t used;                /* last use (a counter) */
-    char dir[PATH_MAX];           /* its files (cache dir), or "" */
+    char dir[PATH_MAX];           /* its files (cache dir, or the private folder), or "" */
+    bool scratch;                 /* dir is in the private folder: removed once loaded */
     struct level *next;
 } level;
 
@@ -92,11 +96,14 @@ typedef struct conn {
     uint64_t id;
     conn_state state;
     net_handshake hs;
-    uv_timer_t timer;             /* the handshake's deadline */
+    uv_timer_t timer;             /* the handshake's deadline, then the idle check */
     bool timer_closed, net_closed;
-    bool refused;                 /* refuse() logged why it closes */
+    bool refused;                 /* refuse() logged why it closes (or an eviction's line did) */
+    bool paused_logged;           /* its first pause for a full queue was logged */
     char name[64];                /* the engine's program, from its hello */
-    int isa;
+    int isa;                      /* the ISA it asked for (-1: one not run here) */
+    net_kernel engine_kernel;     /* its hello's, compared once it is authenticated */
+    net_kernel kernel;            /* the one this worker offered it */
     /* a level being received */
     uint8_t *incoming;
     uint8_t in_hash[NET_HASH_BYTES];
@@ -153,7 +160,9 @@ typedef struct wrk {
     net_kernel kernels[ISA_COUNT];
     uint32_t kernel_mask;
     bool stopping;
-    char tmp_root[PATH_MAX];
+    char tmp_root[PATH_MAX];      /* the private folder (mkdtemp): levels without a cache folder of their own */
+    uint64_t evict_logged_ns;     /* the last line about the handshake pool (0: none yet) */
+    uint64_t evicted;             /* evictions since that line */
 
     /* the pool: under mtx */
     mtx_t mtx;
@@ -321,21 +330,32 @@ static level *find_level(wrk *w, const uint8_t hash[NET_HASH_BYTES])
     return NULL;
 }
 
-static void remove_tree(const char *dir)
+/* Removes name (in the folder parent) and everything in it, following no
+ * symbolic link at any depth: a folder is only opened O_NOFOLLOW, and a
+ * link is unlinked itself, never what it points at. Returns whether name
+ * is gone. */
+static bool remove_at(int parent, const char *name, int depth)
 {
-    uv_fs_t req;
-    if (uv_fs_scandir(NULL, &req, dir, 0, NULL) >= 0) {
-        uv_dirent_t e;
-        while (uv_fs_scandir_next(&req, &e) != UV_EOF) {
-            char p[PATH_MAX];
-            snprintf(p, sizeof p, "%s/%s", dir, e.name);
-            if (e.type == UV_DIRENT_DIR) remove_tree(p);
-            else unlink(p);
-        }
+    int fd = openat(parent, name, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+    if (fd < 0) return unlinkat(parent, name, 0) == 0 || errno == ENOENT; // a file or a link
+    DIR *d = depth < 64 ? fdopendir(fd) : NULL;
+    if (!d) {
+        close(fd);
+        return false;
     }
-    uv_fs_req_cleanup(&req);
-    rmdir(dir);
+    // Entries removed while the folder is read may hide others: read it
+    // again while a pass removed anything.
+    for (bool removed = true; removed;) {
+        removed = false;
+        rewinddir(d);
+        for (struct dirent *e; (e = readdir(d));)
+            if (strcmp(e->d_name, ".") && strcmp(e->d_name, "..")) removed |= remove_at(fd, e->d_name, depth + 1);
+    }
+    closedir(d);
+    return unlinkat(parent, name, AT_REMOVEDIR) == 0;
 }
+
+static void remove_tree(const char *dir) { remove_at(AT_FDCWD, dir, 0); }
 
 static void level_free(level *l)
 {
@@ -368,7 +388,7 @@ static void make_room(wrk *w, uint64_t need)
                 *p = lru->next;
                 break;
             }
-        if (lru->dir[0] && w->d->cache_dir) remove_tree(lru->dir);
+        if (lru->dir[0]) remove_tree(lru->dir);
         level_free(lru);
     }
 }
@@ -381,6 +401,7 @@ typedef struct load_work {
     uint64_t content;
     int isa;
     char error[512];
+    bool dir_not_ours;            /* its folder could not be made: whatever is there is left alone */
 } load_work;
 
 static void send_ready(wrk *w, level *lv);
@@ -400,8 +421,11 @@ static void load_level(uv_work_t *req)
             snprintf(lw->error, sizeof lw->error, "the level received does not hash to its name");
             return;
         }
-        if (mkdir(lv->dir, 0700) && errno != EEXIST) {
-            snprintf(lw->error, sizeof lw->error, "%.300s: %s", lv->dir, strerror(errno));
+        // A folder of its own: an entry already there (planted since it was
+        // looked at) is not taken over.
+        if (mkdir(lv->dir, 0700)) {
+            snprintf(lw->error, sizeof lw->error, "%.300s: cannot make the level's folder: %s", lv->dir, strerror(errno));
+            lw->dir_not_ours = true;
             return;
         }
         if (net_pack_unpack(lw->pack, lv->bytes, lv->dir, json, sizeof json, err, sizeof err)) {
@@ -471,14 +495,15 @@ static void after_load(uv_work_t *req, int status)
     core_free(lw->pack);
     bool failed = status != 0 || lw->error[0];
     if (failed && !lw->error[0]) snprintf(lw->error, sizeof lw->error, "loading cancelled");
+    if (lw->dir_not_ours) lv->dir[0] = 0;
     if (!failed) {
         lv->isa_mask |= 1u << lw->isa;
         if (lv->state == LEVEL_LOADING) {
             lv->state = LEVEL_READY;
             say("level %s (%s) loaded: %u triangles, %u portals", lv->tag, lv->scene->name, lv->scene->tri_count,
                 lv->scene->portal_count);
-            // Without a cache folder the level lives in memory only.
-            if (!w->d->cache_dir && lv->dir[0]) {
+            // Without a cache folder of its own the level lives in memory only.
+            if (lv->scratch && lv->dir[0]) {
                 remove_tree(lv->dir);
                 lv->dir[0] = 0;
             }
@@ -651,16 +676,19 @@ static void on_hello(conn *c, const uint8_t *p, size_t n, const uint8_t *body, s
     if (net_hello_read(p, n, &m, err, sizeof err)) return refuse(c, NET_ERR_PROTOCOL, "%s", err);
     if (m.role != NET_ROLE_ENGINE) return refuse(c, NET_ERR_PROTOCOL, "the peer is not an engine");
     snprintf(c->name, sizeof c->name, "%s", m.name);
+    // Kernels are compared once the engine is authenticated (on_auth), so
+    // that a refusal for them is sealed, the worker's word: an ISA not run
+    // here is offered the best one's kernel meanwhile.
+    c->engine_kernel = m.kernel;
     c->isa = isa_index(m.kernel.isa);
-    if (c->isa < 0 || !ray_isa_supported(m.kernel.isa))
-        return refuse(c, NET_ERR_KERNEL, "the engine asks for ISA \"%s\", which this CPU does not run", m.kernel.isa);
-    const net_kernel *k = kernel_at(w, c->isa);
+    if (c->isa >= 0 && !ray_isa_supported(m.kernel.isa)) c->isa = -1;
+    const net_kernel *k = kernel_at(w, c->isa >= 0 ? c->isa : isa_index(ray_isa_best()));
     if (!k) return refuse(c, NET_ERR_KERNEL, "the test tile cannot be traced here");
-    if (net_kernel_compare(&m.kernel, k, err, sizeof err))
-        return refuse(c, NET_ERR_KERNEL, "kernels differ: %s", err);
+    c->kernel = *k;
+    if (!strcmp(fault(), "kernel")) c->kernel.trace_version ^= 1;
     net_hs_init(&c->hs, NET_ROLE_WORKER, w->key);
     net_hs_absorb(&c->hs, body, body_len);
-    net_hello mine = { .role = NET_ROLE_WORKER, .kernel = *k, .threads = w->thread_count };
+    net_hello mine = { .role = NET_ROLE_WORKER, .kernel = c->kernel, .threads = w->thread_count };
     memcpy(mine.pk, c->hs.pk, 32);
     memcpy(mine.nonce, c->hs.nonce, 32);
     snprintf(mine.name, sizeof mine.name, "mirage-worker %s", MIRAGE_VERSION);
@@ -682,17 +710,67 @@ static void on_hello(conn *c, const uint8_t *p, size_t n, const uint8_t *body, s
     c->state = CONN_AUTH;
 }
 
+/* Authenticated engines (closing ones left out). */
+static uint32_t engines_served(const wrk *w)
+{
+    uint32_t n = 0;
+    for (const conn *c = w->conns; c; c = c->next) n += c->state == CONN_READY && !c->net.closing;
+    return n;
+}
+
+/* Every WRK_IDLE_CHECK_MS once authenticated: an engine heard nothing from
+ * for WRK_IDLE_MS is gone (its pings stopped: a hung or cut-off engine), as
+ * is one whose requests are not read (its queue full) that has read none
+ * of its results that long. Closed at once: such an engine would not read
+ * a flush either. */
+static void on_idle_check(uv_timer_t *t)
+{
+    conn *c = t->data;
+    if (c->net.closing) return;
+    uint64_t now = core_time_ns(), limit = (uint64_t)WRK_IDLE_MS * 1000000;
+    if (c->net.paused && now - c->net.wrote_ns > limit)
+        net_conn_abort(&c->net, "read none of the %.1f MiB queued for it in %d ms", (double)c->net.queued / (1 << 20),
+                       WRK_IDLE_MS);
+    else if (!c->net.paused && now - c->net.heard_ns > limit)
+        net_conn_abort(&c->net, "nothing heard for %d ms", WRK_IDLE_MS);
+}
+
+/* Its requests are read no more while its queue is full (net_conn), and
+ * again once it drained: the first pause is a line. */
+static void on_flow(net_conn *nc, bool paused)
+{
+    conn *c = nc->user;
+    if (!paused || c->paused_logged) return;
+    c->paused_logged = true;
+    say("%s: %.1f MiB queued for it: its requests wait until it has read all but %u MiB", nc->peer,
+        (double)nc->queued / (1 << 20), WRK_QUEUE_LOW >> 20);
+}
+
 static void on_auth(conn *c, const uint8_t *p, size_t n)
 {
+    wrk *w = c->w;
     net_auth_msg a;
     char err[256];
     if (net_auth_read(p, n, &a, err, sizeof err)) return refuse(c, NET_ERR_PROTOCOL, "%s", err);
     if (net_hs_verify(&c->hs, &c->net.stream, &a))
         return refuse(c, NET_ERR_AUTH, "wrong key (the engine's proof of the key fails)");
     net_hs_wipe(&c->hs);
-    c->net.secure = true;
-    c->state = CONN_READY;
+    c->net.secure = true; // refusals from here on are sealed
     uv_timer_stop(&c->timer);
+    if (c->isa < 0)
+        return refuse(c, NET_ERR_KERNEL, "the engine asks for ISA \"%s\", which this CPU does not run",
+                      c->engine_kernel.isa);
+    if (net_kernel_compare(&c->engine_kernel, &c->kernel, err, sizeof err))
+        return refuse(c, NET_ERR_KERNEL, "kernels differ: %s", err);
+    // Handshakes that ended together may take more than --max-conns.
+    if (engines_served(w) >= w->d->max_conns)
+        return refuse(c, NET_ERR_BUSY, "too many engines (--max-conns %u)", w->d->max_conns);
+    c->state = CONN_READY;
+    c->net.queue_high = WRK_QUEUE_HIGH;
+    c->net.queue_low = WRK_QUEUE_LOW;
+    c->net.queue_max = WRK_QUEUE_MAX;
+    c->net.on_flow = on_flow;
+    uv_timer_start(&c->timer, on_idle_check, WRK_IDLE_CHECK_MS, WRK_IDLE_CHECK_MS);
     say("%s authenticated (%s, %s)", c->net.peer, c->name, ray_isa_name(c->isa));
 }
 
@@ -721,19 +799,62 @@ static void attach(conn *c, level *lv, uint64_t content)
     }
 }
 
-static level *new_level(wrk *w, const uint8_t hash[NET_HASH_BYTES], uint64_t bytes)
+/* A level's folder: <cache_dir>/<hash>, or in the private folder (scratch). */
+static void level_dir(const wrk *w, const uint8_t hash[NET_HASH_BYTES], bool scratch, char *out, size_t out_size)
+{
+    char hex[2 * NET_HASH_BYTES + 1];
+    sodium_bin2hex(hex, sizeof hex, hash, NET_HASH_BYTES);
+    snprintf(out, out_size, "%.3000s/%s", scratch ? w->tmp_root : w->d->cache_dir, hex);
+}
+
+typedef enum cache_entry { ENTRY_NONE, ENTRY_LEVEL, ENTRY_PARTIAL, ENTRY_FOREIGN } cache_entry;
+
+/* What a level's entry in the cache folder is, by lstat (a link is never
+ * followed): nothing, a level held from an earlier run, a folder of the
+ * worker's own that is not one (a run cut short), or something else --
+ * a link, a file, another user's folder, one others may write in -- which
+ * is not the worker's and is left alone. */
+static cache_entry cache_entry_of(const char *dir)
+{
+    struct stat sb;
+    if (lstat(dir, &sb)) return errno == ENOENT ? ENTRY_NONE : ENTRY_FOREIGN;
+    if (!S_ISDIR(sb.st_mode) || sb.st_uid != geteuid() || (sb.st_mode & 022)) return ENTRY_FOREIGN;
+    char mark[PATH_MAX + 8];
+    snprintf(mark, sizeof mark, "%s/.json", dir);
+    bool held = lstat(mark, &sb) == 0 && S_ISREG(sb.st_mode) && sb.st_uid == geteuid();
+    return held ? ENTRY_LEVEL : ENTRY_PARTIAL;
+}
+
+static level *new_level(wrk *w, const uint8_t hash[NET_HASH_BYTES], uint64_t bytes, bool scratch)
 {
     level *lv = core_calloc(1, sizeof *lv);
     memcpy(lv->hash, hash, NET_HASH_BYTES);
     net_hash_short(hash, lv->tag);
     lv->bytes = bytes;
     lv->state = LEVEL_LOADING;
-    char hex[2 * NET_HASH_BYTES + 1];
-    sodium_bin2hex(hex, sizeof hex, hash, NET_HASH_BYTES);
-    snprintf(lv->dir, sizeof lv->dir, "%.3000s/%s", w->d->cache_dir ? w->d->cache_dir : w->tmp_root, hex);
+    lv->scratch = scratch || !w->d->cache_dir;
+    level_dir(w, hash, lv->scratch, lv->dir, sizeof lv->dir);
     lv->next = w->levels;
     w->levels = lv;
     return lv;
+}
+
+/* Where a level received goes: its cache entry, made afresh (a folder of
+ * the worker's own left by a run cut short is removed first), or the
+ * private folder when the entry is not the worker's (one line). Returns
+ * whether it is the private folder. */
+static bool receive_into_scratch(wrk *w, const uint8_t hash[NET_HASH_BYTES], const char *tag)
+{
+    if (!w->d->cache_dir) return true;
+    char dir[PATH_MAX];
+    level_dir(w, hash, false, dir, sizeof dir);
+    cache_entry e = cache_entry_of(dir);
+    if (e == ENTRY_PARTIAL || e == ENTRY_LEVEL) remove_tree(dir); // its own: a level not held, or one received again
+    else if (e == ENTRY_FOREIGN)
+        say("level %s: %s is not a folder of this worker's own (a link, a file, or another user's): left alone, the "
+            "level is loaded in the private folder %s instead",
+            tag, dir, w->tmp_root);
+    return e == ENTRY_FOREIGN;
 }
 
 static void on_scene_have(conn *c, const uint8_t *p, size_t n)
@@ -762,13 +883,12 @@ static void on_scene_have(conn *c, const uint8_t *p, size_t n)
     level *lv = find_level(w, m.hash);
     if (lv) return attach(c, lv, m.content_hash);
     if (w->d->cache_dir) {
-        // Held on disk from an earlier run?
-        char hex[2 * NET_HASH_BYTES + 1], mark[PATH_MAX];
-        sodium_bin2hex(hex, sizeof hex, m.hash, NET_HASH_BYTES);
-        snprintf(mark, sizeof mark, "%s/%s/.json", w->d->cache_dir, hex);
-        if (access(mark, R_OK) == 0) {
+        // Held on disk from an earlier run, in a folder of the worker's own?
+        char dir[PATH_MAX];
+        level_dir(w, m.hash, false, dir, sizeof dir);
+        if (cache_entry_of(dir) == ENTRY_LEVEL) {
             make_room(w, m.bytes);
-            lv = new_level(w, m.hash, m.bytes);
+            lv = new_level(w, m.hash, m.bytes, false);
             attach(c, lv, m.content_hash);
             start_load(w, lv, NULL, m.content_hash, c->isa);
             return;
@@ -811,7 +931,7 @@ static void on_scene_chunk(conn *c, const uint8_t *p, size_t n)
         return attach(c, lv, c->in_content);
     }
     make_room(w, c->in_bytes);
-    lv = new_level(w, c->in_hash, c->in_bytes);
+    lv = new_level(w, c->in_hash, c->in_bytes, receive_into_scratch(w, c->in_hash, tag));
     attach(c, lv, c->in_content);
     start_load(w, lv, pack, c->in_content, c->isa);
 }
@@ -981,6 +1101,32 @@ static void on_frame(net_conn *nc, const net_header *h, const uint8_t *p, size_t
     }
 }
 
+/* Room in the handshake pool for one more: at WRK_HANDSHAKE_POOL the
+ * oldest handshaking connection goes (the list is newest first), with one
+ * line per WRK_EVICT_LOG_MS at most, counting those not logged. */
+static void make_handshake_room(wrk *w, const conn *newcomer)
+{
+    uint32_t n = 0;
+    conn *oldest = NULL;
+    for (conn *c = w->conns; c; c = c->next)
+        if (c != newcomer && c->state != CONN_READY && !c->net.closing) {
+            n++;
+            oldest = c;
+        }
+    if (n < WRK_HANDSHAKE_POOL) return;
+    w->evicted++;
+    uint64_t now = core_time_ns();
+    if (!w->evict_logged_ns || now - w->evict_logged_ns >= (uint64_t)WRK_EVICT_LOG_MS * 1000000) {
+        say("%s evicted: %d connections handshaking at once, the most; the oldest goes (%llu evicted since the last "
+            "such line, which comes every %d s at most)",
+            oldest->net.peer, WRK_HANDSHAKE_POOL, (unsigned long long)w->evicted, WRK_EVICT_LOG_MS / 1000);
+        w->evict_logged_ns = now;
+        w->evicted = 0;
+    }
+    oldest->refused = true; // said above, or counted in the next such line
+    net_conn_close(&oldest->net, "evicted from the handshake pool");
+}
+
 static void on_connection(uv_stream_t *server, int status)
 {
     wrk *w = server->data;
@@ -999,10 +1145,13 @@ static void on_connection(uv_stream_t *server, int status)
         return;
     }
     net_conn_start(&c->net);
-    if (w->conn_count > w->d->max_conns) {
-        refuse(c, NET_ERR_BUSY, "too many connections (%u)", w->d->max_conns);
+    net_conn_keepalive(&c->net, WRK_IDLE_MS);
+    // Busy only for engines: connections still handshaking are the pool's.
+    if (engines_served(w) >= w->d->max_conns) {
+        refuse(c, NET_ERR_BUSY, "too many engines (--max-conns %u)", w->d->max_conns);
         return;
     }
+    make_handshake_room(w, c);
     say("%s connected", c->net.peer);
     uv_timer_start(&c->timer, on_handshake_timeout, WRK_HANDSHAKE_MS, 0);
 }
@@ -1170,6 +1319,34 @@ static int parse_listen(const char *s, struct sockaddr_storage *addr)
     return uv_ip4_addr(host, (int)port, (struct sockaddr_in *)addr) ? CORE_EINVAL : CORE_OK;
 }
 
+/* The cache folder, made if need be (mode 0700), must be the worker's own:
+ * a folder (stat: the path may be a link, as systemd's CacheDirectory= of a
+ * DynamicUser= service is) owned by the effective uid that neither group
+ * nor others may write in. 0, or CORE_EINVAL with one line in err. */
+static int check_cache_dir(const char *dir, char *err, size_t err_size)
+{
+    struct stat sb;
+    if (mkdir(dir, 0700) && errno != EEXIST) {
+        snprintf(err, err_size, "%s: cannot make the cache folder: %s", dir, strerror(errno));
+        return CORE_EIO;
+    }
+    if (stat(dir, &sb) || !S_ISDIR(sb.st_mode)) {
+        snprintf(err, err_size, "%s: the cache folder is not a folder", dir);
+        return CORE_EINVAL;
+    }
+    if (sb.st_uid != geteuid()) {
+        snprintf(err, err_size, "%s: the cache folder is owned by uid %u, not by this user (uid %u): it must be the worker's own",
+                 dir, (unsigned)sb.st_uid, (unsigned)geteuid());
+        return CORE_EINVAL;
+    }
+    if (sb.st_mode & 022) {
+        snprintf(err, err_size, "%s: the cache folder's mode %04o lets group or others write in it: it must be the worker's own (chmod 700)",
+                 dir, (unsigned)(sb.st_mode & 07777));
+        return CORE_EINVAL;
+    }
+    return CORE_OK;
+}
+
 int wrk_run(const wrk_desc *d)
 {
     wrk *w = core_calloc(1, sizeof *w);
@@ -1194,16 +1371,14 @@ int wrk_run(const wrk_desc *d)
         core_free(w);
         return 2;
     }
-    if (d->cache_dir) {
-        if (mkdir(d->cache_dir, 0700) && errno != EEXIST) {
-            fprintf(stderr, "%s: cannot make the cache folder: %s\n", d->cache_dir, strerror(errno));
-            core_free(w);
-            return 1;
-        }
+    if (d->cache_dir && check_cache_dir(d->cache_dir, err, sizeof err)) {
+        fprintf(stderr, "%s\n", err);
+        core_free(w);
+        return 1;
     }
     const char *tmp = getenv("TMPDIR");
     snprintf(w->tmp_root, sizeof w->tmp_root, "%s/mirage-worker-XXXXXX", tmp && tmp[0] ? tmp : "/tmp");
-    if (!d->cache_dir && !mkdtemp(w->tmp_root)) {
+    if (!mkdtemp(w->tmp_root)) {
         fprintf(stderr, "%s: cannot make a scratch folder: %s\n", w->tmp_root, strerror(errno));
         core_free(w);
         return 1;
@@ -1218,7 +1393,7 @@ int wrk_run(const wrk_desc *d)
         uv_close((uv_handle_t *)&w->server, NULL);
         uv_run(&w->loop, UV_RUN_DEFAULT);
         uv_loop_close(&w->loop);
-        if (!d->cache_dir) rmdir(w->tmp_root);
+        rmdir(w->tmp_root);
         core_free(w);
         return 1;
     }
@@ -1287,7 +1462,7 @@ int wrk_run(const wrk_desc *d)
         n = l->next;
         level_free(l);
     }
-    if (!d->cache_dir) remove_tree(w->tmp_root);
+    remove_tree(w->tmp_root);
     status = uv_loop_close(&w->loop) == 0 ? 0 : 1;
     mtx_destroy(&w->mtx);
     cnd_destroy(&w->cnd);

@@ -149,7 +149,9 @@ test('net', python3, args: [files('test_net.py')], protocol: 'tap', suite: 'net'
   depends: [mirage_worker_exe, mirage_exe, bench_cluster_exe])
 # The client under faults: killed, stopped, garbage, mute, late and all-gone
 # workers, and behind a proxy of the test's one cut off and one reset
-# mid-result, every frame identical to local rendering.
+# mid-result, every frame identical to local rendering; fake workers without
+# the key (BUSY, ERROR AUTH, a malformed HELLO, a keyless proof, a length too
+# long for a handshake) retried with back-off, another kernel given up.
 test('net_faults', python3, args: [files('test_net_faults.py')], protocol: 'tap', suite: 'net', env: net_env,
   timeout: 300, depends: [mirage_worker_exe, mirage_exe])
 # The walkthrough with workers: a scripted funhouse walk in which no frame
@@ -167,18 +169,25 @@ test('net_walk', net_walk_cmd, args: net_walk_args, protocol: 'tap', suite: 'net
 test('systemd-unit', sh, args: unit_args, protocol: 'tap', suite: 'net', env: test_env)
 
 # The worker daemon against hostile peers (a wrong key, another version,
-# truncated, oversized and random frames, a silent peer, a connect storm, a
-# replayed handshake, a reflected proof, forged and malformed frames, an
-# engine gone mid-level, a level larger than the cache), each followed by a
-# healthy engine served in full.
+# truncated, oversized and random frames, a frame too long for a handshake,
+# a silent peer, a connect storm and idle sockets against the handshake pool,
+# BUSY at --max-conns engines, an engine that reads nothing (paused, then
+# closed past the queue's cap, memory bounded), a silent authenticated
+# engine, a replayed handshake, a reflected proof, another kernel, forged and
+# malformed frames, an engine gone mid-level, a level larger than the cache,
+# a cache folder not the worker's own and links planted in it, a key of
+# another user), each followed by a healthy engine served in full.
 net_worker_env = test_env
 net_worker_env.set('MIRAGE_WORKER_BIN', mirage_worker_exe.full_path())
+if get_option('b_sanitize') != 'none'
+  net_worker_env.set('MIRAGE_NET_QUICK', '1')
+endif
 test_net_worker = executable('test_net_worker', 'test_net_worker.c', dependencies: [net_dep, level_dep])
 test('net_worker', test_net_worker, protocol: 'tap', suite: 'net', env: net_worker_env,
   depends: mirage_worker_exe, timeout: 120)
 
 # The client's bookkeeping (net/net_sched.c) on a simulated clock: silence,
-# deadlines, duplicates, bad results, back-off, spot-check sampling.
+# deadlines, duplicates, bad results, back-off of each kind, spot-check sampling.
 test_net_sched = executable('test_net_sched', 'test_net_sched.c', dependencies: [net_proto_dep])
 test('net_sched', test_net_sched, protocol: 'tap', suite: 'net', env: test_env, timeout: 60)
 # The load balancing's arithmetic (net/net_balance.c): the paper's formulas

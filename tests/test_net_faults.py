@@ -15,7 +15,12 @@ killed between frames; behind a TCP proxy of the test's, a worker cut off
 (nothing forwarded either way, the sockets left open: a pulled cable, found
 by silence within about a second) and one cut off partway through a tile
 result by a connection reset (found at once, its tiles re-issued, the
-daemon alive). Detection times are printed as TAP diagnostics.
+daemon alive); fake workers of the test's that answer a plain BUSY, a plain
+ERROR AUTH, a malformed HELLO, a HELLO and a proof without the key, and a
+frame length too long for a handshake, each tried again with a growing
+back-off (not given up, not in a hot loop, one log line each), beside a
+real worker of another kernel given up once authenticated. Detection times
+are printed as TAP diagnostics.
 
 Environment (tests/meson.build): MIRAGE_BIN, MIRAGE_WORKER_BIN, MIRAGE_SOURCE.
 """
@@ -40,6 +45,9 @@ PACE = "3000"            # rays per second a worker traces: 40 tiles take a few 
 TIMEOUT_S = 300
 ENGINES = []             # every engine started, killed after its case if still running
 PROXIES = []             # every proxy started, stopped after its case
+MAGIC = 0x4752494D       # "MIRG", net_proto.h
+NET_HELLO, NET_AUTH, NET_ERROR = 1, 2, 3
+NET_ERR_AUTH, NET_ERR_BUSY = 3, 5
 
 
 class Engine:
@@ -166,6 +174,78 @@ class Proxy:
                     self._drop(s)
 
 
+def frame(ftype, payload):
+    """A plain frame: length, header (magic, version 1.0, type, id 0), payload."""
+    body = struct.pack("<IBBHQ", MAGIC, 1, 0, ftype, 0) + payload
+    return struct.pack("<I", len(body)) + body
+
+
+def text(s):
+    b = s.encode()
+    return struct.pack("<H", len(b)) + b
+
+
+def error_frame(code, msg):
+    return frame(NET_ERROR, struct.pack("<I", code) + text(msg))
+
+
+def hello_without_key():
+    """A well-formed worker HELLO of another kernel, and an AUTH no key made."""
+    kernel = struct.pack("<II", 99, 1) + text("0.0.0") + text("none") + text("sse2") + struct.pack("<Q", 0)
+    hello = bytes([1]) + os.urandom(64) + kernel + struct.pack("<I", 1) + text("fake")
+    return frame(NET_HELLO, hello) + frame(NET_AUTH, os.urandom(56))
+
+
+class FakeWorker:
+    """A TCP server on 127.0.0.1 that answers every connection with the same
+    bytes (after the engine's hello has come), then closes its side and
+    waits for the engine to close; accepted: each connection's time."""
+
+    def __init__(self, answer, close=True):
+        self.answer, self.close = answer, close
+        self.listener = socket.socket()
+        self.listener.bind(("127.0.0.1", 0))
+        self.listener.listen(16)
+        self.listener.settimeout(0.05)
+        self.port = self.listener.getsockname()[1]
+        self.accepted = []
+        self.done = False
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+        PROXIES.append(self)
+
+    def address(self):
+        return "127.0.0.1:%d" % self.port
+
+    def stop(self):
+        self.done = True
+        self.thread.join(timeout=5)
+        self.listener.close()
+
+    def _run(self):
+        while not self.done:
+            try:
+                s, _ = self.listener.accept()
+            except socket.timeout:
+                continue
+            self.accepted.append(time.time())
+            threading.Thread(target=self._serve, args=(s,), daemon=True).start()
+
+    def _serve(self, s):
+        try:
+            s.settimeout(5)
+            s.recv(4096)  # the engine's hello
+            s.sendall(self.answer)
+            if self.close:
+                s.shutdown(socket.SHUT_WR)
+            while s.recv(4096):
+                pass
+        except OSError:
+            pass
+        finally:
+            s.close()
+
+
 def same(path, want, what):
     check(open(path, "rb").read() == want, "%s differs from local rendering" % what)
 
@@ -184,7 +264,8 @@ def main():
                    cwd=tmp, env=env(), check=True, capture_output=True)
     for i in range(3):
         frames_want.append(open(os.path.join(tmp, "lf_%02d.png" % i), "rb").read())
-    cases = [kill_one, stop_one, garbage, wrong, mute, late_start, kill_all, frames_kill, cut_off, reset_mid_result]
+    cases = [kill_one, stop_one, garbage, wrong, mute, late_start, kill_all, frames_kill, cut_off, reset_mid_result,
+             fake_workers]
     print("1..%d" % len(cases))
     serial = [0]
     started = []
@@ -442,6 +523,45 @@ def reset_mid_result(tmp, key, want, frames_want, workers):
         (t_seen - proxy.reset_at) * 1e3, line.split("disconnected: ")[-1], mine[proxy.address()]["reissued"],
         "ready again %.0f ms later" % ((back[0] - t_seen) * 1e3) if back else "not back before the frame was done",
         took)
+
+
+
+def fake_workers(tmp, key, want, frames_want, workers):
+    """peers without the key (a plain BUSY, a plain ERROR AUTH, a malformed HELLO, a HELLO and proof without the key, a length too long for a handshake) are retried with a back-off, one line each; a worker of another kernel is given up once authenticated"""
+    fakes = {
+        "busy": (FakeWorker(error_frame(NET_ERR_BUSY, "too many engines (--max-conns 16)")), "busy: too many engines", 0.2),
+        "auth": (FakeWorker(error_frame(NET_ERR_AUTH, "wrong key (the engine's proof of the key fails)")),
+                 "refused: wrong key", 0.8),
+        "hello": (FakeWorker(frame(NET_HELLO, bytes([1]) + b"short")), "hello: payload short", 0.8),
+        "keyless": (FakeWorker(hello_without_key(), close=False), "wrong key", 0.8),
+        "long": (FakeWorker(struct.pack("<I", 5000), close=False), "frame length 5000 before the handshake ended", 0.8),
+    }
+    other = workers(1, envs=[{"MIRAGE_WORKER_FAULT": "kernel"}])[0]
+    out = os.path.join(tmp, "fakes.png")
+    addresses = [f.address() for f, _, _ in fakes.values()] + [other.address()]
+    e = Engine(tmp, out, ",".join(addresses), key, ["--stats", out + ".json"])
+    took = e.finish()  # waits for its workers (5 s), which never come, then renders here
+    same(out, want, "the frame")
+    diag = []
+    for name, (fake, says, first) in fakes.items():
+        t = fake.accepted
+        gaps = [b - a for a, b in zip(t, t[1:])]
+        lines = [l for _, l in e.lines if fake.address() in l]
+        diag.append("%s %d connections, gaps %s" % (name, len(t), "/".join("%.2f" % g for g in gaps)))
+        # Tried again, spaced by the back-off (at least its first wait), not in a hot loop, and said once.
+        check(len(t) >= 2, "%s: %d connection(s): the engine gave it up (%s)" % (name, len(t), lines))
+        check(min(gaps) >= first, "%s: connections %.3f s apart, the back-off starts at %.2f s" % (name, min(gaps), first))
+        check(len(t) <= 2 + took / first, "%s: %d connections in %.1f s" % (name, len(t), took))
+        check(len(lines) == 1 and says in lines[0], "%s: the engine's lines about it: %r" % (name, lines))
+    st = {w["address"]: w["state"] for w in stats(out)["workers"]}
+    check(st[other.address()] == "refused", "the other kernel's worker is %r, not refused" % st[other.address()])
+    check(all(st[f.address()] != "refused" for f, _, _ in fakes.values()), "a fake worker shows as refused: %r" % st)
+    refused = [l for _, l in e.lines if other.address() in l]
+    check(len(refused) == 1 and "refused: kernels differ" in refused[0], "about the other kernel: %r" % refused)
+    connected = open(other.log).read().count(" connected")
+    check(connected == 1, "the other kernel's worker was connected to %d times" % connected)
+    check(other.stop() == 0, "the worker did not exit 0 on SIGTERM")
+    return "; ".join(diag) + ", frame in %.1f s" % took
 
 
 if __name__ == "__main__":

@@ -19,7 +19,9 @@
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/time.h>
+#include <sys/syscall.h>
 #include <sys/wait.h>
+#include <dirent.h>
 #include <unistd.h>
 
 #include "core.h"
@@ -32,6 +34,7 @@
 #include "ray.h"
 #include "t.h"
 #include "vob.h"
+#include "worker/wrk.h"
 
 extern char **environ;
 
@@ -56,13 +59,17 @@ static struct {
     char key_path[512];
     uint8_t key[NET_KEY_BYTES], wrong[NET_KEY_BYTES];
     net_kernel kernel;
-    level_t cornell, funhouse;
+    level_t cornell, funhouse, good;
     vob_request req;     /* a real request of the cornell box, from its camera */
+    vob_request big;     /* one tile of it whose result is about 2 MB (spacing 64, every cell refined) */
     uint32_t tile;       /* one of its tiles that meets the portal */
     uint8_t *blob;       /* that tile traced here (the worker's must match it bit for bit) */
     size_t blob_len;
     uint64_t rays;       /* its ray casts */
     daemon_t main, small; /* the small one: --cache-mb 1 */
+    daemon_t pool, cache; /* a fresh one for the handshake pool; one with a --cache-dir */
+    const net_kernel *hello_kernel; /* what cli_hello offers (NULL: g.kernel) */
+    bool quick;          /* a sanitizer build (MIRAGE_NET_QUICK): slower, and more memory per allocation */
     bool ready;
 } g;
 
@@ -76,17 +83,18 @@ static void load_level(const char *name, level_t *out)
     if (net_pack_level(out->s, &out->pack, err, sizeof err)) T_FAIL("%s", err);
 }
 
-static void spawn_daemon(daemon_t *d, const char *tag, const char *extra_opt, const char *extra_val)
+/* A daemon on a loopback port; extra: more arguments (NULL-terminated, or NULL). */
+static void spawn_daemon(daemon_t *d, const char *tag, const char *const *extra)
 {
     snprintf(d->log, sizeof d->log, "%s/%s.log", g.dir, tag);
     snprintf(d->ready, sizeof d->ready, "%s/%s.port", g.dir, tag);
     unlink(d->ready);
     char conns[16];
     snprintf(conns, sizeof conns, "%d", MAX_CONNS);
-    const char *argv[16] = { g.bin, "--listen", "127.0.0.1:0", "--ready-file", d->ready, "--key-file", g.key_path,
+    const char *argv[24] = { g.bin, "--listen", "127.0.0.1:0", "--ready-file", d->ready, "--key-file", g.key_path,
                              "--max-conns", conns, "--threads", "2" };
     int argc = 11;
-    if (extra_opt) argv[argc++] = extra_opt, argv[argc++] = extra_val;
+    for (int i = 0; extra && extra[i] && argc < 23; i++) argv[argc++] = extra[i];
     argv[argc] = NULL;
     posix_spawn_file_actions_t fa;
     posix_spawn_file_actions_init(&fa);
@@ -196,12 +204,38 @@ static void setup(void)
             vob_tile_release(&tile);
         }
     }
+    T_ASSERT(g.blob != NULL);
+
+    // The big tile: one tile over a 96x96 window whose 64-pixel cells are
+    // every one traced again at one ray per pixel.
+    g.big = g.req;
+    g.big.spacing = 64;
+    size_t big = 0;
+    for (uint32_t p = 0; p < g.cornell.s->portal_count; p++) {
+        vob_request r = g.big;
+        r.portal = p;
+        T_ASSERT_EQ(vob_request_check(g.cornell.s, &r, err, sizeof err), CORE_OK);
+        T_ASSERT_EQ(vob_tile_count(&r), 1);
+        vob_tile tile;
+        vob_trace_tile(&vc, &r, 0, &tile);
+        if (vob_tile_blob_size(&tile) > big) {
+            big = vob_tile_blob_size(&tile);
+            g.big.portal = p;
+        }
+        vob_tile_release(&tile);
+    }
+    printf("# the big tile: portal %u, %zu bytes\n", g.big.portal, big);
+    T_ASSERT(big > (1u << 20));
     core_free(tri_portal);
     scn_pose_deinit(&pose);
     ray_world_destroy(rw);
-    T_ASSERT(g.blob != NULL);
+    char good[SCN_PATH_MAX];
+    snprintf(good, sizeof good, "%s/tests/data/levels/good/good.json", MIRAGE_SOURCE_DIR);
+    if (lvl_load(good, &g.good.s, err, sizeof err)) T_FAIL("%s", err);
+    if (net_pack_level(g.good.s, &g.good.pack, err, sizeof err)) T_FAIL("%s", err);
+    g.quick = getenv("MIRAGE_NET_QUICK") && !strcmp(getenv("MIRAGE_NET_QUICK"), "1");
 
-    spawn_daemon(&g.main, "main", NULL, NULL);
+    spawn_daemon(&g.main, "main", NULL);
     g.ready = true;
 }
 
@@ -475,7 +509,7 @@ static bool cli_closed_within(cli *c, int max_ms, double *took_ms)
 static void cli_hello(cli *c, const uint8_t key[NET_KEY_BYTES], int major)
 {
     net_hs_init(&c->hs, NET_ROLE_ENGINE, key);
-    net_hello m = { .role = NET_ROLE_ENGINE, .kernel = g.kernel };
+    net_hello m = { .role = NET_ROLE_ENGINE, .kernel = g.hello_kernel ? *g.hello_kernel : g.kernel };
     memcpy(m.pk, c->hs.pk, 32);
     memcpy(m.nonce, c->hs.nonce, 32);
     snprintf(m.name, sizeof m.name, "test_net_worker");
@@ -673,10 +707,34 @@ static int run_wait(const char *const argv[], const char *err_path)
     int rc = posix_spawn(&pid, argv[0], &fa, NULL, (char *const *)argv, environ);
     posix_spawn_file_actions_destroy(&fa);
     if (rc) T_FAIL("posix_spawn: %s", strerror(rc));
+    // A daemon that should have refused to start and did not is ended.
     int status;
-    T_ASSERT_EQ(waitpid(pid, &status, 0), pid);
+    double t0 = now_ms();
+    pid_t r;
+    while ((r = waitpid(pid, &status, WNOHANG)) == 0 && now_ms() - t0 < 20000) core_sleep_ms(10);
+    if (r == 0) {
+        kill(pid, SIGKILL);
+        waitpid(pid, &status, 0);
+        T_FAIL("%s still ran after 20 s (expected to exit at once)", argv[0]);
+    }
+    T_ASSERT_EQ(r, pid);
     T_ASSERT(WIFEXITED(status));
     return WEXITSTATUS(status);
+}
+
+/* The one line a program wrote to err_path (it must be one), into line. */
+static void one_line(const char *err_path, char *line, size_t line_size)
+{
+    size_t size = 0;
+    int e = 0;
+    char *text = core_read_file(err_path, &size, &e);
+    T_ASSERT(text != NULL);
+    int lines = 0;
+    for (size_t i = 0; i < size; i++) lines += text[i] == '\n';
+    printf("# %s", text);
+    snprintf(line, line_size, "%s", text);
+    core_free(text);
+    T_ASSERT_EQ(lines, 1);
 }
 
 /* The stream: frames of many sizes sealed and opened in order, both ways;
@@ -899,11 +957,26 @@ T_TEST(c06_a_silent_peer_is_closed_after_the_handshake_deadline)
     healthy(&g.main);
 }
 
-T_TEST(c07_a_connect_storm_is_bounded_by_max_conns)
+/* Lines of d's log holding what (any peer). */
+static int log_count(const daemon_t *d, const char *what)
+{
+    size_t size = 0;
+    int e = 0, n = 0;
+    char *text = core_read_file(d->log, &size, &e);
+    for (const char *p = text; p && (p = strstr(p, what)); p += strlen(what)) n++;
+    core_free(text);
+    return n;
+}
+
+/* 200 connections at once, none authenticated: none is answered busy
+ * (--max-conns counts engines), the handshake pool holds the newest and
+ * evicts the oldest, in one line for the whole burst; every one is closed. */
+T_TEST(c07_a_connect_storm_is_bounded_by_the_handshake_pool)
 {
     setup();
     enum { N = 200 };
     static cli cs[N];
+    int lines_before = log_count(&g.main, "evicted:");
     double t0 = now_ms();
     for (int i = 0; i < N; i++) cli_open(&cs[i], &g.main);
     double opened = now_ms() - t0;
@@ -921,35 +994,432 @@ T_TEST(c07_a_connect_storm_is_bounded_by_max_conns)
         set_timeout(cs[i].fd, 6000);
         int rc = cli_read(&cs[i], &f);
         if (rc == RD_OK) {
-            net_text_msg m;
-            char err[256];
-            if (f.h.type == NET_ERROR && !net_text_read(f.p, f.n, &m, err, sizeof err) && m.code == NET_ERR_BUSY &&
-                strstr(m.text, "too many connections"))
-                busy++;
+            busy += f.h.type == NET_ERROR;
             frame_free(&f);
             rc = cli_closed_within(&cs[i], 6000, NULL) ? RD_EOF : RD_TIMEOUT;
         }
         if (rc == RD_EOF || rc == RD_RESET) closed++;
     }
-    double took = now_ms() - t0;
-    printf("# %d connections: %d refused busy, %d closed in all %.0f ms after the first opened\n", N, busy, closed, took);
+    printf("# %d connections: %d answered, %d closed in all %.0f ms after the first opened\n", N, busy, closed,
+           now_ms() - t0);
     T_ASSERT_EQ(closed, N);
-    T_ASSERT(busy >= N - MAX_CONNS);
-    T_ASSERT(busy < N);
-    // Each refused one is logged as such, the rest timed out.
-    int logged_busy = 0, logged_timeout = 0;
+    T_ASSERT_EQ(busy, 0);
+    // Each line comes before its close: the log is whole. The newest stayed
+    // until their handshake deadline, the rest were evicted, one line for all.
+    int timed_out = 0, named = 0;
     for (int i = 0; i < N; i++) {
         char line[1024];
-        double tw = now_ms();
-        while (peer_lines(&g.main, cs[i].peer, line, sizeof line, true) == 0 && now_ms() - tw < 3000) core_sleep_ms(10);
-        T_ASSERT_EQ(peer_lines(&g.main, cs[i].peer, line, sizeof line, true), 1);
-        logged_busy += strstr(line, "refused: too many connections") != NULL;
-        logged_timeout += strstr(line, "no handshake within") != NULL;
-        if (i == 0 || i == N - 1) printf("# log: %s\n", line);
+        int n = peer_lines(&g.main, cs[i].peer, line, sizeof line, true);
+        T_ASSERT_LE(n, 1);
+        timed_out += strstr(line, "refused: no handshake within") != NULL;
+        named += strstr(line, "evicted:") != NULL;
+        if (n && (i == 0 || i == N - 1)) printf("# log: %s\n", line);
     }
-    T_ASSERT_EQ(logged_busy, busy);
-    T_ASSERT_EQ(logged_busy + logged_timeout, N);
+    printf("# %d timed out, %d evicted (%d named)\n", timed_out, N - timed_out, named);
+    T_ASSERT_EQ(log_count(&g.main, "evicted:") - lines_before, 1);
+    T_ASSERT_EQ(named, 1);
+    T_ASSERT_LE(timed_out, N - 1);
+    if (opened < 1000) T_ASSERT_EQ(timed_out, WRK_HANDSHAKE_POOL); // the pool's worth, the newest
     for (int i = 0; i < N; i++) cli_close(&cs[i]);
+    healthy(&g.main);
+}
+
+/* --max-conns engines authenticated: the next is answered busy; one gone,
+ * the next is served. */
+T_TEST(c07b_busy_only_when_the_authenticated_engines_are_at_max_conns)
+{
+    setup();
+    static cli es[MAX_CONNS];
+    for (int i = 0; i < MAX_CONNS; i++) {
+        cli_open(&es[i], &g.main);
+        cli_handshake(&es[i]);
+        cli_ping(&es[i]);
+    }
+    cli c;
+    cli_open(&c, &g.main);
+    char text[256];
+    cli_expect_error(&c, NET_ERR_BUSY, text, sizeof text);
+    T_ASSERT_STR_CONTAINS(text, "too many engines");
+    T_ASSERT(cli_closed_within(&c, 3000, NULL));
+    cli_close(&c);
+    expect_log(&g.main, c.peer, "refused: too many engines", NULL, 0);
+    cli_close(&es[0]);
+    char line[4096];
+    wait_log(&g.main, es[0].peer, "disconnected", line, sizeof line);
+    healthy(&g.main);
+    for (int i = 1; i < MAX_CONNS; i++) cli_close(&es[i]);
+}
+
+/* Idle sockets past --max-conns (a peer without the key holding them open)
+ * lock no engine out; past the pool, the oldest are evicted (one line) and
+ * an engine is still served. On a daemon of its own (the line's rate). */
+T_TEST(c13_idle_sockets_do_not_lock_engines_out)
+{
+    setup();
+    spawn_daemon(&g.pool, "pool", NULL);
+    enum { IDLE = 2 * MAX_CONNS + 8, MORE = WRK_HANDSHAKE_POOL + 8 };
+    _Static_assert(IDLE > 32 && IDLE < WRK_HANDSHAKE_POOL, "more idle sockets than --max-conns, fewer than the pool");
+    static cli idle[MORE];
+    for (int i = 0; i < IDLE; i++) cli_open(&idle[i], &g.pool);
+    double t0 = now_ms();
+    healthy(&g.pool);
+    printf("# served in %.0f ms beside %d idle sockets (--max-conns %d)\n", now_ms() - t0, IDLE, MAX_CONNS);
+    for (int i = 0; i < IDLE; i++) cli_close(&idle[i]);
+    // Past the pool: the first ones go, the newest stay.
+    for (int i = 0; i < MORE; i++) cli_open(&idle[i], &g.pool);
+    for (int i = 0; i < MORE - WRK_HANDSHAKE_POOL; i++) T_ASSERT(cli_closed_within(&idle[i], 3000, NULL));
+    char line[1024];
+    T_ASSERT_EQ(peer_lines(&g.pool, idle[0].peer, line, sizeof line, true), 1);
+    printf("# log: %s\n", line);
+    T_ASSERT_STR_CONTAINS(line, "evicted:");
+    T_ASSERT_EQ(log_count(&g.pool, "evicted:"), 1);
+    healthy(&g.pool);
+    for (int i = 0; i < MORE; i++) cli_close(&idle[i]);
+}
+
+/* A length that fits a frame but not a handshake's, before the hello: closed
+ * at once (not at the handshake's deadline), the reason logged. */
+T_TEST(c14_a_long_frame_before_the_handshake_is_closed_at_once)
+{
+    setup();
+    cli c;
+    cli_open(&c, &g.main);
+    uint8_t b[NET_LENGTH_BYTES];
+    net_length_write(b, NET_MAX_PLAIN_FRAME + 1);
+    raw_send(&c, b, sizeof b);
+    double took = 0;
+    T_ASSERT(cli_closed_within(&c, 6000, &took));
+    printf("# closed after %.0f ms\n", took);
+    cli_close(&c);
+    char says[160];
+    snprintf(says, sizeof says, "closed during the handshake: frame length %u before the handshake ended",
+             NET_MAX_PLAIN_FRAME + 1);
+    expect_log(&g.main, c.peer, says, NULL, 0);
+    healthy(&g.main);
+}
+
+/* An engine that asks for large tiles and reads none of the results: the
+ * worker stops reading it past its high-water mark, closes it past the cap,
+ * and its memory stays within the cap and what tracing holds (a sanitizer's
+ * quarantine, 256 MiB by default, holds freed memory too); the next
+ * engine is served. */
+T_TEST(c15_an_engine_that_stops_reading_is_paused_then_closed)
+{
+    setup();
+    long before = rss_kb(g.main.pid);
+    cli c;
+    cli_open(&c, &g.main);
+    int small = 64 << 10;
+    setsockopt(c.fd, SOL_SOCKET, SO_RCVBUF, &small, sizeof small); // little for the kernel to hold for it
+    cli_handshake(&c);
+    cli_level(&c, &g.cornell, NULL);
+    enum { TILES = 96 }; // about 190 MB of results: more than any cap
+    for (uint32_t i = 0; i < TILES; i++) {
+        net_tile_request m = { .attempt = i + 1, .epoch = 1, .tile = 0, .deadline_ms = 5000, .req = g.big,
+                               .pose_version = 1 };
+        memcpy(m.scene, g.cornell.pack.hash, NET_HASH_BYTES);
+        uint8_t buf[1024];
+        net_writer w = { buf, buf + sizeof buf, false };
+        net_tile_request_write(&w, &m, NULL);
+        cli_send(&c, NET_TILE_REQUEST, g.big.id, buf, (size_t)(w.p - buf));
+    }
+    // Read nothing; watch the worker's memory until it has closed us.
+    long peak = before;
+    char line[4096] = "";
+    double t0 = now_ms();
+    while (now_ms() - t0 < 60000) {
+        long kb = rss_kb(g.main.pid);
+        if (kb > peak) peak = kb;
+        if (peer_lines(&g.main, c.peer, line, sizeof line, true) && strstr(line, "disconnected")) break;
+        core_sleep_ms(5);
+    }
+    printf("# log: %s\n", line);
+    printf("# worker RSS %ld kB before, %ld kB at most (%.1f s)\n", before, peak, (now_ms() - t0) / 1e3);
+    const char *paused = strstr(line, "MiB queued for it: its requests wait");
+    const char *closed = strstr(line, "disconnected: ");
+    T_ASSERT(paused != NULL);
+    T_ASSERT(closed != NULL);
+    T_ASSERT(paused < closed);
+    char cap[64];
+    snprintf(cap, sizeof cap, "more than %u MiB", WRK_QUEUE_MAX >> 20);
+    T_ASSERT_STR_CONTAINS(closed, cap);
+    long bound_kb = (96 + (g.quick ? 256 : 0)) * 1024L;
+    T_ASSERT_LE(peak - before, bound_kb);
+    cli_close(&c);
+    healthy(&g.main);
+}
+
+/* The row of /proc/net/tcp for a connection from local port lport to
+ * rport on 127.0.0.1: its timer (tr: 2 is keepalive) and inode. */
+static bool tcp_row(int lport, int rport, int *timer, unsigned long *inode)
+{
+    FILE *f = fopen("/proc/net/tcp", "r");
+    char line[512];
+    bool found = false;
+    while (f && !found && fgets(line, sizeof line, f)) {
+        unsigned la, lp, ra, rp, st, tr;
+        unsigned long ino;
+        if (sscanf(line, " %*d: %x:%x %x:%x %x %*x:%*x %x:%*x %*x %*u %*d %lu", &la, &lp, &ra, &rp, &st, &tr, &ino) == 7 &&
+            (int)lp == lport && (int)rp == rport) {
+            *timer = (int)tr;
+            *inode = ino;
+            found = true;
+        }
+    }
+    if (f) fclose(f);
+    return found;
+}
+
+/* TCP_USER_TIMEOUT of the daemon's socket of that inode (pidfd_getfd), or -1. */
+static int user_timeout_of(pid_t pid, unsigned long inode)
+{
+#if defined(SYS_pidfd_open) && defined(SYS_pidfd_getfd)
+    char dir[64], want[64];
+    snprintf(dir, sizeof dir, "/proc/%d/fd", (int)pid);
+    snprintf(want, sizeof want, "socket:[%lu]", inode);
+    DIR *d = opendir(dir);
+    int ms = -1;
+    for (struct dirent *e; d && ms < 0 && (e = readdir(d));) {
+        char p[320], link[64] = "";
+        snprintf(p, sizeof p, "%s/%s", dir, e->d_name);
+        ssize_t n = readlink(p, link, sizeof link - 1);
+        if (n <= 0 || (link[n] = 0, strcmp(link, want))) continue;
+        int pfd = (int)syscall(SYS_pidfd_open, pid, 0);
+        int fd = pfd >= 0 ? (int)syscall(SYS_pidfd_getfd, pfd, atoi(e->d_name), 0) : -1;
+        unsigned v = 0;
+        socklen_t len = sizeof v;
+        if (fd >= 0 && getsockopt(fd, IPPROTO_TCP, TCP_USER_TIMEOUT, &v, &len) == 0) ms = (int)v;
+        else printf("# pidfd_getfd: %s\n", strerror(errno));
+        if (fd >= 0) close(fd);
+        if (pfd >= 0) close(pfd);
+    }
+    if (d) closedir(d);
+    return ms;
+#else
+    (void)pid, (void)inode;
+    return -1;
+#endif
+}
+
+/* An authenticated engine that goes silent is closed after WRK_IDLE_MS, not
+ * before; the worker's socket has keepalive and TCP_USER_TIMEOUT on. */
+T_TEST(c16_a_silent_authenticated_engine_is_closed_after_the_idle_timeout)
+{
+    setup();
+    cli c;
+    cli_open(&c, &g.main);
+    cli_handshake(&c);
+    cli_ping(&c);
+    double t_ping = now_ms(); // the worker heard the ping a round trip before this
+    int myport = atoi(strrchr(c.peer, ':') + 1), timer = -1;
+    unsigned long inode = 0;
+    // An idle socket with keepalive has that timer armed (the ping's
+    // retransmission timer may still be, for a moment).
+    for (int i = 0; i < 100 && timer != 2; i++) {
+        T_ASSERT(tcp_row(g.main.port, myport, &timer, &inode));
+        if (timer != 2) core_sleep_ms(10);
+    }
+    printf("# the worker's socket: timer %d (2: keepalive), inode %lu\n", timer, inode);
+    T_ASSERT_EQ(timer, 2);
+    int ms = user_timeout_of(g.main.pid, inode);
+    if (geteuid() == 0) T_ASSERT_EQ(ms, WRK_IDLE_MS); // pidfd_getfd needs to be let into the daemon
+    else printf("# not root: TCP_USER_TIMEOUT read as %d (-1: not readable)\n", ms);
+    T_ASSERT(cli_closed_within(&c, 3 * WRK_IDLE_MS * (g.quick ? 2 : 1), NULL));
+    double took = now_ms() - t_ping;
+    printf("# closed %.0f ms after its last ping\n", took);
+    T_ASSERT(took >= WRK_IDLE_MS - 50);
+    cli_close(&c);
+    char says[80];
+    snprintf(says, sizeof says, "disconnected: nothing heard for %d ms", WRK_IDLE_MS);
+    char line[4096];
+    T_ASSERT_EQ(wait_log(&g.main, c.peer, says, line, sizeof line), 2); // authenticated, disconnected
+    healthy(&g.main);
+}
+
+/* mkdir -p-less helpers for the cache case. */
+static void make_dir(const char *p, mode_t mode)
+{
+    if (mkdir(p, mode) || chmod(p, mode)) T_FAIL("mkdir %s: %s", p, strerror(errno));
+}
+
+static void write_file(const char *p, const char *text)
+{
+    FILE *f = fopen(p, "w");
+    T_ASSERT(f != NULL);
+    fputs(text, f);
+    fclose(f);
+}
+
+/* The entries of a folder, as "a,b,c" sorted; their count. */
+static int entries(const char *dir, char *out, size_t out_size)
+{
+    char cmd[700];
+    snprintf(cmd, sizeof cmd, "ls -A '%s' | paste -sd, -", dir);
+    FILE *p = popen(cmd, "r");
+    out[0] = 0;
+    if (p && !fgets(out, (int)out_size, p)) out[0] = 0;
+    if (p) pclose(p);
+    out[strcspn(out, "\n")] = 0;
+    int n = out[0] ? 1 : 0;
+    for (const char *c = out; *c; c++) n += *c == ',';
+    return n;
+}
+
+static void level_path(const char *cache, const level_t *lv, char *out, size_t out_size)
+{
+    char hex[2 * NET_HASH_BYTES + 1];
+    sodium_bin2hex(hex, sizeof hex, lv->pack.hash, NET_HASH_BYTES);
+    snprintf(out, out_size, "%s/%s", cache, hex);
+}
+
+/* A cache folder others may write in, or another user's, is refused at
+ * start; a link planted at <cache>/<hash> is left alone (the level loaded
+ * elsewhere, nothing written or removed through it), and neither it nor a
+ * link planted inside a level's folder is followed by eviction. */
+T_TEST(c17_the_cache_folder_is_the_workers_own)
+{
+    setup();
+    char open_dir[600], err_path[600], line[1024];
+    snprintf(open_dir, sizeof open_dir, "%s/cache-open", g.dir);
+    snprintf(err_path, sizeof err_path, "%s/cache.err", g.dir);
+    make_dir(open_dir, 0777);
+    const char *run[] = { g.bin, "--listen", "127.0.0.1:0", "--key-file", g.key_path, "--cache-dir", open_dir, NULL };
+    T_ASSERT_EQ(run_wait(run, err_path), 1);
+    one_line(err_path, line, sizeof line);
+    T_ASSERT_STR_CONTAINS(line, open_dir);
+    T_ASSERT_STR_CONTAINS(line, "group or others");
+    if (geteuid() == 0) {
+        T_ASSERT_EQ(chmod(open_dir, 0700), 0);
+        T_ASSERT_EQ(chown(open_dir, 65534, 65534), 0);
+        T_ASSERT_EQ(run_wait(run, err_path), 1);
+        one_line(err_path, line, sizeof line);
+        T_ASSERT_STR_CONTAINS(line, "owned by uid 65534");
+    } else {
+        printf("# not root: a folder of another uid cannot be made here; the mode case above is checked\n");
+    }
+
+    char cache[600], victim[600], victim2[600], p[700];
+    snprintf(cache, sizeof cache, "%s/cache", g.dir);
+    snprintf(victim, sizeof victim, "%s/victim", g.dir);
+    snprintf(victim2, sizeof victim2, "%s/victim2", g.dir);
+    make_dir(cache, 0700);
+    make_dir(victim, 0755);
+    make_dir(victim2, 0755);
+    snprintf(p, sizeof p, "%s/keep", victim);
+    write_file(p, "mine\n");
+    snprintf(p, sizeof p, "%s/keep2", victim2);
+    write_file(p, "mine too\n");
+    char planted[700];
+    level_path(cache, &g.cornell, planted, sizeof planted);
+    T_ASSERT_EQ(symlink(victim, planted), 0);
+    spawn_daemon(&g.cache, "cache", (const char *[]){ "--cache-dir", cache, "--cache-mb", "1", NULL });
+
+    // The box: sent (the link is not a level held), loaded elsewhere, served.
+    cli c;
+    cli_open(&c, &g.cache);
+    cli_handshake(&c);
+    bool sent = false;
+    cli_level(&c, &g.cornell, &sent);
+    T_ASSERT(sent);
+    cli_tile(&c);
+    cli_close(&c);
+    T_ASSERT_EQ(log_count(&g.cache, "is not a folder of this worker's own"), 1);
+    char list[512];
+    T_ASSERT_EQ(entries(victim, list, sizeof list), 1);
+    T_ASSERT_STR_CONTAINS(list, "keep");
+    struct stat sb;
+    T_ASSERT_EQ(lstat(planted, &sb), 0);
+    T_ASSERT(S_ISLNK(sb.st_mode));
+
+    // A second level, held in a folder of the worker's own; a link planted in it.
+    cli_open(&c, &g.cache);
+    cli_handshake(&c);
+    cli_level(&c, &g.good, NULL);
+    cli_close(&c);
+    char held[700], inside[800];
+    level_path(cache, &g.good, held, sizeof held);
+    T_ASSERT_EQ(lstat(held, &sb), 0);
+    T_ASSERT(S_ISDIR(sb.st_mode));
+    snprintf(inside, sizeof inside, "%s/evil", held);
+    T_ASSERT_EQ(symlink(victim2, inside), 0);
+
+    // A pack as large as the cache evicts both (it is no level: refused after).
+    level_t junk = { 0 };
+    junk.pack.size = 1u << 20;
+    junk.pack.bytes = malloc(junk.pack.size);
+    for (size_t i = 0; i < junk.pack.size; i++) junk.pack.bytes[i] = (uint8_t)rng();
+    net_pack_hash(junk.pack.bytes, junk.pack.size, junk.pack.hash);
+    scn_scene fake = { .content_hash = 1 };
+    junk.s = &fake;
+    cli_open(&c, &g.cache);
+    cli_handshake(&c);
+    cli_scene_have(&c, &junk);
+    frame f;
+    cli_expect(&c, NET_SCENE_NEED, &f);
+    frame_free(&f);
+    cli_chunks(&c, &junk, 0, chunk_count(&junk));
+    char text[256];
+    cli_expect_error(&c, NET_ERR_SCENE, text, sizeof text);
+    cli_close(&c);
+    free(junk.pack.bytes);
+    T_ASSERT_EQ(log_count(&g.cache, "dropped from the cache"), 2);
+    T_ASSERT(lstat(held, &sb) != 0); // the held level's folder is gone, and only it
+    T_ASSERT_EQ(entries(victim2, list, sizeof list), 1);
+    T_ASSERT_STR_CONTAINS(list, "keep2");
+    T_ASSERT_EQ(entries(victim, list, sizeof list), 1);
+    T_ASSERT_EQ(lstat(planted, &sb), 0);
+    T_ASSERT(S_ISLNK(sb.st_mode));
+    healthy(&g.cache);
+    T_ASSERT_EQ(entries(victim, list, sizeof list), 1);
+}
+
+/* A key file of another user (but root) is refused, though its mode is 0600. */
+T_TEST(c18_a_key_owned_by_another_user_is_refused)
+{
+    setup();
+    char path[600], err_path[600], line[1024];
+    snprintf(path, sizeof path, "%s/other.key", g.dir);
+    snprintf(err_path, sizeof err_path, "%s/other.err", g.dir);
+    char errbuf[512];
+    T_ASSERT_EQ(net_key_new(path, errbuf, sizeof errbuf), CORE_OK);
+    if (geteuid() != 0) {
+        printf("# not root: no file of another uid can be made here; checked that one's own 0600 key is read\n");
+        uint8_t k[NET_KEY_BYTES];
+        T_ASSERT_EQ(net_key_read(path, k, errbuf, sizeof errbuf), CORE_OK);
+        return;
+    }
+    T_ASSERT_EQ(chown(path, 65534, 65534), 0);
+    const char *run[] = { g.bin, "--listen", "127.0.0.1:0", "--key-file", path, NULL };
+    T_ASSERT_EQ(run_wait(run, err_path), 1);
+    one_line(err_path, line, sizeof line);
+    T_ASSERT_STR_CONTAINS(line, "owned by uid 65534");
+    // Root's own key (the one the daemons here run with) is accepted.
+    struct stat sb;
+    T_ASSERT_EQ(stat(g.key_path, &sb), 0);
+    T_ASSERT_EQ(sb.st_uid, 0);
+    daemon_alive(&g.main);
+}
+
+/* An engine of another kernel is refused once it is authenticated, sealed:
+ * the refusal is the worker's word, which the engine may take for good. */
+T_TEST(c19_another_kernel_is_refused_after_authentication)
+{
+    setup();
+    net_kernel other = g.kernel;
+    other.trace_version ^= 1;
+    g.hello_kernel = &other;
+    cli c;
+    cli_open(&c, &g.main);
+    cli_hello(&c, g.key, NET_MAJOR);
+    g.hello_kernel = NULL;
+    T_ASSERT_EQ(cli_worker_reply(&c), CORE_OK);
+    cli_auth(&c);
+    char text[256];
+    cli_expect_error(&c, NET_ERR_KERNEL, text, sizeof text); // sealed: read with the stream
+    T_ASSERT_STR_CONTAINS(text, "kernels differ");
+    T_ASSERT(cli_closed_within(&c, 3000, NULL));
+    cli_close(&c);
+    expect_log(&g.main, c.peer, "refused: kernels differ", NULL, 0);
     healthy(&g.main);
 }
 
@@ -1036,7 +1506,7 @@ T_TEST(c10_an_engine_gone_mid_level)
 T_TEST(c11_a_level_larger_than_the_cache)
 {
     setup();
-    spawn_daemon(&g.small, "small", "--cache-mb", "1");
+    spawn_daemon(&g.small, "small", (const char *[]){ "--cache-mb", "1", NULL });
     cli c;
     cli_open(&c, &g.small);
     cli_handshake(&c);
@@ -1137,6 +1607,8 @@ T_TEST(the_daemons_stop_cleanly_on_sigterm)
 {
     setup();
     stop(&g.small);
+    stop(&g.pool);
+    stop(&g.cache);
     stop(&g.main);
     // Their scratch folders are gone with them.
     char cmd[600];
@@ -1148,8 +1620,8 @@ int main(int argc, char **argv)
 {
     int rc = t_main(argc, argv);
     // A failed case, or one run alone, may leave a daemon: it goes with the test.
-    daemon_t *ds[] = { &g.small, &g.main };
-    for (int i = 0; i < 2; i++)
+    daemon_t *ds[] = { &g.small, &g.main, &g.pool, &g.cache };
+    for (int i = 0; i < 4; i++)
         if (ds[i]->pid > 0) {
             kill(ds[i]->pid, SIGKILL);
             waitpid(ds[i]->pid, NULL, 0);

@@ -1035,19 +1035,30 @@ T_TEST(c07b_busy_only_when_the_authenticated_engines_are_at_max_conns)
         cli_handshake(&es[i]);
         cli_ping(&es[i]);
     }
+    // What the next one is answered, read before anything is asserted, so
+    // that a failure leaves no engine to make the later cases busy.
     cli c;
     cli_open(&c, &g.main);
-    char text[256];
-    cli_expect_error(&c, NET_ERR_BUSY, text, sizeof text);
-    T_ASSERT_STR_CONTAINS(text, "too many engines");
-    T_ASSERT(cli_closed_within(&c, 3000, NULL));
+    frame f;
+    int rc = cli_read(&c, &f);
+    net_text_msg m = { 0 };
+    char err[256];
+    bool busy = rc == RD_OK && f.h.type == NET_ERROR && !net_text_read(f.p, f.n, &m, err, sizeof err) &&
+                m.code == NET_ERR_BUSY;
+    if (rc == RD_OK) frame_free(&f);
+    bool closed = cli_closed_within(&c, 3000, NULL);
     cli_close(&c);
+    for (int i = 1; i < MAX_CONNS; i++) cli_close(&es[i]);
+    printf("# the next one: read %d, error %u: %s\n", rc, m.code, m.text);
+    T_ASSERT(busy);
+    T_ASSERT_STR_CONTAINS(m.text, "too many engines");
+    T_ASSERT(closed);
     expect_log(&g.main, c.peer, "refused: too many engines", NULL, 0);
+    // One gone (the rest closed above): the next is served.
     cli_close(&es[0]);
     char line[4096];
     wait_log(&g.main, es[0].peer, "disconnected", line, sizeof line);
     healthy(&g.main);
-    for (int i = 1; i < MAX_CONNS; i++) cli_close(&es[i]);
 }
 
 /* Idle sockets past --max-conns (a peer without the key holding them open)

@@ -682,7 +682,8 @@ static void on_hello(conn *c, const uint8_t *p, size_t n, const uint8_t *body, s
     c->engine_kernel = m.kernel;
     c->isa = isa_index(m.kernel.isa);
     if (c->isa >= 0 && !ray_isa_supported(m.kernel.isa)) c->isa = -1;
-    const net_kernel *k = kernel_at(w, c->isa >= 0 ? c->isa : isa_index(ray_isa_best()));
+    int offered = c->isa >= 0 ? c->isa : isa_index(ray_isa_best());
+    const net_kernel *k = offered >= 0 ? kernel_at(w, offered) : NULL;
     if (!k) return refuse(c, NET_ERR_KERNEL, "the test tile cannot be traced here");
     c->kernel = *k;
     if (!strcmp(fault(), "kernel")) c->kernel.trace_version ^= 1;

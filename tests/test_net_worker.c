@@ -1018,8 +1018,10 @@ T_TEST(c07_a_connect_storm_is_bounded_by_the_handshake_pool)
     printf("# %d timed out, %d evicted (%d named)\n", timed_out, N - timed_out, named);
     T_ASSERT_EQ(log_count(&g.main, "evicted:") - lines_before, 1);
     T_ASSERT_EQ(named, 1);
-    T_ASSERT_LE(timed_out, N - 1);
-    if (opened < 1000) T_ASSERT_EQ(timed_out, WRK_HANDSHAKE_POOL); // the pool's worth, the newest
+    // The pool's worth, the newest, stayed to their deadline (more, had the
+    // daemon been too slow to accept the burst within one).
+    T_ASSERT(timed_out >= WRK_HANDSHAKE_POOL && timed_out < N);
+    if (opened < 1000 && !g.quick) T_ASSERT_EQ(timed_out, WRK_HANDSHAKE_POOL);
     for (int i = 0; i < N; i++) cli_close(&cs[i]);
     healthy(&g.main);
 }
@@ -1029,6 +1031,11 @@ T_TEST(c07_a_connect_storm_is_bounded_by_the_handshake_pool)
 T_TEST(c07b_busy_only_when_the_authenticated_engines_are_at_max_conns)
 {
     setup();
+    // One whose handshake ends after theirs: refused then, sealed.
+    cli late;
+    cli_open(&late, &g.main);
+    cli_hello(&late, g.key, NET_MAJOR);
+    T_ASSERT_EQ(cli_worker_reply(&late), CORE_OK);
     static cli es[MAX_CONNS];
     for (int i = 0; i < MAX_CONNS; i++) {
         cli_open(&es[i], &g.main);
@@ -1048,12 +1055,22 @@ T_TEST(c07b_busy_only_when_the_authenticated_engines_are_at_max_conns)
     if (rc == RD_OK) frame_free(&f);
     bool closed = cli_closed_within(&c, 3000, NULL);
     cli_close(&c);
+    cli_auth(&late);
+    int late_rc = cli_read(&late, &f); // sealed: read with the stream
+    net_text_msg lm = { 0 };
+    bool late_busy = late_rc == RD_OK && f.h.type == NET_ERROR && !net_text_read(f.p, f.n, &lm, err, sizeof err) &&
+                     lm.code == NET_ERR_BUSY;
+    if (late_rc == RD_OK) frame_free(&f);
+    cli_close(&late);
     for (int i = 1; i < MAX_CONNS; i++) cli_close(&es[i]);
     printf("# the next one: read %d, error %u: %s\n", rc, m.code, m.text);
+    printf("# the one authenticated after them: read %d, error %u: %s\n", late_rc, lm.code, lm.text);
     T_ASSERT(busy);
     T_ASSERT_STR_CONTAINS(m.text, "too many engines");
     T_ASSERT(closed);
+    T_ASSERT(late_busy);
     expect_log(&g.main, c.peer, "refused: too many engines", NULL, 0);
+    expect_log(&g.main, late.peer, "refused: too many engines", NULL, 0);
     // One gone (the rest closed above): the next is served.
     cli_close(&es[0]);
     char line[4096];

@@ -12,6 +12,13 @@ test_env = environment({
   'MIRAGE_WORKER_BIN': mirage_worker_exe.full_path(),
   'MIRAGE_SOURCE': meson.project_source_root(),
 })
+# In a sanitizer tree (ASan/UBSan, TSan) the long suites -- accuracy,
+# shadows, stability, window, cli, readme, net -- run a subset that still
+# reaches every code path (MIRAGE_QUICK=1: each test says which); the plain
+# tree runs them whole. Time bounds scale by mirage_tap.slowdown() instead.
+if get_option('b_sanitize') != 'none'
+  test_env.set('MIRAGE_QUICK', '1')
+endif
 
 unit_tests = {
   'core': [files('test_core.c'), [core_dep]],
@@ -141,9 +148,6 @@ endif
 # The cluster on loopback: 1, 2 and 4 workers against local rendering (the
 # full camera matrix here, one camera per case under the sanitizers).
 net_env = test_env
-if get_option('b_sanitize') != 'none'
-  net_env.set('MIRAGE_NET_QUICK', '1')
-endif
 net_env.set('MIRAGE_BENCH_CLUSTER_BIN', bench_cluster_exe.full_path())
 test('net', python3, args: [files('test_net.py')], protocol: 'tap', suite: 'net', env: net_env, timeout: 600,
   depends: [mirage_worker_exe, mirage_exe, bench_cluster_exe])
@@ -179,9 +183,6 @@ test('systemd-unit', sh, args: unit_args, protocol: 'tap', suite: 'net', env: te
 # another user), each followed by a healthy engine served in full.
 net_worker_env = test_env
 net_worker_env.set('MIRAGE_WORKER_BIN', mirage_worker_exe.full_path())
-if get_option('b_sanitize') != 'none'
-  net_worker_env.set('MIRAGE_NET_QUICK', '1')
-endif
 test_net_worker = executable('test_net_worker', 'test_net_worker.c', dependencies: [net_dep, level_dep])
 test('net_worker', test_net_worker, protocol: 'tap', suite: 'net', env: net_worker_env,
   depends: mirage_worker_exe, timeout: 120)

@@ -1,9 +1,31 @@
 """What the Python frame tests (test_accuracy.py, test_shadows.py) share:
 whether this run is CI, numpy and flip-evaluator from MIRAGE_SOURCE/.venv
-when the running Python lacks them, and one `mirage render`."""
+when the running Python lacks them, the cameras they sweep, and one
+`mirage render`."""
+import json
 import os
 import subprocess
 import sys
+
+# In a sanitizer tree (MIRAGE_QUICK=1, tests/meson.build) one camera a level:
+# between them every kind of window (planar, curved with the concave fold,
+# glass, mirror <-> glass chains) and every method's path; the plain tree
+# sweeps every named camera.
+QUICK_CAMERAS = {"gallery": "corridor", "cornell-sphere": "front", "funhouse": "focus", "atrium": "mirror_glass"}
+
+
+def quick():
+    return os.environ.get("MIRAGE_QUICK") == "1"
+
+
+def cameras(src, levels):
+    """(level, camera) for every named camera of the levels, sorted; QUICK_CAMERAS alone under MIRAGE_QUICK."""
+    out = []
+    for lvl in levels:
+        with open(os.path.join(src, "levels", lvl, lvl + ".json")) as f:
+            names = sorted(json.load(f).get("cameras", {}))
+        out += [(lvl, cam) for cam in names if not quick() or QUICK_CAMERAS.get(lvl) == cam]
+    return out
 
 
 def in_ci():

@@ -46,6 +46,9 @@ few large triangles), which its nearest-vertex snapping cannot follow.
    A level whose files no longer hash to what the references were rendered
    from fails with the command that renders them again.
 
+In a sanitizer tree (MIRAGE_QUICK=1) one camera a level
+(mirage_frametest.QUICK_CAMERAS), both shadings, the same checks.
+
 Needs numpy and flip-evaluator: from a virtualenv at MIRAGE_SOURCE/.venv
 (./dev.sh test makes it) when the running Python lacks them. Without them the
 test skips locally and fails in CI.
@@ -272,14 +275,7 @@ def summary(results):
 
 
 def cases():
-    out = []
-    for lvl in LEVELS:
-        with open(os.path.join(SRC, "levels", lvl, lvl + ".json")) as f:
-            doc = json.load(f)
-        for cam in sorted(doc.get("cameras", {})):
-            for shading in ("unlit", "lit"):
-                out.append((lvl, cam, shading))
-    return out
+    return [(lvl, cam, shading) for lvl, cam in mirage_frametest.cameras(SRC, LEVELS) for shading in ("unlit", "lit")]
 
 
 def main():

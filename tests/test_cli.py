@@ -4,7 +4,10 @@
 Runs the real binary ($MIRAGE_BIN) in a temporary directory and checks exit
 statuses (0 success, 1 failure, 2 usage error), the one-line error messages,
 `mirage check`'s counts, `mirage render`'s PNGs and --stats, frame sequences,
-movers, and `mirage walk`'s fallback without a display. Prints TAP.
+movers, and `mirage walk`'s fallback without a display. Prints TAP. Lit
+renders whose case is not about shadows pass --shadows off: the gallery's
+shadow classification is seconds a frame (test_shadows.py holds it), and
+one case keeps the default.
 
 Python 3 standard library only. Environment (set by tests/meson.build):
   MIRAGE_BIN      the mirage executable
@@ -415,14 +418,14 @@ def define(c):
               "tolerance 0.5: %r, %d cells drawn of %d" % (st["vobj_tolerance_px"], st["vobj_leaves"], st["cells"]))
         # The texture filter the frame used: as asked, and none for supersampled frames.
         for args, want in ((["--anisotropy", "4"], 4), (["--anisotropy", "4", "--aa", "2"], 1)):
-            r.ok("render", "gallery", "--camera", "grazing", "--size", "64x36", "-o", "an.png", "--stats", "an.json",
-                 *args)
+            r.ok("render", "gallery", "--camera", "grazing", "--size", "64x36", "--shadows", "off", "-o", "an.png",
+                 "--stats", "an.json", *args)
             st = stats(c.path("an.json"))
             check(st.get("anisotropy") == want, "%s: anisotropy %r, expected %d" % (args, st.get("anisotropy"), want))
 
     @c.case("render --method flat: portals_visible 0")
     def _():
-        r.ok("render", "gallery", "--camera", "corridor", "--size", "160x90", "--method", "flat",
+        r.ok("render", "gallery", "--camera", "corridor", "--size", "160x90", "--method", "flat", "--shadows", "off",
              "-o", "flat.png", "--stats", "flat.json")
         check_png(c.path("flat.png"), 160, 90)
         st = stats(c.path("flat.json"))
@@ -446,7 +449,7 @@ def define(c):
     @c.case("render --frames 4 --fps 2 along the tour: f_00..f_03, consecutive frames differ")
     def _():
         res = r.ok("render", "gallery", "--camera", "tour", "--frames", "4", "--fps", "2", "--size", "96x54",
-                   "-o", "f_%02d.png")
+                   "--shadows", "off", "-o", "f_%02d.png")
         frames = [check_png(c.path("f_%02d.png" % i), 96, 54) for i in range(4)]
         check(not os.path.exists(c.path("f_04.png")), "a fifth frame was written")
         for i in range(3):
@@ -470,7 +473,7 @@ def define(c):
     @c.case("render --eye/--at explicit camera works")
     def _():
         r.ok("render", "gallery", "--eye", "0,1.7,4", "--at", "0,1.5,0", "--fov", "70", "--size", "64x36",
-             "-o", "eye.png")
+             "--shadows", "off", "-o", "eye.png")
         check_png(c.path("eye.png"), 64, 36)
 
     @c.case("render to an unwritable PNG path: exit 1 naming the file")

@@ -18,7 +18,7 @@ mirage-worker's command line; two engines at once on one worker;
 recently used level; a worker that answers after the tile deadline;
 workers of different speeds and latencies; a worker that is not running.
 
-In a sanitizer build (MIRAGE_NET_QUICK=1) one camera per case.
+In a sanitizer build (MIRAGE_QUICK=1) one camera per case.
 
 Environment (tests/meson.build): MIRAGE_BIN, MIRAGE_WORKER_BIN, MIRAGE_BENCH_CLUSTER_BIN,
 MIRAGE_SOURCE.
@@ -102,7 +102,7 @@ def render(tmp, level, camera, shading, out, extra):
 
 
 def main():
-    quick = os.environ.get("MIRAGE_NET_QUICK") == "1"
+    quick = os.environ.get("MIRAGE_QUICK") == "1"
     cameras = CAMERAS[1:2] if quick else CAMERAS
     shadings = ["unlit"] if quick else ["unlit", "lit"]
     counts = [1, 4] if quick else [1, 2, 4]

@@ -23,7 +23,7 @@ does) and writes its --stats.
 3. The F1 overlay with ten workers listed (three running): its screenshot
    has 17 lines of text (7, the workers' line, 8 workers, "and 2 more").
 
-In a sanitizer build (MIRAGE_NET_QUICK=1) the walks are shorter and the
+In a sanitizer build (MIRAGE_QUICK=1) the walks are shorter and the
 bounds wider. Without a display (tests/meson.build runs it under xvfb-run)
 the test skips locally and fails in CI.
 
@@ -44,7 +44,7 @@ import mirage_png  # noqa: E402
 from mirage_tap import Fail, check, not_ok  # noqa: E402
 from test_net import Worker, env  # noqa: E402
 
-QUICK = os.environ.get("MIRAGE_NET_QUICK") == "1"
+QUICK = os.environ.get("MIRAGE_QUICK") == "1"
 SIZE = "480x270"
 PACE = "20000"           # rays per second a worker traces (the walk has them all: --threads 0)
 PERIOD = 120             # the funhouse script's length in steps

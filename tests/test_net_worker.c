@@ -69,7 +69,7 @@ static struct {
     daemon_t main, small; /* the small one: --cache-mb 1 */
     daemon_t pool, cache; /* a fresh one for the handshake pool; one with a --cache-dir */
     const net_kernel *hello_kernel; /* what cli_hello offers (NULL: g.kernel) */
-    bool quick;          /* a sanitizer build (MIRAGE_NET_QUICK): slower, and more memory per allocation */
+    bool quick;          /* a sanitizer build (MIRAGE_QUICK): slower, and more memory per allocation */
     bool ready;
 } g;
 
@@ -233,7 +233,7 @@ static void setup(void)
     snprintf(good, sizeof good, "%s/tests/data/levels/good/good.json", MIRAGE_SOURCE_DIR);
     if (lvl_load(good, &g.good.s, err, sizeof err)) T_FAIL("%s", err);
     if (net_pack_level(g.good.s, &g.good.pack, err, sizeof err)) T_FAIL("%s", err);
-    g.quick = getenv("MIRAGE_NET_QUICK") && !strcmp(getenv("MIRAGE_NET_QUICK"), "1");
+    g.quick = getenv("MIRAGE_QUICK") && !strcmp(getenv("MIRAGE_QUICK"), "1");
 
     spawn_daemon(&g.main, "main", NULL);
     g.ready = true;

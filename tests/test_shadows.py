@@ -27,7 +27,8 @@ Thresholds, stated here and justified in the README:
          edge pixels (the reference's count alone: a raster that draws no
          shadow edge there fails, its traced edges having none near them)
   wrong  <= 0.002
-Results go to shadows.json beside the build's accuracy.json.
+Results go to shadows.json beside the build's accuracy.json. In a sanitizer
+tree (MIRAGE_QUICK=1) one camera a level (mirage_frametest.QUICK_CAMERAS).
 
 Needs numpy (and flip-evaluator for the FLIP column): from MIRAGE_SOURCE/.venv
 when the running Python lacks them; without numpy the test skips locally and
@@ -94,12 +95,7 @@ def main():
                 out[max(0, dy):h - max(0, -dy), max(0, dx):w - max(0, -dx)] |= src
         return out
 
-    cases = []
-    for lvl in LEVELS:
-        with open(os.path.join(SRC, "levels", lvl, lvl + ".json")) as f:
-            doc = json.load(f)
-        for cam in sorted(doc.get("cameras", {})):
-            cases.append((lvl, cam))
+    cases = mirage_frametest.cameras(SRC, LEVELS)
     print("1..%d" % len(cases))
     results, failures = [], 0
     with tempfile.TemporaryDirectory() as tmp:

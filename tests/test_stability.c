@@ -24,6 +24,8 @@
  *    Funhouse, atrium and cornell-sphere all get GPU frames.
  * 4. Sync mode (mirage render's) draws every window's current virtual object
  *    in the first frame of a pose, and a complete frame repeats exactly.
+ * In a sanitizer tree (MIRAGE_QUICK=1) 2 to 4 take a third of the GPU poses
+ * (pick_drawn), every family and variant still among them.
  */
 #include <stdarg.h>
 #include <stdatomic.h>
@@ -923,6 +925,23 @@ static const gpu_pick k_gpu_picks[] = {
     { LV_ATRIUM, FAM_RANDOM, 12, 1 },   { LV_CORNELL, FAM_RANDOM, 12, 1 },
 };
 
+static bool quick(void)
+{
+    const char *q = getenv("MIRAGE_QUICK");
+    return q && strcmp(q, "1") == 0;
+}
+
+/* Whether a pick's j-th frame is drawn: all of them, or in a sanitizer tree
+ * (MIRAGE_QUICK=1) every frame of the contact picks (the eye on a portal or
+ * a hair before it, the sharpest case, whose families are small) and of the
+ * others the first two rounds through the pick's variants and every third
+ * after: every family and variant, the same checks, 51 of the 92 frames. */
+static bool pick_drawn(const gpu_pick *pk, uint32_t j)
+{
+    uint32_t round = j / pk->variants;
+    return !quick() || pk->family == FAM_CONTACT || round < 2 || round % 3 == 0;
+}
+
 static void gpu_level(int lv)
 {
     level *L = level_get(lv);
@@ -956,6 +975,7 @@ static void gpu_level(int lv)
             if (g_poses[i].level == lv && g_poses[i].family == pk->family && g_poses[i].aimed) cand[nc++] = i;
         T_ASSERT(nc >= pk->count);
         for (uint32_t j = 0; j < pk->count; j++) {
+            if (!pick_drawn(pk, j)) continue;
             T_ASSERT(g_gpu.n < GPU_MAX);
             // Evenly spread, the first from there of the variant this pick wants.
             uint32_t c0 = (uint32_t)((uint64_t)j * nc / pk->count), pi = UINT32_MAX;

@@ -50,6 +50,11 @@ bool app_validation_clean(rdr_system *sys);
 
 /* Writes an RGBA8 image (top row first) as PNG. Returns false with one
  * logged line on failure. */
+/* Whether a file can be written at path (printf patterns allowed: only the
+ * folder is looked at): its folder exists and takes files. When not, one
+ * line "PATH: cannot write WHAT: reason" on stderr. Asked before the work,
+ * so that a frame is not computed for nothing. */
+bool app_output_writable(const char *path, const char *what);
 bool app_write_png(const char *path, const uint8_t *rgba, uint32_t w, uint32_t h);
 /* Three float channels (top row first) as a PFM file. */
 bool app_write_pfm(const char *path, const float *rgb, uint32_t w, uint32_t h);

@@ -4,6 +4,8 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <stb_image_write.h>
 
@@ -183,6 +185,16 @@ bool app_validation_clean(rdr_system *sys)
     if (!sys || !rdr_system_validation(sys, &n) || n == 0) return true;
     core_log(CORE_LOG_ERROR, "gpu", "the validation layer reported %u warning(s) or error(s)", n);
     return false;
+}
+
+bool app_output_writable(const char *path, const char *what)
+{
+    char dir[4096];
+    core_path_dir(path, dir, sizeof dir);
+    struct stat st;
+    int e = stat(dir, &st) != 0 ? errno : !S_ISDIR(st.st_mode) ? ENOTDIR : access(dir, W_OK | X_OK) != 0 ? errno : 0;
+    if (e) fprintf(stderr, "%s: cannot write %s: %s\n", path, what, strerror(e));
+    return e == 0;
 }
 
 bool app_write_png(const char *path, const uint8_t *rgba, uint32_t w, uint32_t h)

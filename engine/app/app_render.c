@@ -315,6 +315,9 @@ int app_render_main(int argc, char **argv)
     render_opts o;
     int rc = parse(argc, argv, &o);
     if (rc >= 0) return rc;
+    if (!app_output_writable(o.out, "PNG") || (o.stats && !app_output_writable(o.stats, "stats")) ||
+        (o.pfm && !app_output_writable(o.pfm, "PFM")) || (o.mask && !app_output_writable(o.mask, "PNG")))
+        return APP_EXIT_FAIL;
     scn_scene *s = app_load_level(o.level);
     if (!s) return APP_EXIT_FAIL;
     if (!o.depth_given) o.set.depth = s->max_depth;

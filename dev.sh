@@ -296,6 +296,13 @@ tsan_step() { # meson test ARGS
     return $rc
 }
 
+# Appends "TREE Ns" to times: the seconds since the last lap (t0).
+lap() { # tree
+    now=$(date +%s)
+    times="$times $1 $((now - t0))s"
+    t0=$now
+}
+
 # Charts (PNG) from the benchmarks' and the accuracy suite's JSON in bench/, drawn by
 # tools/chart.py with the venv's matplotlib.
 charts() {
@@ -322,23 +329,32 @@ build)
 test)
     install_packages
     make_venv
+    tb=$(date +%s)
     # shellcheck disable=SC2086
     build build $PLAIN_OPTS
     # shellcheck disable=SC2086
     build build-asan $ASAN_OPTS
+    build_s=$(($(date +%s) - tb))
     status=0 passed=0 failed=0 skipped=0 skipped_names=""
     # Stale logs must not be counted as this run's.
     rm -f build/meson-logs/testlog.json build-asan/meson-logs/testlog-sanitize.json \
         build-tsan/meson-logs/testlog-tsan.json
+    times=""
+    t0=$(date +%s)
     log "tests (debugoptimized build)"
     meson test -C build --print-errorlogs "$@" || status=1
     add_results build/meson-logs/testlog.json build
+    lap build
     log "tests (ASan/UBSan build)"
     meson test -C build-asan --setup sanitize --print-errorlogs "$@" || status=1
     add_results build-asan/meson-logs/testlog-sanitize.json build-asan
+    lap build-asan
     tsan_step "$@" || status=1
+    lap build-tsan
     fuzz_step
+    lap build-fuzz
     [ -z "$skipped_names" ] || log "skipped: $skipped_names"
+    echo "wall time: building build and build-asan ${build_s}s, tests:$times (build-tsan and build-fuzz with their builds)"
     echo "$passed passed, $failed failed, $skipped skipped"
     [ "$failed" -eq 0 ] || status=1
     if in_ci && [ "$skipped" -gt 0 ]; then

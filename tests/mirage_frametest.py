@@ -49,6 +49,17 @@ def have_numpy_and_flip(src):
         return False
 
 
+def each_case(cases, run):
+    """(n, case, run(n, *case)) for every case in order, n from 1, with the
+    cases run two at a time (the test runs alone, and one case keeps under
+    one and a half of the machine's two cores busy)."""
+    import concurrent.futures
+    with concurrent.futures.ThreadPoolExecutor(max_workers=2) as pool:
+        futures = [pool.submit(run, n, *case) for n, case in enumerate(cases, 1)]
+        for n, (case, fut) in enumerate(zip(cases, futures), 1):
+            yield n, case, fut.result()
+
+
 def render(binary, args):
     """Runs `binary render ARGS`; its stderr, or RuntimeError with its tail."""
     p = subprocess.run([binary, "render"] + args, capture_output=True, text=True, timeout=900)

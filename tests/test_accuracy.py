@@ -290,12 +290,14 @@ def main():
 
     todo = cases()
     results, failures = [], 0
-    print("1..%d" % len(todo))
+    print("1..%d" % len(todo), flush=True)
     with tempfile.TemporaryDirectory() as tmp:
-        for n, (lvl, cam, shading) in enumerate(todo, 1):
-            diag = []
+        def run(n, lvl, cam, shading):
+            """One case in a folder of its own: (ok, row or None, diagnostics)."""
+            case_tmp = os.path.join(tmp, str(n))
+            os.mkdir(case_tmp)
             try:
-                fr = Frames(np, flip, tmp, lvl, cam, shading)
+                fr = Frames(np, flip, case_tmp, lvl, cam, shading)
                 fr.truth()
                 row = {"level": lvl, "camera": cam, "shading": shading,
                        "methods": {m: fr.raster(m, "4") for m in METHODS},
@@ -305,19 +307,20 @@ def main():
                 if shading == "unlit":
                     mits = mitsuba_reference(np, lvl, cam)
                     row["mitsuba"] = {"reference": fr.measure(fr.ref, mits), "mirage": fr.measure(fr.mirage_aa4, mits)}
-                results.append(row)
-                diag = describe(row)
                 bad = check_aa4(row) + check_aa1(row) + check_paper(row) + check_mitsuba(row)
                 if fr.errors:
                     bad.append("error lines on stderr: %s" % fr.errors[:3])
-                diag.extend(bad)
-                ok = not bad
+                return not bad, row, describe(row) + bad
             except Exception as e:  # a crash of the test or of mirage is a failure too
-                diag.append("%s: %s" % (type(e).__name__, e))
-                ok = False
+                return False, None, ["%s: %s" % (type(e).__name__, e)]
+
+        for n, (lvl, cam, shading), (ok, row, diag) in mirage_frametest.each_case(todo, run):
+            if row:
+                results.append(row)
             print("%s %d - %s %s %s" % ("ok" if ok else "not ok", n, lvl, cam, shading))
             for d in diag:
                 print("# " + d)
+            sys.stdout.flush()
             failures += 0 if ok else 1
     for line in summary(results):
         print("# " + line)

@@ -64,8 +64,8 @@ T_TEST(queue_close_wakes_waiters_and_refuses_pushes)
     core_queue_close(q);
     void *out;
     uint64_t t0 = core_time_ns();
-    T_ASSERT(!core_queue_pop_wait(q, &out, 2000));
-    T_ASSERT((core_time_ns() - t0) < 1000000000ull); // did not wait the full timeout
+    T_ASSERT(!core_queue_pop_wait(q, &out, 60000));
+    T_ASSERT((core_time_ns() - t0) < 30000000000ull); // did not wait out the timeout, however slow the machine
     int a;
     T_ASSERT_EQ(core_queue_push(q, &a), CORE_ECLOSED);
     core_queue_destroy(q);

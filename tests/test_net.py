@@ -32,7 +32,7 @@ import tempfile
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from mirage_tap import Fail, check, not_ok  # noqa: E402
+from mirage_tap import Fail, check, not_ok, slowdown  # noqa: E402
 
 TIMEOUT_S = 300
 CAMERAS = [("funhouse", c) for c in ("convex", "concave", "focus", "wavy", "grazing", "entrance")] + \
@@ -106,6 +106,8 @@ def main():
     cameras = CAMERAS[1:2] if quick else CAMERAS
     shadings = ["unlit"] if quick else ["unlit", "lit"]
     counts = [1, 4] if quick else [1, 2, 4]
+    # Time bounds stretch by this, measured before any case runs beside it.
+    print("# slowdown %.2f (mirage_tap.slowdown)" % slowdown(), flush=True)
     tmp = tempfile.mkdtemp(prefix="mirage-net-")
     key = os.path.join(tmp, "key")
     subprocess.run([os.environ["MIRAGE_WORKER_BIN"], "--new-key", key], check=True, capture_output=True)
@@ -335,7 +337,8 @@ def late(tmp, key, local, number):
         check(open(out, "rb").read() == local[(level, cam, sh)], "the PNG differs from local rendering")
         ws = st["workers"][0]
         check(ws["reissued"] > 0 and st["local_tiles"] > 0, "stats: %r, local %d" % (ws, st["local_tiles"]))
-        check(took < 30, "the frame took %.1f s" % took)
+        # The 5 s deadline, then the frame traced here, stretched as this run is.
+        check(took < 5 + 25 * slowdown(), "the frame took %.1f s (slowdown %.1f)" % (took, slowdown()))
         check(w.stop() == 0, "the worker did not exit 0 on SIGTERM")
         w = None
         print("ok %d - %s  # %.1f s, %d re-issued" % (number, name, took, ws["reissued"]))

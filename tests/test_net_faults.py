@@ -37,7 +37,7 @@ import threading
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from mirage_tap import Fail, check, not_ok  # noqa: E402
+from mirage_tap import Fail, check, not_ok, slowdown  # noqa: E402
 from test_net import Worker, env  # noqa: E402
 
 LEVEL, CAMERA, SIZE = "funhouse", "concave", "320x180"
@@ -251,6 +251,8 @@ def same(path, want, what):
 
 
 def main():
+    # Time bounds stretch by this, measured before any case runs beside it.
+    print("# slowdown %.2f (mirage_tap.slowdown)" % slowdown(), flush=True)
     tmp = tempfile.mkdtemp(prefix="mirage-faults-")
     key = os.path.join(tmp, "key")
     subprocess.run([os.environ["MIRAGE_WORKER_BIN"], "--new-key", key], check=True, capture_output=True)
@@ -353,9 +355,10 @@ def stop_one(tmp, key, want, frames_want, workers):
     took = e.finish()
     same(out, want, "the frame")
     check(t_seen is not None, "the engine did not notice the stopped worker")
-    # 1 s of silence (and up to 250 ms since the last pong) on a quiet
-    # machine; the bound leaves room for a loaded one (the figure is printed).
-    check(t_seen - t_fault < 2.5, "found %.0f ms after SIGSTOP" % ((t_seen - t_fault) * 1e3))
+    # 1 s of silence and up to 250 ms since the last pong (the timers), and
+    # the work of noticing, stretched as this run is (mirage_tap.slowdown).
+    check(t_seen - t_fault < 1.25 + 1.25 * slowdown(), "found %.0f ms after SIGSTOP (slowdown %.1f)" % (
+        (t_seen - t_fault) * 1e3, slowdown()))
     ws[0].proc.send_signal(signal.SIGCONT)
     for w in ws:
         check(w.stop() == 0, "a worker did not exit 0 on SIGTERM")
@@ -413,6 +416,17 @@ def mute(tmp, key, want, frames_want, workers):
     return "let go %.0f ms after it was ready, frame in %.1f s" % ((t_seen - t_ready) * 1e3, took)
 
 
+def log_line(worker, word, timeout=20):
+    """The time a line holding word first showed in a worker's log (None if none within timeout)."""
+    end = time.time() + timeout
+    while time.time() < end:
+        with open(worker.log) as f:
+            if any(word in l for l in f):
+                return time.time()
+        time.sleep(0.01)
+    return None
+
+
 def late_start(tmp, key, want, frames_want, workers):
     """a listed worker started a second after the engine: picked up (retries every second at most), it does tiles"""
     import socket
@@ -425,15 +439,21 @@ def late_start(tmp, key, want, frames_want, workers):
     time.sleep(1.0)
     ws = workers(1, ["--listen", "127.0.0.1:%d" % port])
     t_start = time.time()
+    t_conn = log_line(ws[0], "connected")
     t_ready = e.wait_line(["127.0.0.1:%d" % port, "ready"])
     e.finish()
     same(out, want, "the frame")
-    check(t_ready is not None and t_ready - t_start < 3.0, "picked up %s after it started" % (
-        "never" if t_ready is None else "%.0f ms" % ((t_ready - t_start) * 1e3)))
+    # The engine's next try comes within its back-off's cap (1 s for a worker
+    # that could not be reached) and the work of a connect, stretched as this
+    # run is; becoming ready (the level sent and loaded there) takes what it
+    # takes, and is not bounded (ThreadSanitizer's load once took 4.4 s).
+    check(t_conn is not None and t_conn - t_start < 1.0 + 0.5 * slowdown(), "connected to %s after it started "
+          "(slowdown %.1f)" % ("never" if t_conn is None else "%.0f ms" % ((t_conn - t_start) * 1e3), slowdown()))
+    check(t_ready is not None, "the late worker never became ready")
     st = stats(out)
     check(st["workers"][0]["tiles"] > 0, "the late worker did no tile: %r" % st["workers"])
     check(ws[0].stop() == 0, "the worker did not exit 0 on SIGTERM")
-    return "ready %.0f ms after it started" % ((t_ready - t_start) * 1e3)
+    return "connected %.0f ms and ready %.0f ms after it started" % ((t_conn - t_start) * 1e3, (t_ready - t_start) * 1e3)
 
 
 def kill_all(tmp, key, want, frames_want, workers):
@@ -483,7 +503,8 @@ def cut_off(tmp, key, want, frames_want, workers):
     same(out, want, "the frame")
     check(t_seen is not None, "the engine did not notice the cut")
     # The client's 1 s of silence (pings every 250 ms); room for a loaded machine.
-    check(t_seen - proxy.cut_at < 2.5, "found %.0f ms after the cut" % ((t_seen - proxy.cut_at) * 1e3))
+    check(t_seen - proxy.cut_at < 1.25 + 1.25 * slowdown(), "found %.0f ms after the cut (slowdown %.1f)" % (
+        (t_seen - proxy.cut_at) * 1e3, slowdown()))
     st = stats(out)
     mine = {w["address"]: w for w in st["workers"]}
     check(mine[ws[1].address()]["tiles"] > 0, "the other worker did no tile: %r" % st["workers"])
@@ -510,7 +531,8 @@ def reset_mid_result(tmp, key, want, frames_want, workers):
     took = e.finish()
     same(out, want, "the frame")
     check(t_seen is not None, "the engine did not notice the reset")
-    check(t_seen - proxy.reset_at < 0.5, "found %.0f ms after the reset" % ((t_seen - proxy.reset_at) * 1e3))
+    check(t_seen - proxy.reset_at < 0.5 * slowdown(), "found %.0f ms after the reset (slowdown %.1f)" % (
+        (t_seen - proxy.reset_at) * 1e3, slowdown()))
     line = [l for t, l in e.lines if proxy.address() in l and "disconnected" in l][0]
     st = stats(out)
     mine = {w["address"]: w for w in st["workers"]}

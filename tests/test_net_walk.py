@@ -41,7 +41,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import mirage_png  # noqa: E402
-from mirage_tap import Fail, check, not_ok  # noqa: E402
+from mirage_tap import Fail, check, not_ok, slowdown  # noqa: E402
 from test_net import Worker, env  # noqa: E402
 
 QUICK = os.environ.get("MIRAGE_QUICK") == "1"
@@ -207,10 +207,11 @@ def faults(tmp, key, script, frames, base):
     # set the pace of requests; under the sanitizers they come slowly).
     # net_faults asserts re-issue where the workers are busy by construction.
     re_a, re_b = mine[addr_a]["reissued"], mine[addr_b]["reissued"]
-    # 1 s of silence (and up to 250 ms since the last pong) on a quiet
-    # machine; the bound leaves room for a loaded one (the figure is printed).
+    # 1 s of silence and up to 250 ms since the last pong (the timers), and
+    # the work of noticing, stretched as this run is (mirage_tap.slowdown).
     stop_ms = (t_stop_seen - t_stop) * 1e3
-    check(stop_ms < (5000 if QUICK else 2500), "the stopped worker was found %.0f ms after SIGSTOP" % stop_ms)
+    check(stop_ms < 1250 + 1250 * slowdown(), "the stopped worker was found %.0f ms after SIGSTOP (slowdown %.1f)" %
+          (stop_ms, slowdown()))
     for w in (a2, b, c):
         check(w.proc.poll() is None, "a worker alive at the end has exited: %s" % open(w.log).read())
         check(w.stop() == 0, "a worker did not exit 0 on SIGTERM")
@@ -262,6 +263,8 @@ def main():
             return 1
         print("1..0 # SKIP no display (tests/meson.build runs this under xvfb-run)")
         return 0
+    # Time bounds stretch by this, measured before any case runs beside it.
+    print("# slowdown %.2f (mirage_tap.slowdown)" % slowdown(), flush=True)
     tmp = tempfile.mkdtemp(prefix="mirage-net-walk-")
     key = os.path.join(tmp, "key")
     subprocess.run([os.environ["MIRAGE_WORKER_BIN"], "--new-key", key], check=True, capture_output=True)

@@ -99,15 +99,17 @@ def main():
     print("1..%d" % len(cases))
     results, failures = [], 0
     with tempfile.TemporaryDirectory() as tmp:
-        for n, (lvl, cam) in enumerate(cases, 1):
-            name = "%s %s" % (lvl, cam)
+        def run(n, lvl, cam):
+            """One camera in a folder of its own: (row, the TAP line's tail, its failures), or an exception's text."""
+            case_tmp = os.path.join(tmp, str(n))
+            os.mkdir(case_tmp)
             try:
                 frames = {}
                 for method in ("raster", "raytrace"):
                     for sh in ("on", "off"):
-                        path = os.path.join(tmp, "%s_%s.pfm" % (method, sh))
+                        path = os.path.join(case_tmp, "%s_%s.pfm" % (method, sh))
                         args = [lvl, "--camera", cam, "--size", SIZE, "--aa", AA, "--shading", "lit", "--shadows", sh,
-                                "-o", os.path.join(tmp, "x.png"), "--float", path]
+                                "-o", os.path.join(case_tmp, "x.png"), "--float", path]
                         if method == "raytrace":
                             args += ["--method", "raytrace"]
                         render(args)
@@ -124,7 +126,6 @@ def main():
                 row = {"level": lvl, "camera": cam, "shadow_pixels": int(st.sum()), "edge_pixels": nt,
                        "raster_edge_pixels": nr,
                        "raster_edges_near": r_ok, "traced_edges_near": t_ok, "wrong": wrong, "flip": float(fl)}
-                results.append(row)
                 bad = []
                 if nt >= MIN_EDGE_PIXELS and min(r_ok, t_ok) < EDGES_MIN:
                     bad.append("edges within %d px %.3f / %.3f < %.2f" % (REACH, r_ok, t_ok, EDGES_MIN))
@@ -132,17 +133,25 @@ def main():
                     bad.append("wrong %.4f > %.3f" % (wrong, WRONG_MAX))
                 line = "edges %.3f / %.3f (%d px traced, %d raster), wrong %.4f, flip %.4f" % (
                     r_ok, t_ok, nt, nr, wrong, fl)
-                if bad:
-                    failures += 1
-                    print("not ok %d - %s: %s" % (n, name, "; ".join(bad)))
-                    print("# " + line)
-                else:
-                    print("ok %d - %s: %s" % (n, name, line))
+                return row, line, bad
             except Exception as e:  # one camera's failure must not hide the others
+                return None, str(e), None
+
+        for n, (lvl, cam), (row, line, bad) in mirage_frametest.each_case(cases, run):
+            name = "%s %s" % (lvl, cam)
+            if row is None:
                 failures += 1
                 print("not ok %d - %s" % (n, name))
-                for l in str(e).splitlines():
+                for l in line.splitlines():
                     print("# " + l)
+            elif bad:
+                results.append(row)
+                failures += 1
+                print("not ok %d - %s: %s" % (n, name, "; ".join(bad)))
+                print("# " + line)
+            else:
+                results.append(row)
+                print("ok %d - %s: %s" % (n, name, line))
             sys.stdout.flush()
     out = os.environ.get("MIRAGE_SHADOWS_JSON", os.path.join(os.path.dirname(BIN), "..", "..", "shadows.json"))
     try:

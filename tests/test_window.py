@@ -64,6 +64,15 @@ def common(p, stats):
     assert not [l for l in p.stderr.splitlines() if l.startswith("error")], p.stderr
 
 
+# Walks about movement and quitting draw the level plainly (mirrors as
+# surfaces, no shadows), and walks about the window without shadows: what
+# they test does not depend on it, and the gallery's portals and its shadow
+# classification (the tour walk draws both) cost a walk of 380 frames 33 s
+# (8 s drawn plainly).
+NOT_DRAWING = ["--method", "flat", "--shadows", "off"]
+NO_SHADOWS = ["--shadows", "off"]
+
+
 def t_tour():
     with tempfile.TemporaryDirectory() as tmp:
         p, st, shots = walk(tmp, "tour.script", 260)
@@ -83,7 +92,7 @@ def t_tour():
 
 def t_wall():
     with tempfile.TemporaryDirectory() as tmp:
-        p, st, shots = walk(tmp, "wall.script", 380)
+        p, st, shots = walk(tmp, "wall.script", 380, args=NOT_DRAWING)
         common(p, st)
         x, z = st["feet"][0], st["feet"][2]
         # The hall's east wall is at x = 6.9 with the long mirror 2 cm in front
@@ -95,7 +104,7 @@ def t_wall():
 
 def t_escape():
     with tempfile.TemporaryDirectory() as tmp:
-        p, st, shots = walk(tmp, "escape.script", 500)
+        p, st, shots = walk(tmp, "escape.script", 500, args=NOT_DRAWING)
         common(p, st)
         assert st["frames"] < 60, "Esc twice did not quit (%d frames)" % st["frames"]
 
@@ -132,7 +141,7 @@ def t_blocked_frames_are_counted():
 def t_resize_abuse():
     with tempfile.TemporaryDirectory() as tmp:
         # A screen of 4096 x 4096, so that 4000 x 50 and 50 x 3000 fit on it.
-        p, st, shots = walk(tmp, "resize.script", 120, screen="4096x4096")
+        p, st, shots = walk(tmp, "resize.script", 120, screen="4096x4096", args=NO_SHADOWS)
         common(p, st)
         # No size has no area: every step drew its frame, the last one too.
         assert st["steps"] == 120 and st["frames"] == 120, st
@@ -161,7 +170,7 @@ def t_resize_abuse():
 
 def t_minimize_pauses_and_restore_resumes():
     with tempfile.TemporaryDirectory() as tmp:
-        p, st, shots = walk(tmp, "minimize.script", 80)
+        p, st, shots = walk(tmp, "minimize.script", 80, args=NO_SHADOWS)
         common(p, st)
         # Minimised over steps 10-39, 50-54 and 58-59: those draw nothing.
         assert st["steps"] == 80 and st["frames_minimized"] == 30 + 5 + 2, st

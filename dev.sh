@@ -211,18 +211,32 @@ fuzz_step() {
         echo "fuzz: $summary"
         return 0
     fi
+    # The targets at once (each is one process of one thread; on two cores
+    # three of them take half the time of one after another), each's
+    # outcome in build-fuzz/TARGET.result: "ok EXECS" or "failed".
     for tc in $FUZZ_TARGETS; do
-        if fuzz_target "${tc%%:*}" "${tc#*:}" "$fuzz_time"; then
+        t=${tc%%:*}
+        (if fuzz_target "$t" "${tc#*:}" "$fuzz_time"; then echo "ok $execs"; else echo failed; fi) \
+            >"build-fuzz/$t.result" &
+    done
+    wait
+    for tc in $FUZZ_TARGETS; do
+        t=${tc%%:*}
+        result=$(cat "build-fuzz/$t.result" 2>/dev/null || echo failed)
+        case "$result" in
+        ok*)
             passed=$((passed + 1))
             if [ "$fuzz_time" -gt 0 ]; then
-                summary="${summary:+$summary, }${tc%%:*} $execs execs"
+                summary="${summary:+$summary, }$t ${result#ok } execs"
             else
-                summary="${summary:+$summary, }${tc%%:*} replayed"
+                summary="${summary:+$summary, }$t replayed"
             fi
-        else
+            ;;
+        *)
             failed=$((failed + 1)) fuzz_failed=1
-            summary="${summary:+$summary, }${tc%%:*} FAILED"
-        fi
+            summary="${summary:+$summary, }$t FAILED"
+            ;;
+        esac
     done
     [ -n "$fuzz_failed" ] || summary="$summary, no crash"
     echo "fuzz: $summary"

@@ -19,6 +19,12 @@ test_env = environment({
 if get_option('b_sanitize') != 'none'
   test_env.set('MIRAGE_QUICK', '1')
 endif
+# ThreadSanitizer's own subset (the net test: the one configuration of the
+# most threads, 4 workers and a local thread): a sanitized worker loads a
+# level ten times slower, and races need threads, not cameras.
+if get_option('b_sanitize').contains('thread')
+  test_env.set('MIRAGE_TSAN', '1')
+endif
 
 unit_tests = {
   'core': [files('test_core.c'), [core_dep]],

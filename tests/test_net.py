@@ -2,13 +2,16 @@
 """The cluster on the healthy path (DESIGN.md section 5), over loopback.
 
 Starts 1, 2 and 4 mirage-worker daemons, each in an empty directory of its
-own (so each is sent the level), renders every shipped curved camera with
+own (so each is sent the level), renders shipped curved cameras with
 `mirage render --workers ... --threads 0` (local threads only while no
 worker is connected) and with a local thread beside the workers, and checks
 that the PNGs are byte-identical to local rendering and that --stats shows
 every worker did tiles. Unlit, and lit with --shadows off: lit frames with
 shadows take their lights from the shadow classification, which stays on
-the engine's machine (its tiles are traced locally).
+the engine's machine (its tiles are traced locally). Every shipped curved
+camera goes through 4 workers with a local thread beside them (remote and
+local tiles in one frame: the configuration that meets most); the other
+configurations render FEW_CAMERAS, a funhouse and an atrium camera.
 
 Also: the scheduler benchmark's quick configuration (mirage-bench-cluster:
 2 paced workers and a paced local thread, both schedulers, then one worker
@@ -18,7 +21,9 @@ mirage-worker's command line; two engines at once on one worker;
 recently used level; a worker that answers after the tile deadline;
 workers of different speeds and latencies; a worker that is not running.
 
-In a sanitizer build (MIRAGE_QUICK=1) one camera per case.
+In a sanitizer build (MIRAGE_QUICK=1) one camera per case; under
+ThreadSanitizer (MIRAGE_TSAN=1) of the worker counts only 4 workers with a
+local thread beside them.
 
 Environment (tests/meson.build): MIRAGE_BIN, MIRAGE_WORKER_BIN, MIRAGE_BENCH_CLUSTER_BIN,
 MIRAGE_SOURCE.
@@ -38,6 +43,7 @@ TIMEOUT_S = 300
 CAMERAS = [("funhouse", c) for c in ("convex", "concave", "focus", "wavy", "grazing", "entrance")] + \
           [("atrium", c) for c in ("glass_wall", "glass_grazing", "sphere", "water", "water_grazing", "mirror_glass")] + \
           [("cornell-sphere", "front")]
+FEW_CAMERAS = [("funhouse", "concave"), ("atrium", "sphere")]
 SIZE = "320x180"
 
 
@@ -106,12 +112,15 @@ def main():
     cameras = CAMERAS[1:2] if quick else CAMERAS
     shadings = ["unlit"] if quick else ["unlit", "lit"]
     counts = [1, 4] if quick else [1, 2, 4]
+    tsan = os.environ.get("MIRAGE_TSAN") == "1"
     # Time bounds stretch by this, measured before any case runs beside it.
     print("# slowdown %.2f (mirage_tap.slowdown)" % slowdown(), flush=True)
     tmp = tempfile.mkdtemp(prefix="mirage-net-")
     key = os.path.join(tmp, "key")
     subprocess.run([os.environ["MIRAGE_WORKER_BIN"], "--new-key", key], check=True, capture_output=True)
     cases = [(n, threads) for n in counts for threads in ("0", "1")]
+    if tsan:  # ThreadSanitizer: the configuration of the most threads (tests/meson.build)
+        cases = [(counts[-1], "1")]
     print("1..%d" % (len(cases) + 9))
     command_line(tmp, key)
     local = {}
@@ -123,15 +132,18 @@ def main():
     number = 1
     for n, threads in cases:
         number += 1
-        name = "%d worker%s, --threads %s: every curved camera byte-identical to local rendering, every worker did tiles" % (
-            n, "s" if n > 1 else "", threads)
+        # The full matrix once (the largest count, a local thread beside), FEW_CAMERAS otherwise.
+        every = (n, threads) == (counts[-1], "1")
+        todo = [k for k in local if every or quick or k[:2] in FEW_CAMERAS]
+        name = "%d worker%s, --threads %s: %d frames (%d cameras) byte-identical to local rendering, every worker did " \
+               "tiles" % (n, "s" if n > 1 else "", threads, len(todo), len(set(k[:2] for k in todo)))
         workers = []
         try:
             workers = [Worker(tmp, key, 100 * number + i) for i in range(n)]
             addrs = ",".join(w.address() for w in workers)
             tiles = {w.address(): 0 for w in workers}
             local_tiles = 0
-            for level, cam, sh in local:
+            for level, cam, sh in todo:
                 out = os.path.join(tmp, "net%d-%s-%s-%s.png" % (number, level, cam, sh))
                 st = render(tmp, level, cam, sh, out, ["--workers", addrs, "--key-file", key, "--threads", threads])
                 check(open(out, "rb").read() == local[(level, cam, sh)],

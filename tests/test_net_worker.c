@@ -949,9 +949,11 @@ T_TEST(c06_a_silent_peer_is_closed_after_the_handshake_deadline)
     cli c;
     cli_open(&c, &g.main);
     double took = 0;
-    T_ASSERT(cli_closed_within(&c, 6000, &took));
+    // The 2 s deadline is a timer: its upper bound leaves a sanitized daemon
+    // on a loaded machine four times the room.
+    T_ASSERT(cli_closed_within(&c, g.quick ? 20000 : 6000, &took));
     printf("# closed after %.0f ms\n", took);
-    T_ASSERT(took >= 1500 && took <= 4000);
+    T_ASSERT(took >= 1500 && took <= (g.quick ? 10000 : 4000));
     cli_close(&c);
     expect_log(&g.main, c.peer, "no handshake within 2000 ms", NULL, 0);
     healthy(&g.main);

@@ -10,7 +10,8 @@ is checked:
   directory: what they write (`-o`, `--stats`, `--float`, `--mask`,
   `--screenshot-dir`) goes there and must be written, `--size` becomes
   64x36 (added where absent, for render and walk) and `--frames` at most 2,
-  so that the whole run stays short; a path that names a file of the source
+  so that the whole run stays short (in a sanitizer tree, MIRAGE_QUICK=1,
+  `--shadows off` too where the line does not set it); a path that names a file of the source
   tree is given as that file. The exit status must be 0, or the one the line
   documents (`# exit 2` after it in a code block). `walk` runs with no
   DISPLAY: it parses its options, loads the level and takes its fallback,
@@ -45,6 +46,7 @@ SRC = os.environ.get("MIRAGE_SOURCE") or os.path.dirname(os.path.dirname(os.path
 LVP_ICD = "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json"
 TIMEOUT_S = 120
 SIZE = "64x36"
+QUICK = os.environ.get("MIRAGE_QUICK") == "1"
 MAX_FRAMES = 2
 OUTPUTS = ("-o", "--stats", "--float", "--mask", "--screenshot-dir")
 # A command: VAR=value words first, maybe; then a program of bin/, dev.sh or a tools/ script.
@@ -213,6 +215,11 @@ class Readme:
             i += 1
         if sub in ("render", "walk") and not sized and "--help" not in args:
             argv += ["--size", SIZE]
+        # In a sanitizer tree (MIRAGE_QUICK=1) without shadows unless the line
+        # asks for them: the shadow and window tests sanitize the
+        # classification; here it is seconds a gallery line, four times.
+        if QUICK and sub in ("render", "walk") and "--shadows" not in args and "--help" not in args:
+            argv += ["--shadows", "off"]
         self.count += 1
         env = self.env
         cwd = os.path.join(self.tmp, "cwd%d" % self.count)

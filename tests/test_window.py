@@ -71,11 +71,14 @@ def common(p, stats):
 # (8 s drawn plainly).
 NOT_DRAWING = ["--method", "flat", "--shadows", "off"]
 NO_SHADOWS = ["--shadows", "off"]
+# In a sanitizer tree (MIRAGE_QUICK=1) the tour walks without shadows too (84 s
+# with them under ASan): the funhouse walks keep the background classification.
+QUICK = os.environ.get("MIRAGE_QUICK") == "1"
 
 
 def t_tour():
     with tempfile.TemporaryDirectory() as tmp:
-        p, st, shots = walk(tmp, "tour.script", 260)
+        p, st, shots = walk(tmp, "tour.script", 260, args=NO_SHADOWS if QUICK else ())
         common(p, st)
         assert st["frames"] == 260, st
         # The spawn is (-1, 0, 6): the walk must have taken the player somewhere.

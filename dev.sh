@@ -293,17 +293,19 @@ fuzz_crash() { # target, log
 
 # The ThreadSanitizer tree: built whole (the programs the net tests spawn
 # and most of the rest; a minute), then TSAN_TESTS under `meson test --setup
-# tsan` (tests/meson.build: the first report fails the test), one at a time:
-# sanitized workers load a level ten times slower, and four of them beside
-# a second test's on two cores are not ready for the frame in time. ARGS
-# narrow them (--suite net); when they leave none, nothing is counted.
+# tsan` (tests/meson.build: the first report fails the test), two at a
+# time: their time is mostly their workers' paced tracing and the
+# timers' (net and net_faults beside each other took 200 s, one after the
+# other 340 s), the engines wait up to 20 s for sanitized workers to load a
+# level, and time bounds stretch by mirage_tap.slowdown(). ARGS narrow them
+# (--suite net); when they leave none, nothing is counted.
 tsan_step() { # meson test ARGS
     # shellcheck disable=SC2086
     build build-tsan $TSAN_OPTS
     log "tests (ThreadSanitizer build: $TSAN_TESTS)"
     rc=0
     # shellcheck disable=SC2086
-    meson test -C build-tsan --setup tsan --num-processes 1 --print-errorlogs "$@" $TSAN_TESTS || rc=1
+    meson test -C build-tsan --setup tsan --num-processes 2 --print-errorlogs "$@" $TSAN_TESTS || rc=1
     if [ -f build-tsan/meson-logs/testlog-tsan.json ] || [ "$rc" -ne 0 ]; then
         add_results build-tsan/meson-logs/testlog-tsan.json build-tsan
     fi

@@ -156,7 +156,7 @@ endif
 net_env = test_env
 net_env.set('MIRAGE_BENCH_CLUSTER_BIN', bench_cluster_exe.full_path())
 test('net', python3, args: [files('test_net.py')], protocol: 'tap', suite: 'net', env: net_env, timeout: 600,
-  depends: [mirage_worker_exe, mirage_exe, bench_cluster_exe])
+  depends: [mirage_worker_exe, mirage_exe, bench_cluster_exe], priority: 8)
 # The client under faults: killed, stopped, garbage, mute, late and all-gone
 # workers, and behind a proxy of the test's one cut off and one reset
 # mid-result, every frame identical to local rendering; fake workers without
@@ -207,16 +207,20 @@ test_net_balance = executable('test_net_balance', 'test_net_balance.c', dependen
 test('net_balance', test_net_balance, protocol: 'tap', suite: 'net', env: test_env, timeout: 60)
 
 # Accuracy against the Embree reference (mean FLIP; flip-evaluator in .venv).
+# The accuracy suite's tests run beside others (they measure pixels, not
+# time), the longest first (priority): a frame test beside them only
+# shares the cores, and the two that time frames or faults (window,
+# net_walk) still run alone.
 test('accuracy', python3, args: [files('test_accuracy.py')], protocol: 'tap', suite: 'accuracy',
-  env: test_env, timeout: 1800, is_parallel: false)
+  env: test_env, timeout: 1800, priority: 10)
 
 # A minified checkerboard in a convex mirror (tests/data/levels/minified,
 # tools/gen_minified.py): curved-window FLIP at --aa 4 and 1, and the same paths as its plain twin.
 test('minified', python3, args: [files('test_minified.py')], protocol: 'tap', suite: 'accuracy',
-  env: test_env, timeout: 300, is_parallel: false)
+  env: test_env, timeout: 300)
 
 test('shadows', python3, args: [files('test_shadows.py')], protocol: 'tap', suite: 'accuracy',
-  env: test_env, timeout: 1800, is_parallel: false)
+  env: test_env, timeout: 1800, priority: 9)
 
 # libFuzzer targets of the frame decoder, the tile-result validator and the
 # level loader, in a tree of their own (-Dfuzz=true with clang; dev.sh's

@@ -85,7 +85,33 @@ class Engine:
         return time.time() - self.t0
 
 
-class Proxy:
+class Loopback:
+    """A listening socket on 127.0.0.1, port 0, served by the subclass's _run
+    on a thread of its own; stopped after its case (PROXIES)."""
+
+    def __init__(self, timeout=None):
+        self.listener = socket.socket()
+        self.listener.bind(("127.0.0.1", 0))
+        self.listener.listen(16)
+        self.listener.settimeout(timeout)
+        self.port = self.listener.getsockname()[1]
+        self.done = False
+
+    def start(self):
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+        PROXIES.append(self)
+
+    def address(self):
+        return "127.0.0.1:%d" % self.port
+
+    def stop(self):
+        self.done = True
+        self.thread.join(timeout=5)
+        self.listener.close()
+
+
+class Proxy(Loopback):
     """A TCP proxy on 127.0.0.1 between the engine and a worker, on a thread
     of its own. cut(): from then on nothing is forwarded either way, on any
     connection old or new, and every socket stays open (a pulled cable).
@@ -98,22 +124,13 @@ class Proxy:
     normally; later connections are forwarded whole."""
 
     def __init__(self, worker_port):
+        super().__init__()
         self.worker_port = worker_port
-        self.listener = socket.socket()
-        self.listener.bind(("127.0.0.1", 0))
-        self.listener.listen(16)
-        self.port = self.listener.getsockname()[1]
         self.pairs = {}          # socket -> (its peer, True for the worker's side)
         self.held = []           # sockets accepted after the cut, never read
         self.cut_at = self.reset_at = self.reset_limit = None
         self.from_worker = 0
-        self.done = False
-        self.thread = threading.Thread(target=self._run, daemon=True)
-        self.thread.start()
-        PROXIES.append(self)
-
-    def address(self):
-        return "127.0.0.1:%d" % self.port
+        self.start()
 
     def cut(self):
         self.cut_at = time.time()
@@ -122,9 +139,8 @@ class Proxy:
         self.reset_limit = n
 
     def stop(self):
-        self.done = True
-        self.thread.join(timeout=5)
-        for s in list(self.pairs) + self.held + [self.listener]:
+        super().stop()
+        for s in list(self.pairs) + self.held:
             s.close()
         self.pairs.clear()
 
@@ -196,31 +212,16 @@ def hello_without_key():
     return frame(NET_HELLO, hello) + frame(NET_AUTH, os.urandom(56))
 
 
-class FakeWorker:
+class FakeWorker(Loopback):
     """A TCP server on 127.0.0.1 that answers every connection with the same
     bytes (after the engine's hello has come), then closes its side and
     waits for the engine to close; accepted: each connection's time."""
 
     def __init__(self, answer, close=True):
+        super().__init__(timeout=0.05)
         self.answer, self.close = answer, close
-        self.listener = socket.socket()
-        self.listener.bind(("127.0.0.1", 0))
-        self.listener.listen(16)
-        self.listener.settimeout(0.05)
-        self.port = self.listener.getsockname()[1]
         self.accepted = []
-        self.done = False
-        self.thread = threading.Thread(target=self._run, daemon=True)
-        self.thread.start()
-        PROXIES.append(self)
-
-    def address(self):
-        return "127.0.0.1:%d" % self.port
-
-    def stop(self):
-        self.done = True
-        self.thread.join(timeout=5)
-        self.listener.close()
+        self.start()
 
     def _run(self):
         while not self.done:

@@ -79,7 +79,7 @@ static int note_file(const char *path, char *reason, size_t reason_size)
         return CORE_ERANGE;
     }
     core_strmap_put(&ls->noted, path, n, s->file_count);
-    size_t cap = s->file_count; // grown by halves: linear in the files read
+    size_t cap = s->file_count; // doubled whenever full (a power of two): linear in the files read
     if ((cap & (cap - 1)) == 0) s->files = core_realloc(s->files, (cap ? cap * 2 : 1) * sizeof *s->files);
     s->files[s->file_count++] = core_strdup(path);
     return CORE_OK;

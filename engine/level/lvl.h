@@ -10,6 +10,11 @@
  * an error instead of crashing. Warnings (a lone trailing '.' after a number,
  * as in CornellBox-Sphere) go to core_log and loading goes on.
  *
+ * A level is untrusted input: every file it names (the JSON's mesh, the
+ * OBJ's mtllib, the MTL's map_Kd) must be a regular file whose real path
+ * lies inside the folder of the level's JSON, and what it may ask for is
+ * bounded below (files, textures and their texels, materials, triangles).
+ *
  * Any thread; no global state.
  */
 #ifndef MIRAGE_LVL_H

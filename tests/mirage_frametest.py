@@ -10,8 +10,11 @@ import sys
 # In a sanitizer tree (MIRAGE_QUICK=1, tests/meson.build) one camera a level:
 # between them every kind of window (planar, curved with the concave fold,
 # glass, mirror <-> glass chains) and every method's path; the plain tree
-# sweeps every named camera.
+# sweeps every named camera. A test that renders both shadings takes there
+# the one given here (QUICK_SHADING): unlit where the comparison with
+# Mitsuba's frames runs, lit on the two levels with glass.
 QUICK_CAMERAS = {"gallery": "corridor", "cornell-sphere": "front", "funhouse": "focus", "atrium": "mirror_glass"}
+QUICK_SHADING = {"gallery": "unlit", "cornell-sphere": "lit", "funhouse": "unlit", "atrium": "lit"}
 
 
 def quick():

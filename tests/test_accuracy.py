@@ -46,8 +46,9 @@ few large triangles), which its nearest-vertex snapping cannot follow.
    A level whose files no longer hash to what the references were rendered
    from fails with the command that renders them again.
 
-In a sanitizer tree (MIRAGE_QUICK=1) one camera a level
-(mirage_frametest.QUICK_CAMERAS), both shadings, the same checks.
+In a sanitizer tree (MIRAGE_QUICK=1) one camera a level in one shading
+(mirage_frametest.QUICK_CAMERAS and QUICK_SHADING: both shadings, and the
+Mitsuba comparison, among them), the same checks.
 
 Needs numpy and flip-evaluator: from a virtualenv at MIRAGE_SOURCE/.venv
 (./dev.sh test makes it) when the running Python lacks them. Without them the
@@ -275,7 +276,8 @@ def summary(results):
 
 
 def cases():
-    return [(lvl, cam, shading) for lvl, cam in mirage_frametest.cameras(SRC, LEVELS) for shading in ("unlit", "lit")]
+    return [(lvl, cam, shading) for lvl, cam in mirage_frametest.cameras(SRC, LEVELS) for shading in ("unlit", "lit")
+            if not mirage_frametest.quick() or mirage_frametest.QUICK_SHADING[lvl] == shading]
 
 
 def main():
